@@ -1,0 +1,154 @@
+"""Benchmark of one MADDPG update round: batched (replication.maddpg.MADDPG) against the per-agent
+reference loop (ReferenceMADDPG), timed in the same process on one thread, plus the machine's
+single-thread matmul rate and the peak memory of a full replay buffer.
+
+``bench_update`` is called by the benchmark CLI; every number it returns is a median over repeats.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+
+import torch
+
+from replication.buffer import Batch
+from replication.maddpg import MADDPG, MADDPGConfig, ReferenceMADDPG
+
+#: Observation sizes of the main scene's 8 agents (3 defenders, 2 attackers, 3 deceivers) used by the benchmark.
+DEFAULT_OBS_DIMS = (40, 40, 40, 38, 38, 38, 38, 38)
+
+
+def update_flops(obs_dims: Sequence[int], act_dim: int, batch_size: int, hidden: int = 64) -> int:
+    """Multiply-add FLOPs (2 per multiply-add) of the matmuls in one MADDPG.update round, at the
+    padded sizes it computes. Elementwise work (softmax, Adam, ...) is not counted."""
+    n, d, a, b, h = len(obs_dims), max(obs_dims), act_dim, batch_size, hidden
+    c_in = n * d + n * a
+
+    def mm(rows: int, k: int, m: int) -> int:
+        return 2 * rows * k * m
+
+    actor_fwd = mm(1, d, h) + mm(1, h, h) + mm(1, h, a)        # per row
+    critic_fwd = mm(1, c_in, h) + mm(1, h, h) + mm(1, h, 1)
+    flops = 0
+    flops += n * n * b * actor_fwd                                # eq. 4: target actors j on every minibatch i
+    flops += n * b * critic_fwd                                   # target critics
+    flops += n * b * critic_fwd                                   # eq. 3: critic forward
+    flops += n * b * critic_fwd                                   # weight gradients (same size as forward)
+    flops += n * b * (mm(1, 1, h) + mm(1, h, h))                  # input gradients of layers 3 and 2
+    flops += n * b * actor_fwd                                    # eq. 2: actor forward
+    flops += n * b * critic_fwd                                   # critic forward with the new action
+    flops += n * b * (mm(1, 1, h) + mm(1, h, h) + mm(1, h, n * a))  # critic input gradients to actions
+    flops += n * b * actor_fwd                                    # actor weight gradients
+    flops += n * b * (mm(1, a, h) + mm(1, h, h))                  # actor input gradients of layers 3 and 2
+    return flops
+
+
+def synthetic_batch(obs_dims: Sequence[int], act_dim: int, batch_size: int, gen: torch.Generator) -> Batch:
+    """A random Batch with zero padding, shaped as EpisodeReplayBuffer.sample returns it."""
+    n, d, b = len(obs_dims), max(obs_dims), batch_size
+    obs = torch.randn(n, b, n, d, generator=gen)
+    next_obs = torch.randn(n, b, n, d, generator=gen)
+    for j, dj in enumerate(obs_dims):
+        obs[:, :, j, dj:] = 0.0
+        next_obs[:, :, j, dj:] = 0.0
+    act = torch.softmax(torch.randn(n, b, n, act_dim, generator=gen), dim=-1)
+    rew = torch.randn(n, b, generator=gen)
+    return Batch(obs=obs, act=act, rew=rew, next_obs=next_obs, done=torch.zeros(n, b))
+
+
+def _median_ms(fn, repeats: int, warmup: int = 2) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
+    """Single-thread float32 size^3 matmul rate, GFLOP/s (median)."""
+    x, y = torch.randn(size, size), torch.randn(size, size)
+    ms = _median_ms(lambda: torch.mm(x, y), repeats, warmup=1)
+    return 2 * size ** 3 / (ms * 1e-3) / 1e9
+
+
+def bench_update(repeats: int = 20, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, act_dim: int = 5,
+                 batch_size: int = 1024, seed: int = 0, threads: int = 1) -> dict:
+    """Median ms per update round, batched vs reference (same process, same batches), their ratio,
+    analytic FLOPs, achieved GFLOP/s, and the 2048^3 matmul GFLOP/s on the same thread count."""
+    torch.set_num_threads(threads)
+    cfg = MADDPGConfig(batch_size=batch_size)
+    model = MADDPG(obs_dims, act_dim, cfg, seed)
+    ref = ReferenceMADDPG(model)
+    gen = torch.Generator().manual_seed(seed)
+    batch = synthetic_batch(obs_dims, act_dim, batch_size, gen)
+    n = len(obs_dims)
+    noise = torch.rand((n + 1, n, batch_size, act_dim), generator=gen)
+    noise_gen = torch.Generator().manual_seed(seed + 1)
+    # Interleave the two so that machine-load drift hits both alike.
+    batched, reference = [], []
+    for _ in range(3):
+        batched.append(_median_ms(lambda: model.update(batch, noise_gen), max(1, repeats // 3)))
+        reference.append(_median_ms(lambda: ref.update(batch, noise), max(1, repeats // 3), warmup=1))
+    ms_b, ms_r = statistics.median(batched), statistics.median(reference)
+    flops = update_flops(obs_dims, act_dim, batch_size, cfg.hidden)
+    return {
+        "threads": threads,
+        "n_agents": n,
+        "batch_size": batch_size,
+        "batched_ms": ms_b,
+        "reference_ms": ms_r,
+        "speedup": ms_r / ms_b,
+        "update_gflop": flops / 1e9,
+        "batched_gflops": flops / (ms_b * 1e-3) / 1e9,
+        "matmul_2048_gflops": matmul_gflops(),
+    }
+
+
+_BUFFER_SCRIPT = r"""
+import json, resource, sys
+import numpy as np, torch
+torch.set_num_threads(1)
+from replication.buffer import EpisodeReplayBuffer
+from replication.maddpg import MADDPG, MADDPGConfig
+n, d, a, cap, T, E = (int(x) for x in sys.argv[1:7])
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+buf = EpisodeReplayBuffer(cap, T, n, d, a)
+model = MADDPG([d] * n, a, MADDPGConfig(), 0)
+rng = np.random.default_rng(0)
+obs = rng.standard_normal((E, n, d), dtype=np.float32)
+act = rng.random((E, n, a), dtype=np.float32)
+rew = rng.standard_normal((E, n), dtype=np.float32)
+done = np.zeros(E, np.float32)
+for _ in range(buf.n_rows // E + 1):
+    buf.start_episodes(obs)
+    for t in range(T):
+        buf.add_step(t, act, rew, obs, done)
+batch = buf.sample(rng, 1024, n)
+model.update(batch, torch.Generator().manual_seed(0))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"transitions": len(buf), "baseline_rss_mb": before / 1024, "peak_rss_mb": peak / 1024,
+                  "buffer_array_mb": (buf.obs.nbytes + buf.act.nbytes + buf.rew.nbytes + buf.done.nbytes) / 2**20}))
+"""
+
+
+def bench_buffer_memory(n_agents: int = 8, obs_pad: int = 40, act_dim: int = 5,
+                        capacity: int = 1_000_000, episode_len: int = 25, n_envs: int = 100) -> dict:
+    """Peak RSS (ru_maxrss, MiB) of a fresh process holding a filled buffer and doing one sample and
+    one update: the memory floor of a training run."""
+    args = [str(x) for x in (n_agents, obs_pad, act_dim, capacity, episode_len, n_envs)]
+    out = subprocess.run([sys.executable, "-c", _BUFFER_SCRIPT, *args], check=True,
+                         capture_output=True, text=True, env=None)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+if __name__ == "__main__":
+    print(json.dumps(bench_update(), indent=1))
+    print(json.dumps(bench_buffer_memory(), indent=1))
