@@ -50,12 +50,7 @@ def bound(x: np.ndarray) -> np.ndarray:
     return np.where(x < 0.9, 0.0, np.where(x < 1.0, (x - 0.9) * 10, np.minimum(np.exp(np.minimum(2 * x - 2, 3.0)), 10.0)))
 
 
-def pair_distances(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Distances between every point of p (E, n, 2) and q (E, m, 2): (E, n, m)."""
-    return np.sqrt(np.sum(np.square(p[:, :, None, :] - q[:, None, :, :]), axis=-1))
-
-
-def evaluate(env: "BattlefieldEnv") -> dict:
+def evaluate(env: "BattlefieldEnv", geom=None) -> dict:
     """Rewards, their terms, contacts and metrics for the current state of every world.
 
     Returns a dict with
@@ -70,17 +65,16 @@ def evaluate(env: "BattlefieldEnv") -> dict:
     """
     c, s = env.cfg, env.state
     E, N, D, nA, nDec = env.n_worlds, env.n_agents, env.n_def, env.n_att, env.n_dec
-    pos = s.agent_pos
-    defenders, team = pos[:, :D], pos[:, D:]
-    attackers, deceivers = team[:, :nA], team[:, nA:]
-    targets = s.landmark_pos[:, env.sl_target]
+    dist = (env.geometry() if geom is None else geom).dist  # (E, N, N + L)
+    team = s.agent_pos[:, D:]
 
-    d_dt = pair_distances(defenders, team)  # (E, D, A)
+    d_dt = dist[:, :D, D:N]  # (E, D, A): defenders to attacking agents
     contact_dt = d_dt < c.defender_size + c.attacker_size
-    d_at = pair_distances(attackers, targets)  # (E, nA, K)
+    d_at = dist[:, D : D + nA, N + env.sl_target.start : N + env.sl_target.stop]  # (E, nA, K)
     contact_at = d_at < c.attacker_size + c.target_size
 
-    terms = {name: np.zeros((E, N)) for name in TERMS}
+    term_array = np.zeros((len(TERMS), E, N))
+    terms = dict(zip(TERMS, term_array))
     n_contacts = contact_dt.sum(axis=(1, 2))  # (E,)
     # eq. 5
     terms["defender/distance"][:, :D] = c.a * d_dt.min(axis=2)
@@ -101,12 +95,12 @@ def evaluate(env: "BattlefieldEnv") -> dict:
         if c.deceiver_reward == "deception":
             gq = c.h1 * np.exp(-c.alpha1 * np.square(d_dd - c.f1)) + c.alpha2 * (c.h2 - np.square(d_dd - c.f2))
             terms["deceiver/gauss_quadratic"][:, dec] = gq.sum(axis=1)
-            terms["deceiver/attacker_distance"][:, dec] = c.b_tprime * pair_distances(deceivers, attackers).min(axis=2)
+            terms["deceiver/attacker_distance"][:, dec] = c.b_tprime * dist[:, D + nA : N, D : D + nA].min(axis=2)
         else:
             terms["deceiver/evade_distance"][:, dec] = c.b_evade * d_dd.min(axis=1)
     terms["attacking/boundary"][:, D:] = -c.boundary_coef * bound(np.abs(team)).sum(axis=-1)
 
-    reward = sum(terms.values())
+    reward = term_array.sum(axis=0)
     contacts = np.concatenate([contact_dt.sum(axis=2), contact_dt.sum(axis=1)], axis=1)
     nearest_is_deceiver = d_dt.argmin(axis=2) >= nA if nDec else np.zeros((E, D), dtype=bool)
     return {

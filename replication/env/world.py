@@ -33,6 +33,15 @@ ROLES = ("commander", "guardian", "attacker", "deceiver")
 
 
 @dataclass
+class Geometry:
+    """Offsets and distances from each agent to every entity (agents first, then landmarks)."""
+
+    dx: np.ndarray  # (E, N, N + L): x_k - x_i
+    dy: np.ndarray  # (E, N, N + L): y_k - y_i
+    dist: np.ndarray  # (E, N, N + L)
+
+
+@dataclass
 class WorldState:
     """State of E worlds. Shapes: E worlds, N agents, L landmarks."""
 
@@ -113,16 +122,13 @@ class BattlefieldEnv:
         self.sl_target = slice(c.n_obstacles, c.n_obstacles + c.n_targets)
         self.sl_forest = slice(c.n_obstacles + c.n_targets, c.n_landmarks)
         # colliders: all agents, then obstacles; only agents move
-        self.collider_size = np.concatenate([self.size, self.landmark_size[self.sl_obstacle]])
-        Cn = N + c.n_obstacles
-        self._coll_min = self.collider_size[:, None] + self.collider_size[None, :]  # (C, C)
-        self._offdiag = ~np.eye(Cn, dtype=bool)
-        # index tables for the observation
-        self._others = np.array([[j for j in range(N) if j != i] for i in range(N)], dtype=np.int64).reshape(N, N - 1)
-        self._team_others = np.array(
-            [[D + j for j in range(A) if j != i] for i in range(A)], dtype=np.int64
-        ).reshape(A, max(A - 1, 0))
+        collider_size = np.concatenate([self.size, self.landmark_size[self.sl_obstacle]])
+        self._coll_min = self.size[:, None] + collider_size[None, :]  # (N, C): contact distances
+        self._self_inf = np.where(np.eye(N, len(collider_size), dtype=bool), np.inf, 0.0)
+        self._forest_cols = np.arange(N, N + c.n_landmarks)[self.sl_forest]
+        self._forest_touch = self.size[:, None] + self.landmark_size[self.sl_forest][None, :]  # (N, F)
         self.is_commander = np.array([r == "commander" for r in self.roles])
+        self._obs_index = self._build_obs_index()
         self.state: WorldState | None = None
 
     # ------------------------------------------------------------------ reset
@@ -153,19 +159,31 @@ class BattlefieldEnv:
             raise ValueError(f"agent_pos must have shape {(self.n_worlds, self.n_agents, 2)}, got {state.agent_pos.shape}")
         self.state = state
 
+    # ------------------------------------------------------------------ geometry
+    def geometry(self) -> "Geometry":
+        """Offsets and distances from every agent to every agent and landmark, current state."""
+        s = self.state
+        ents = np.concatenate([s.agent_pos, s.landmark_pos], axis=1)  # (E, N + L, 2)
+        dx = ents[:, None, :, 0] - s.agent_pos[:, :, 0, None]
+        dy = ents[:, None, :, 1] - s.agent_pos[:, :, 1, None]
+        return Geometry(dx, dy, np.sqrt(np.square(dx) + np.square(dy)))
+
     # ------------------------------------------------------------------ physics
-    def contact_forces(self) -> np.ndarray:
-        """Contact forces on agents, (E, N, 2)."""
-        s, c = self.state, self.cfg
-        pos = np.concatenate([s.agent_pos, s.landmark_pos[:, self.sl_obstacle]], axis=1)  # (E, C, 2)
-        delta = pos[:, :, None, :] - pos[:, None, :, :]  # (E, C, C, 2): p_i - p_j
-        dist = np.sqrt(np.sum(np.square(delta), axis=-1))
+    def contact_forces(self, geom: "Geometry | None" = None) -> np.ndarray:
+        """Contact forces on agents from agents and obstacles (MPE get_collision_force), (E, N, 2)."""
+        c, N = self.cfg, self.n_agents
+        geom = self.geometry() if geom is None else geom
+        cols = N + c.n_obstacles  # colliders: agents, then obstacles (first landmarks)
+        # self-pairs get an infinite distance, so their force is exactly zero
+        dist = geom.dist[:, :, :cols] + self._self_inf
         k = c.contact_margin
-        pen = np.logaddexp(0.0, -(dist - self._coll_min) / k) * k
-        with np.errstate(invalid="ignore", divide="ignore"):
-            f = c.contact_force * delta / dist[..., None] * pen[..., None]
-        f = np.where(self._offdiag[None, :, :, None], f, 0.0)
-        return f[:, : self.n_agents].sum(axis=2)
+        # softplus(x) = log(1 + e^x). Clipping x below at -50 changes a force by < 1e-23 but keeps
+        # exp out of its slow underflow path; above, x < 700 holds for any physical overlap.
+        x = np.clip((self._coll_min - dist) / k, -50.0, 700.0)
+        pen = np.log1p(np.exp(x)) * k
+        # force on i from k is along p_i - p_k = -(dx, dy)
+        w = -c.contact_force * pen / dist
+        return np.stack([(geom.dx[:, :, :cols] * w).sum(axis=2), (geom.dy[:, :, :cols] * w).sum(axis=2)], axis=-1)
 
     def step(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
         """Advance every world one step.
@@ -186,58 +204,88 @@ class BattlefieldEnv:
         vel = s.agent_vel * (1 - c.damping) + force * c.dt
         speed = np.sqrt(np.square(vel[..., 0]) + np.square(vel[..., 1]))
         over = speed > self.max_speed[None, :]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            clipped = vel / speed[..., None] * self.max_speed[None, :, None]
-        s.agent_vel = np.where(over[..., None], clipped, vel)
+        if over.any():
+            with np.errstate(invalid="ignore", divide="ignore"):
+                clipped = vel / speed[..., None] * self.max_speed[None, :, None]
+            vel = np.where(over[..., None], clipped, vel)
+        s.agent_vel = vel
         if c.integrator == "mpe":
             s.agent_pos = s.agent_pos + s.agent_vel * c.dt
         s.t = s.t + 1
-        info = R.evaluate(self)
-        return self.observe(), info.pop("reward"), info
+        geom = self.geometry()
+        info = R.evaluate(self, geom)
+        return self.observe(geom), info.pop("reward"), info
 
     # ------------------------------------------------------------------ observation
-    def in_forest(self) -> np.ndarray:
+    def in_forest(self, geom: "Geometry | None" = None) -> np.ndarray:
         """(E, N, F) bool: agent disc overlaps forest disc (MPE is_collision)."""
-        s = self.state
-        fp = s.landmark_pos[:, self.sl_forest]  # (E, F, 2)
-        d = np.sqrt(np.sum(np.square(s.agent_pos[:, :, None] - fp[:, None]), axis=-1))
-        return d < self.size[None, :, None] + self.landmark_size[self.sl_forest][None, None, :]
+        geom = self.geometry() if geom is None else geom
+        return geom.dist[:, :, self._forest_cols] < self._forest_touch
 
     def visibility(self, inf: np.ndarray | None = None) -> np.ndarray:
         """(E, N, N) bool: vis[e, i, j] is True when agent i sees agent j."""
         inf = self.in_forest() if inf is None else inf
-        same_forest = np.any(inf[:, :, None, :] & inf[:, None, :, :], axis=-1)
-        outside = ~np.any(inf, axis=-1)
+        f = inf.astype(np.float64)
+        same_forest = np.matmul(f, f.transpose(0, 2, 1)) > 0  # share at least one forest
+        outside = ~inf.any(axis=-1)
         vis = same_forest | (outside[:, :, None] & outside[:, None, :])
         return vis | self.is_commander[None, :, None]
 
-    def observe(self) -> np.ndarray:
-        """Observations of every agent, (E, N, obs_pad) float64, zero padded (module docstring)."""
-        s, E, N, D, A = self.state, self.n_worlds, self.n_agents, self.n_def, self.n_team
-        pos, vel = s.agent_pos, s.agent_vel
-        inf = self.in_forest()
-        vis = self.visibility(inf)[..., None]  # (E, N, N, 1)
-        rel_lm = (s.landmark_pos[:, None] - pos[:, :, None]).reshape(E, N, -1)
-        rel = (pos[:, None, :, :] - pos[:, :, None, :]) * vis  # rel[e, i, j] = p_j - p_i if visible
-        ar = np.arange(N)[:, None]
-        others = rel[:, ar, self._others].reshape(E, N, -1)
-        seen_vel = vel[:, None, :, :] * vis  # (E, N, N, 2)
-        flags = np.where(inf, 1.0, -1.0)
-        obs = np.zeros((E, N, self.obs_pad))
-        head = np.concatenate([vel, pos, rel_lm, others], axis=-1)
-        h = head.shape[-1]
-        obs[..., :h] = head
-        F = flags.shape[-1]
-        if D:
-            team_vel = seen_vel[:, :D, D:].reshape(E, D, -1)  # (E, D, 2A)
-            obs[:, :D, h : h + 2 * A] = team_vel
-            obs[:, :D, h + 2 * A : h + 2 * A + F] = flags[:, :D]
-        obs[:, D:, h : h + F] = flags[:, D:]
-        if A > 1:
-            ai = np.arange(D, N)[:, None]
-            tv = seen_vel[:, ai, self._team_others].reshape(E, A, -1)  # (E, A, 2(A-1))
-            obs[:, D:, h + F : h + F + tv.shape[-1]] = tv
-        return obs
+    def observe(self, geom: "Geometry | None" = None) -> np.ndarray:
+        """Observations of every agent, (E, N, obs_pad) float64, zero padded (module docstring).
+
+        All blocks are laid side by side in one source row per world, and one precomputed index
+        table (``_obs_index``) gathers each agent's entries in its layout order.
+        """
+        s, E, N = self.state, self.n_worlds, self.n_agents
+        geom = self.geometry() if geom is None else geom
+        inf = self.in_forest(geom)
+        vis = self.visibility(inf).astype(np.float64)  # (E, N, N)
+        vel = s.agent_vel
+        src = np.concatenate(
+            [
+                vel.reshape(E, -1),
+                s.agent_pos.reshape(E, -1),
+                geom.dx[:, :, N:].reshape(E, -1),  # landmarks relative to each agent
+                geom.dy[:, :, N:].reshape(E, -1),
+                (geom.dx[:, :, :N] * vis).reshape(E, -1),  # other agents, hidden -> 0
+                (geom.dy[:, :, :N] * vis).reshape(E, -1),
+                (vel[:, None, :, 0] * vis).reshape(E, -1),  # velocities as seen by each agent
+                (vel[:, None, :, 1] * vis).reshape(E, -1),
+                np.where(inf, 1.0, -1.0).reshape(E, -1),
+                np.zeros((E, 1)),
+            ],
+            axis=1,
+        )
+        return np.take(src, self._obs_index, axis=1).reshape(E, N, self.obs_pad)
+
+    def _build_obs_index(self) -> np.ndarray:
+        """Index table (N, obs_pad) into the source row built by ``observe``."""
+        N, L, F, D = self.n_agents, self.cfg.n_landmarks, self.cfg.n_forests, self.n_def
+        off = {}
+        o = 0
+        for name, width in (("vel", 2 * N), ("pos", 2 * N), ("lm", 2 * N * L), ("rel", 2 * N * N), ("svel", 2 * N * N), ("flag", N * F), ("zero", 1)):
+            off[name] = o
+            o += width
+        # x and y of the pairwise blocks are stored as two planes: entry (i, k, axis)
+        lm = lambda i, k, x: off["lm"] + x * N * L + i * L + k  # noqa: E731
+        rel = lambda i, j, x: off["rel"] + x * N * N + i * N + j  # noqa: E731
+        svel = lambda i, j, x: off["svel"] + x * N * N + i * N + j  # noqa: E731
+        table = np.full((N, self.obs_pad), off["zero"], dtype=np.int64)
+        team = list(range(D, N))
+        for i, role in enumerate(self.roles):
+            blocks = {
+                "self_vel": [off["vel"] + 2 * i, off["vel"] + 2 * i + 1],
+                "self_pos": [off["pos"] + 2 * i, off["pos"] + 2 * i + 1],
+                "landmark_rel_pos": [lm(i, k, x) for k in range(L) for x in (0, 1)],
+                "other_rel_pos": [rel(i, j, x) for j in range(N) if j != i for x in (0, 1)],
+                "attacking_vel": [svel(i, j, x) for j in team for x in (0, 1)],
+                "other_attacking_vel": [svel(i, j, x) for j in team if j != i for x in (0, 1)],
+                "in_forest": [off["flag"] + i * F + f for f in range(F)],
+            }
+            entries = [idx for name, _ in obs_layout(self.cfg, role) for idx in blocks[name]]
+            table[i, : len(entries)] = entries
+        return table.reshape(-1)
 
     def agent_obs(self, obs: np.ndarray, i: int) -> np.ndarray:
         """Agent i's unpadded observation from a padded array (..., N, obs_pad)."""
