@@ -103,25 +103,74 @@ class MADDPGConfig:
 
 
 # --------------------------------------------------------------------------------------- helpers
-def mlp3(x: torch.Tensor, p: Sequence[torch.Tensor]) -> torch.Tensor:
-    """Stacked 3-layer MLP: x (N, R, in) -> (N, R, out); p = (W1, b1, W2, b2, W3, b3), W (N, in, out),
-    b (N, 1, out)."""
+# Networks of all agents are stacked: W (N, in, out), b (N, 1, out); inputs (N, R, in). Each layer
+# of all N agents is one batched matmul. Forward passes return the hidden activations that the
+# hand-written backward passes below need.
+def actor_forward(p: Sequence[torch.Tensor], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Actors mu_i: x (N, R, obs_pad) -> (h1, h2, logits (N, R, A)). p = (W1, b1, W2, b2, W3, b3)."""
     w1, b1, w2, b2, w3, b3 = p
-    h = torch.baddbmm(b1, x, w1).relu_()
-    h = torch.baddbmm(b2, h, w2).relu_()
-    return torch.baddbmm(b3, h, w3)
+    h1 = torch.baddbmm(b1, x, w1).relu_()
+    h2 = torch.baddbmm(b2, h1, w2).relu_()
+    return h1, h2, torch.baddbmm(b3, h2, w3)
 
 
-def critic3(xo: torch.Tensor, xa: torch.Tensor, p: Sequence[torch.Tensor]) -> torch.Tensor:
-    """Stacked centralized critics Q_i(x, a): xo (N, B, N*obs_pad), xa (N, B, N*act_dim) -> (N, B).
-    The first layer W1 (N, N*obs_pad + N*act_dim, H) is applied as two matmuls (obs rows, action
-    rows), which equals W1 applied to concat(xo, xa) without building the concatenation."""
+def critic_forward(p: Sequence[torch.Tensor], xo: torch.Tensor, xa: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Centralized critics Q_i(x, a): xo (N, B, N*obs_pad), xa (N, B, N*A) -> (h1, h2, q (N, B)).
+    W1 (N, N*obs_pad + N*A, H) is applied as two matmuls (observation rows, action rows): the same
+    as W1 applied to concat(xo, xa), without building the concatenation."""
     w1, b1, w2, b2, w3, b3 = p
     n_obs = xo.shape[-1]
-    h = torch.baddbmm(b1, xo, w1[:, :n_obs])
-    h = torch.baddbmm(h, xa, w1[:, n_obs:]).relu_()
-    h = torch.baddbmm(b2, h, w2).relu_()
-    return torch.baddbmm(b3, h, w3).squeeze(-1)
+    h1 = torch.baddbmm(b1, xo, w1[:, :n_obs]).baddbmm_(xa, w1[:, n_obs:]).relu_()
+    h2 = torch.baddbmm(b2, h1, w2).relu_()
+    return h1, h2, torch.baddbmm(b3, h2, w3).squeeze(-1)
+
+
+def relu_grad(dh: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+    """dLoss/dz for h = relu(z): dh where h > 0, else 0 (one fused kernel)."""
+    return torch.ops.aten.threshold_backward(dh, h, 0.0)
+
+
+def critic_param_grads(p: Sequence[torch.Tensor], xo: torch.Tensor, xa: torch.Tensor, h1: torch.Tensor,
+                       h2: torch.Tensor, dq: torch.Tensor) -> list[torch.Tensor]:
+    """Gradients of sum_i L_i w.r.t. (W1, b1, W2, b2, W3, b3) of the critics, given dq = dL_i/dq (N, B)."""
+    w1, _, w2, _, w3, _ = p
+    n, hid = h2.shape[0], h2.shape[2]
+    g_w3 = torch.bmm(dq.unsqueeze(1), h2).view(n, hid, 1)            # h2^T dq
+    g_b3 = dq.sum(dim=1).view(n, 1, 1)
+    dz2 = relu_grad(dq.unsqueeze(-1) * w3.view(n, 1, hid), h2)
+    g_w2, g_b2 = torch.bmm(h1.transpose(1, 2), dz2), dz2.sum(dim=1, keepdim=True)
+    dz1 = relu_grad(torch.bmm(dz2, w2.transpose(1, 2)), h1)
+    g_w1 = torch.cat([torch.bmm(xo.transpose(1, 2), dz1), torch.bmm(xa.transpose(1, 2), dz1)], dim=1)
+    return [g_w1, dz1.sum(dim=1, keepdim=True), g_w2, g_b2, g_w3, g_b3]
+
+
+def critic_action_grad(p: Sequence[torch.Tensor], h1: torch.Tensor, h2: torch.Tensor, w1a_own: torch.Tensor,
+                       dq: float) -> torch.Tensor:
+    """dLoss/da_i (N, B, A) of agent i's own action in its critic, for a constant dLoss/dq = dq;
+    w1a_own (N, A, H) are the first-layer rows of agent i's action in critic i."""
+    _, _, w2, _, w3, _ = p
+    n, hid = h2.shape[0], h2.shape[2]
+    dz2 = relu_grad((dq * w3).view(n, 1, hid).expand_as(h2), h2)
+    dz1 = relu_grad(torch.bmm(dz2, w2.transpose(1, 2)), h1)
+    return torch.bmm(dz1, w1a_own.transpose(1, 2))
+
+
+def actor_param_grads(p: Sequence[torch.Tensor], x: torch.Tensor, h1: torch.Tensor, h2: torch.Tensor,
+                      dlogits: torch.Tensor) -> list[torch.Tensor]:
+    """Gradients w.r.t. (W1, b1, W2, b2, W3, b3) of the actors, given dLoss/dlogits (N, B, A)."""
+    _, _, w2, _, w3, _ = p
+    g_w3, g_b3 = torch.bmm(h2.transpose(1, 2), dlogits), dlogits.sum(dim=1, keepdim=True)
+    dz2 = relu_grad(torch.bmm(dlogits, w3.transpose(1, 2)), h2)
+    g_w2, g_b2 = torch.bmm(h1.transpose(1, 2), dz2), dz2.sum(dim=1, keepdim=True)
+    dz1 = relu_grad(torch.bmm(dz2, w2.transpose(1, 2)), h1)
+    return [torch.bmm(x.transpose(1, 2), dz1), dz1.sum(dim=1, keepdim=True), g_w2, g_b2, g_w3, g_b3]
+
+
+def softmax_last(z: torch.Tensor) -> torch.Tensor:
+    """softmax over the last (size 5) axis; written out because torch's kernel is slow for so
+    short a last axis on CPU."""
+    e = (z - z.amax(dim=-1, keepdim=True)).exp_()
+    return e.div_(e.sum(dim=-1, keepdim=True))
 
 
 def gumbel(u: torch.Tensor) -> torch.Tensor:
@@ -188,73 +237,76 @@ class MADDPG:
         return params
 
     # ----------------------------------------------------------------------------------- acting
-    def _action(self, logits: torch.Tensor, u: torch.Tensor | None) -> torch.Tensor:
-        """Action from logits: Gumbel-softmax sample if u is given (else softmax), or tanh for the
-        gaussian option (its noise is added by the caller)."""
-        if self.cfg.action_type == "gaussian":
-            return torch.tanh(logits)
-        if u is not None:
-            logits = logits + gumbel(u)
-        return torch.softmax(logits, dim=-1)
-
     @torch.no_grad()
     def act(self, obs: torch.Tensor, explore: bool, noise_gen: torch.Generator | None) -> torch.Tensor:
         """obs (N, E, obs_pad) float32 -> actions (N, E, act_dim). explore: a Gumbel-softmax sample
         with u = torch.rand((N, E, act_dim), generator=noise_gen); gaussian option: tanh(out) +
         gaussian_std * torch.randn((N, E, act_dim), generator=noise_gen), clipped to [-1, 1].
         explore=False: softmax(logits) (or tanh(out))."""
-        logits = mlp3(obs, self.actor)
+        logits = actor_forward(self.actor, obs)[2]
         if self.cfg.action_type == "gaussian":
             a = torch.tanh(logits)
             if explore:
                 a = (a + self.cfg.gaussian_std * torch.randn(a.shape, generator=noise_gen)).clamp_(-1.0, 1.0)
             return a
-        u = torch.rand(logits.shape, generator=noise_gen) if explore else None
-        return self._action(logits, u)
+        if explore:
+            logits = logits + gumbel(torch.rand(logits.shape, generator=noise_gen))
+        return softmax_last(logits)
 
     # ----------------------------------------------------------------------------------- update
+    @torch.no_grad()
     def update(self, batch: Batch, noise_gen: torch.Generator | None, noise_u: torch.Tensor | None = None) -> dict[str, float]:
         """One round: every agent's critic step, actor step, then all soft target updates.
         batch: per-agent minibatches (see replication.buffer.Batch). noise_u: optional explicit
         uniforms (N + 1, N, B, act_dim) used instead of drawing from noise_gen (module docstring).
-        Returns mean losses over agents plus each agent's, keys q_loss, p_loss, q_loss_i, p_loss_i."""
+        Returns mean losses over agents plus each agent's, keys q_loss, p_loss, q_loss_i, p_loss_i.
+
+        Gradients are written out by hand (3-layer MLPs, checked against autograd in
+        tests/test_maddpg.py): it lets every matmul take its fastest layout and skips the critic's
+        weight gradients in the actor step. Shapes: N agents, B batch, D obs_pad, A act_dim, H hidden."""
         cfg, n, d, a = self.cfg, self.n, self.obs_pad, self.act_dim
         b = batch.obs.shape[1]
         gumbel_mode = cfg.action_type == "gumbel"
-        if gumbel_mode and noise_u is None:
-            noise_u = torch.rand((n + 1, n, b, a), generator=noise_gen)
-        xo = batch.obs.reshape(n, b, n * d)          # x: agent i's sample, all observations
-        xa = batch.act.reshape(n, b, n * a)          # a_1..a_N from the buffer
+        if gumbel_mode:
+            if noise_u is None:
+                noise_u = torch.rand((n + 1, n, b, a), generator=noise_gen)
+            g = gumbel(noise_u)                            # [j, i]: target actor j on sample i; [N, i]: actor i
+        xo = batch.obs.reshape(n, b, n * d)                # x of agent i's sample (all observations)
+        xa = batch.act.reshape(n, b, n * a)                # a_1..a_N from the buffer
 
-        # eq. 4: Bellman target y = r_i + gamma (1 - done) Q_i'(x', a_1'..a_N'), a_j' = mu_j'(o_j')
-        with torch.no_grad():
-            # agent j's next observation in every agent i's sample: (N_j, N_i * B, obs_pad), a view
-            next_own = batch.next_obs.permute(2, 0, 1, 3).reshape(n, n * b, d)
-            u_t = noise_u[:n].reshape(n, n * b, a) if gumbel_mode else None
-            a_next = self._action(mlp3(next_own, self.target_actor), u_t)     # (N_j, N_i * B, A)
-            a_next = a_next.view(n, n, b, a).permute(1, 2, 0, 3).reshape(n, b, n * a)
-            q_next = critic3(batch.next_obs.reshape(n, b, n * d), a_next, self.target_critic)
-            y = batch.rew + cfg.gamma * (1.0 - batch.done) * q_next          # (N, B)
+        # eq. 4: Bellman target y = r_i + gamma (1 - done) Q_i'(x', a_1'..a_N'), a_j' ~ mu_j'(o_j')
+        next_own = batch.next_obs.permute(2, 0, 1, 3).reshape(n, n * b, d)   # (N_j, N_i*B, D), a view
+        _, _, logits_next = actor_forward(self.target_actor, next_own)       # (N_j, N_i*B, A)
+        a_next = self._policy(logits_next, g[:n].reshape(n, n * b, a) if gumbel_mode else None)
+        a_next = a_next.view(n, n, b, a).permute(1, 2, 0, 3).reshape(n, b, n * a)  # (N_i, B, N_j*A)
+        _, _, q_next = critic_forward(self.target_critic, batch.next_obs.reshape(n, b, n * d), a_next)
+        y = batch.rew + cfg.gamma * (1.0 - batch.done) * q_next             # (N, B)
 
-        # eq. 3: critic loss mean((Q_i(x, a) - y)^2), gradients w.r.t. critic parameters only
-        critic = [p.detach().requires_grad_() for p in self.critic]
-        q = critic3(xo, xa, critic)
-        q_loss = (q - y).square().mean(dim=1)                                  # (N,)
-        grads = list(torch.autograd.grad(q_loss.sum(), critic))
-        grads[0].mul_(self._critic_rows)       # padded input rows stay exactly zero
+        # eq. 3: critic loss L_i = mean_b (Q_i(x, a) - y)^2 and its gradient w.r.t. the critic
+        c = self.critic
+        h1, h2, q = critic_forward(c, xo, xa)
+        q_loss = (q - y).square().mean(dim=1)                                # (N,)
+        dq = (q - y).mul_(2.0 / b)                                           # dL_i/dq, (N, B)
+        grads = critic_param_grads(c, xo, xa, h1, h2, dq)
+        grads[0].mul_(self._critic_rows)               # padded input rows stay exactly zero
         self._apply(self.critic, grads, "critic")
 
-        # eq. 2: actor loss -Q_i(x, .., mu_i(o_i), ..) + actor_reg mean(logits^2), updated critic
-        actor = [p.detach().requires_grad_() for p in self.actor]
-        idx = torch.arange(n)
-        own_obs = batch.obs[idx, :, idx]                                       # (N, B, obs_pad)
-        logits = mlp3(own_obs, actor)
-        a_new = self._action(logits, noise_u[n] if gumbel_mode else None)       # (N, B, A)
+        # eq. 2: actor loss -mean Q_i(x, a_1..mu_i(o_i)..a_N) + actor_reg mean(logits^2), with the
+        # critic just updated; gradients flow through the critic to agent i's action only.
+        p = self.actor
+        own_obs = torch.diagonal(batch.obs, 0, 0, 2).permute(2, 0, 1)       # o_i in sample i, (N, B, D) view
+        ah1, ah2, logits = actor_forward(p, own_obs)                         # (N, B, A)
+        a_new = self._policy(logits, g[n] if gumbel_mode else None)
         act_pi = batch.act.clone()
-        act_pi[idx, :, idx] = a_new            # agent i's own action replaced in its own sample
-        q_pi = critic3(xo, act_pi.reshape(n, b, n * a), self.critic)            # critic weights: no grad
+        torch.diagonal(act_pi, 0, 0, 2).copy_(a_new.permute(1, 2, 0))        # a_i <- mu_i(o_i) in sample i
+        ch1, ch2, q_pi = critic_forward(c, xo, act_pi.reshape(n, b, n * a))
         p_loss = -q_pi.mean(dim=1) + cfg.actor_reg * logits.square().mean(dim=(1, 2))
-        grads = list(torch.autograd.grad(p_loss.sum(), actor))
+        # dLoss/da_i through the critic (dLoss/dq = -1/B), then through the action to the logits
+        w1a_own = torch.diagonal(c[0][:, n * d:].view(n, n, a, -1), 0, 0, 1).permute(2, 0, 1)  # (N, A, H)
+        da = critic_action_grad(c, ch1, ch2, w1a_own, -1.0 / b)              # (N, B, A)
+        dlogits = self._policy_backward(logits, a_new, da)
+        dlogits.add_(logits, alpha=2.0 * cfg.actor_reg / (b * a))            # d(actor_reg mean(logits^2))
+        grads = actor_param_grads(p, own_obs, ah1, ah2, dlogits)
         grads[0].mul_(self._actor_rows)
         self._apply(self.actor, grads, "actor")
         self.adam_step += 1
@@ -263,11 +315,24 @@ class MADDPG:
         torch._foreach_lerp_(self.target_actor, self.actor, cfg.tau)
         torch._foreach_lerp_(self.target_critic, self.critic, cfg.tau)
 
-        ql, pl = q_loss.detach().tolist(), p_loss.detach().tolist()
+        ql, pl = q_loss.tolist(), p_loss.tolist()
         out = {"q_loss": sum(ql) / n, "p_loss": sum(pl) / n}
         out.update({f"q_loss_{i}": v for i, v in enumerate(ql)})
         out.update({f"p_loss_{i}": v for i, v in enumerate(pl)})
         return out
+
+    def _policy(self, logits: torch.Tensor, g: torch.Tensor | None) -> torch.Tensor:
+        """Action of the update: softmax(logits + g) (Gumbel-softmax sample), or tanh(logits) for the
+        gaussian option (deterministic, as DDPG's targets and policy gradient)."""
+        if self.cfg.action_type == "gaussian":
+            return torch.tanh(logits)
+        return softmax_last(logits.add(g))
+
+    def _policy_backward(self, logits: torch.Tensor, act: torch.Tensor, dact: torch.Tensor) -> torch.Tensor:
+        """dLoss/dlogits from dLoss/daction for _policy (the Gumbel noise is a constant)."""
+        if self.cfg.action_type == "gaussian":
+            return dact * (1.0 - act * act)
+        return act * (dact - (act * dact).sum(dim=-1, keepdim=True))      # softmax Jacobian
 
     @torch.no_grad()
     def _apply(self, params: list[torch.Tensor], grads: list[torch.Tensor], net: str) -> None:
