@@ -45,6 +45,8 @@ one torch.baddbmm; the update has no Python loop over agents.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -104,25 +106,52 @@ class MADDPGConfig:
 
 # --------------------------------------------------------------------------------------- helpers
 # Networks of all agents are stacked: W (N, in, out), b (N, 1, out); inputs (N, R, in). Each layer
-# of all N agents is one batched matmul. Forward passes return the hidden activations that the
+# of all N agents is one batched matmul (bmm, then the bias added in place: faster on CPU than
+# baddbmm, which first copies the broadcast bias). Forward passes return the hidden activations that the
 # hand-written backward passes below need.
-def actor_forward(p: Sequence[torch.Tensor], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Actors mu_i: x (N, R, obs_pad) -> (h1, h2, logits (N, R, A)). p = (W1, b1, W2, b2, W3, b3)."""
+class Workspace:
+    """Scratch tensors kept from one update to the next: on CPU a fresh multi-MB tensor is mapped
+    anew by the allocator and page-faults on first touch, which costs as much as the matmul that
+    fills it. ws(name, shape) returns the same storage on every call with that name and shape."""
+
+    def __init__(self) -> None:
+        self.bufs: dict[str, torch.Tensor] = {}
+
+    def __call__(self, name: str, *shape: int) -> torch.Tensor:
+        t = self.bufs.get(name)
+        if t is None or tuple(t.shape) != shape:
+            t = self.bufs[name] = torch.empty(shape)
+        return t
+
+
+def linear(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor, out: torch.Tensor | None) -> torch.Tensor:
+    """x @ w + b for stacked agents, into `out` when given."""
+    return torch.bmm(x, w, out=out).add_(b)
+
+
+def actor_forward(p: Sequence[torch.Tensor], x: torch.Tensor, ws: Workspace | None = None,
+                  tag: str = "") -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Actors mu_i: x (N, R, obs_pad) -> (h1, h2, logits (N, R, A)). p = (W1, b1, W2, b2, W3, b3).
+    With ws, the outputs live in workspace tensors named tag + "h1", ...."""
     w1, b1, w2, b2, w3, b3 = p
-    h1 = torch.baddbmm(b1, x, w1).relu_()
-    h2 = torch.baddbmm(b2, h1, w2).relu_()
-    return h1, h2, torch.baddbmm(b3, h2, w3)
+    n, r, hid, a = x.shape[0], x.shape[1], w1.shape[2], w3.shape[2]
+    buf = (lambda name, k: ws(tag + name, n, r, k)) if ws is not None else (lambda name, k: None)
+    h1 = linear(x, w1, b1, buf("h1", hid)).relu_()
+    h2 = linear(h1, w2, b2, buf("h2", hid)).relu_()
+    return h1, h2, linear(h2, w3, b3, buf("logits", a))
 
 
-def critic_forward(p: Sequence[torch.Tensor], xo: torch.Tensor, xa: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def critic_forward(p: Sequence[torch.Tensor], xo: torch.Tensor, xa: torch.Tensor, ws: Workspace | None = None,
+                   tag: str = "") -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Centralized critics Q_i(x, a): xo (N, B, N*obs_pad), xa (N, B, N*A) -> (h1, h2, q (N, B)).
     W1 (N, N*obs_pad + N*A, H) is applied as two matmuls (observation rows, action rows): the same
     as W1 applied to concat(xo, xa), without building the concatenation."""
     w1, b1, w2, b2, w3, b3 = p
-    n_obs = xo.shape[-1]
-    h1 = torch.baddbmm(b1, xo, w1[:, :n_obs]).baddbmm_(xa, w1[:, n_obs:]).relu_()
-    h2 = torch.baddbmm(b2, h1, w2).relu_()
-    return h1, h2, torch.baddbmm(b3, h2, w3).squeeze(-1)
+    n, r, hid, n_obs = xo.shape[0], xo.shape[1], w1.shape[2], xo.shape[2]
+    buf = (lambda name, k: ws(tag + name, n, r, k)) if ws is not None else (lambda name, k: None)
+    h1 = torch.bmm(xo, w1[:, :n_obs], out=buf("h1", hid)).baddbmm_(xa, w1[:, n_obs:]).add_(b1).relu_()
+    h2 = linear(h1, w2, b2, buf("h2", hid)).relu_()
+    return h1, h2, linear(h2, w3, b3, buf("q", 1)).squeeze(-1)
 
 
 def relu_grad(dh: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
@@ -178,6 +207,22 @@ def gumbel(u: torch.Tensor) -> torch.Tensor:
     return torch.log(torch.log(u).neg_()).neg_()
 
 
+def retain_freed_memory(bytes_: int = 1 << 30) -> bool:
+    """Ask glibc malloc to keep freed blocks below `bytes_` in the process instead of returning them
+    to the OS (mallopt M_MMAP_THRESHOLD and M_TRIM_THRESHOLD). The update allocates tens of MB of
+    temporaries; by default each is mapped afresh and page-faults on first touch, which costs about
+    a fifth of an update. Process-wide, results unchanged; returns False where glibc is absent."""
+    name = ctypes.util.find_library("c")
+    if name is None:
+        return False
+    try:
+        libc = ctypes.CDLL(name)
+        m_trim_threshold, m_mmap_threshold = -1, -3  # glibc malloc.h
+        return bool(libc.mallopt(m_mmap_threshold, int(bytes_)) and libc.mallopt(m_trim_threshold, int(bytes_)))
+    except (OSError, AttributeError):
+        return False
+
+
 def clip_per_agent_(grads: Sequence[torch.Tensor], max_norm: float) -> None:
     """In place: g_i <- g_i * c / max(|g_i|, c) for each tensor and each agent slice i
     (tf.clip_by_norm applied to every variable, as openai minimize_and_clip)."""
@@ -219,6 +264,7 @@ class MADDPG:
         self.adam = {f"{net}.{mv}": [torch.zeros_like(p) for p in getattr(self, net)]
                      for net in ("actor", "critic") for mv in ("m", "v")}
         self.adam_step = 0
+        self._ws = Workspace()
 
     def _init_net(self, gen: torch.Generator, rows: torch.Tensor, outs: tuple[int, int, int]) -> list[torch.Tensor]:
         """Glorot-uniform weights (limit sqrt(6 / (fan_in + fan_out)), fan_in = true input size),
@@ -276,15 +322,15 @@ class MADDPG:
 
         # eq. 4: Bellman target y = r_i + gamma (1 - done) Q_i'(x', a_1'..a_N'), a_j' ~ mu_j'(o_j')
         next_own = batch.next_obs.permute(2, 0, 1, 3).reshape(n, n * b, d)   # (N_j, N_i*B, D), a view
-        _, _, logits_next = actor_forward(self.target_actor, next_own)       # (N_j, N_i*B, A)
+        _, _, logits_next = actor_forward(self.target_actor, next_own, self._ws, "target_actor.")       # (N_j, N_i*B, A)
         a_next = self._policy(logits_next, g[:n].reshape(n, n * b, a) if gumbel_mode else None)
         a_next = a_next.view(n, n, b, a).permute(1, 2, 0, 3).reshape(n, b, n * a)  # (N_i, B, N_j*A)
-        _, _, q_next = critic_forward(self.target_critic, batch.next_obs.reshape(n, b, n * d), a_next)
+        _, _, q_next = critic_forward(self.target_critic, batch.next_obs.reshape(n, b, n * d), a_next, self._ws, "target_critic.")
         y = batch.rew + cfg.gamma * (1.0 - batch.done) * q_next             # (N, B)
 
         # eq. 3: critic loss L_i = mean_b (Q_i(x, a) - y)^2 and its gradient w.r.t. the critic
         c = self.critic
-        h1, h2, q = critic_forward(c, xo, xa)
+        h1, h2, q = critic_forward(c, xo, xa, self._ws, "critic.")
         q_loss = (q - y).square().mean(dim=1)                                # (N,)
         dq = (q - y).mul_(2.0 / b)                                           # dL_i/dq, (N, B)
         grads = critic_param_grads(c, xo, xa, h1, h2, dq)
@@ -295,11 +341,11 @@ class MADDPG:
         # critic just updated; gradients flow through the critic to agent i's action only.
         p = self.actor
         own_obs = torch.diagonal(batch.obs, 0, 0, 2).permute(2, 0, 1)       # o_i in sample i, (N, B, D) view
-        ah1, ah2, logits = actor_forward(p, own_obs)                         # (N, B, A)
+        ah1, ah2, logits = actor_forward(p, own_obs, self._ws, "actor.")                         # (N, B, A)
         a_new = self._policy(logits, g[n] if gumbel_mode else None)
         act_pi = batch.act.clone()
         torch.diagonal(act_pi, 0, 0, 2).copy_(a_new.permute(1, 2, 0))        # a_i <- mu_i(o_i) in sample i
-        ch1, ch2, q_pi = critic_forward(c, xo, act_pi.reshape(n, b, n * a))
+        ch1, ch2, q_pi = critic_forward(c, xo, act_pi.reshape(n, b, n * a), self._ws, "critic_pi.")
         p_loss = -q_pi.mean(dim=1) + cfg.actor_reg * logits.square().mean(dim=(1, 2))
         # dLoss/da_i through the critic (dLoss/dq = -1/B), then through the action to the logits
         w1a_own = torch.diagonal(c[0][:, n * d:].view(n, n, a, -1), 0, 0, 1).permute(2, 0, 1)  # (N, A, H)
