@@ -1,3 +1,11 @@
 """Replication of Zuo's MADDPG deception experiments in a multi-agent particle world."""
 
 __version__ = "1.0.0"
+
+
+def load_policy(run_dir):
+    """The final noise-free policies of a run: a callable from a PettingZoo observation dict to an
+    action dict (see ``replication.policy``)."""
+    from replication.policy import load_policy as _load
+
+    return _load(run_dir)

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import torch
 
 from replication.buffer import Batch
-from replication.maddpg import MADDPG, MADDPGConfig, ReferenceMADDPG
+from replication.maddpg import MADDPG, MADDPGConfig, ReferenceMADDPG, retain_freed_memory
 
 #: Observation sizes of the main scene's 8 agents (3 defenders, 2 attackers, 3 deceivers) used by the benchmark.
 DEFAULT_OBS_DIMS = (40, 40, 40, 38, 38, 38, 38, 38)
@@ -61,28 +61,33 @@ def synthetic_batch(obs_dims: Sequence[int], act_dim: int, batch_size: int, gen:
     return Batch(obs=obs, act=act, rew=rew, next_obs=next_obs, done=torch.zeros(n, b))
 
 
-def _median_ms(fn, repeats: int, warmup: int = 2) -> float:
+def _times_ms(fn, repeats: int, warmup: int = 2) -> list[float]:
     for _ in range(warmup):
         fn()
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+        times.append(1e3 * (time.perf_counter() - t0))
+    return times
 
 
 def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
     """Single-thread float32 size^3 matmul rate, GFLOP/s (median)."""
     x, y = torch.randn(size, size), torch.randn(size, size)
-    ms = _median_ms(lambda: torch.mm(x, y), repeats, warmup=1)
+    ms = statistics.median(_times_ms(lambda: torch.mm(x, y), repeats, warmup=1))
     return 2 * size ** 3 / (ms * 1e-3) / 1e9
 
 
-def bench_update(repeats: int = 20, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, act_dim: int = 5,
-                 batch_size: int = 1024, seed: int = 0, threads: int = 1) -> dict:
-    """Median ms per update round, batched vs reference (same process, same batches), their ratio,
-    analytic FLOPs, achieved GFLOP/s, and the 2048^3 matmul GFLOP/s on the same thread count."""
+def bench_update(repeats: int = 21, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, act_dim: int = 5,
+                 batch_size: int = 1024, seed: int = 0, threads: int = 1, retain_memory: bool = True) -> dict:
+    """Median ms per update round, batched vs reference (same process, same batch), their ratio,
+    analytic FLOPs, achieved GFLOP/s, and the 2048^3 matmul GFLOP/s on the same thread count.
+
+    Batched and reference are timed in alternating blocks (3 blocks of repeats // 3) so that drift
+    in machine load hits both alike; each figure is the median over all repeats. With
+    retain_memory, both are timed again after retain_freed_memory() (process-wide, cannot be
+    undone: call this last in a process): keys *_retained_ms."""
     torch.set_num_threads(threads)
     cfg = MADDPGConfig(batch_size=batch_size)
     model = MADDPG(obs_dims, act_dim, cfg, seed)
@@ -92,17 +97,22 @@ def bench_update(repeats: int = 20, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, 
     n = len(obs_dims)
     noise = torch.rand((n + 1, n, batch_size, act_dim), generator=gen)
     noise_gen = torch.Generator().manual_seed(seed + 1)
-    # Interleave the two so that machine-load drift hits both alike.
-    batched, reference = [], []
-    for _ in range(3):
-        batched.append(_median_ms(lambda: model.update(batch, noise_gen), max(1, repeats // 3)))
-        reference.append(_median_ms(lambda: ref.update(batch, noise), max(1, repeats // 3), warmup=1))
-    ms_b, ms_r = statistics.median(batched), statistics.median(reference)
+    per_block = max(1, repeats // 3)
+
+    def timed() -> tuple[float, float]:
+        batched, reference = [], []
+        for _ in range(3):
+            batched += _times_ms(lambda: model.update(batch, noise_gen), per_block)
+            reference += _times_ms(lambda: ref.update(batch, noise), per_block, warmup=1)
+        return statistics.median(batched), statistics.median(reference)
+
+    ms_b, ms_r = timed()
     flops = update_flops(obs_dims, act_dim, batch_size, cfg.hidden)
-    return {
+    out = {
         "threads": threads,
         "n_agents": n,
         "batch_size": batch_size,
+        "repeats": 3 * per_block,
         "batched_ms": ms_b,
         "reference_ms": ms_r,
         "speedup": ms_r / ms_b,
@@ -110,6 +120,11 @@ def bench_update(repeats: int = 20, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, 
         "batched_gflops": flops / (ms_b * 1e-3) / 1e9,
         "matmul_2048_gflops": matmul_gflops(),
     }
+    if retain_memory and retain_freed_memory():
+        ms_b2, ms_r2 = timed()
+        out.update({"batched_retained_ms": ms_b2, "reference_retained_ms": ms_r2,
+                    "speedup_retained": ms_r2 / ms_b2, "batched_retained_gflops": flops / (ms_b2 * 1e-3) / 1e9})
+    return out
 
 
 _BUFFER_SCRIPT = r"""
@@ -150,5 +165,5 @@ def bench_buffer_memory(n_agents: int = 8, obs_pad: int = 40, act_dim: int = 5,
 
 
 if __name__ == "__main__":
-    print(json.dumps(bench_update(), indent=1))
     print(json.dumps(bench_buffer_memory(), indent=1))
+    print(json.dumps(bench_update(), indent=1))

@@ -1,0 +1,144 @@
+"""Command line: ``python -m replication {train,test,render,replicate,verify,list}``.
+
+Bad input (unknown experiment, bad ``--set``, a corrupt or foreign checkpoint, a folder holding a
+finished run) prints one clear line and exits with status 2; nothing is overwritten.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from replication.env.config import ConfigError
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+def _parse_sets(pairs: list[str]) -> dict[str, str]:
+    out = {}
+    for p in pairs or []:
+        if "=" not in p:
+            raise ConfigError(f"--set expects key=value, got {p!r}")
+        k, v = p.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def cmd_train(args) -> int:
+    from replication.experiments import resolve
+    from replication.train import prepare_run_dir
+
+    cfg = resolve(args.experiment, args.seed, args.episodes, _parse_sets(args.set))
+    out = Path(args.out) if args.out else Path("runs") / f"{args.experiment}-seed{args.seed}"
+    trainer = prepare_run_dir(cfg, out, args.resume)
+    if trainer.episode:
+        print(f"resuming {out} at episode {trainer.episode:,} of {cfg.episodes:,}", file=sys.stderr)
+    trainer.train(progress=not args.no_progress)
+    print(f"finished: {out} ({trainer.wall_seconds:.0f} s training)", file=sys.stderr)
+    if args.test_episodes:
+        from replication.evaluate import test_run
+
+        stats = test_run(out, args.test_episodes)
+        print(_format_test(stats), file=sys.stderr)
+    return 0
+
+
+def _format_test(stats: dict) -> str:
+    ratio = "n/a" if stats["Ta_over_T"] is None else f"{stats['Ta_over_T']:.2f}"
+    return f"test over {stats['episodes']:,} episodes: T {stats['T']:,}  Ta {stats['Ta']:,}  Ta/T {ratio}  Tr {stats['Tr']:,}"
+
+
+def cmd_test(args) -> int:
+    from replication.evaluate import test_run
+
+    print(_format_test(test_run(Path(args.run_dir), args.episodes)))
+    return 0
+
+
+def cmd_render(args) -> int:
+    from replication.evaluate import render_run
+
+    for p in render_run(Path(args.run_dir), Path(args.out) if args.out else None, worlds=args.episodes, episode_seed=args.first):
+        print(p)
+    return 0
+
+
+def cmd_replicate(args) -> int:
+    from replication.replicate import replicate
+
+    return replicate(jobs=args.jobs, quick=args.quick, data_dir=Path(args.data), only=args.only, dry_run=args.dry_run)
+
+
+def cmd_verify(args) -> int:
+    from replication.replicate import verify
+
+    return verify(Path(args.data))
+
+
+def cmd_list(args) -> int:
+    from replication.experiments import EXPERIMENTS
+
+    for e in EXPERIMENTS.values():
+        alias = f" (same as {e.same_as})" if e.same_as else ""
+        print(f"{e.name:<10} {e.episodes:>8,} episodes  {e.description}{alias}  [{e.paper}]")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m replication", description="Replication of Zuo's MADDPG deception experiments.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("train", help="train one experiment")
+    t.add_argument("experiment", help="main, control, long, sweep-nd0 ... sweep-nd4 (see `list`)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--episodes", type=int, default=None, help="training episodes (default: the experiment's)")
+    t.add_argument("--out", default=None, help="run folder (default runs/EXPERIMENT-seedS)")
+    t.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene, MADDPG or run setting")
+    t.add_argument("--resume", action="store_true", help="continue a stopped run in --out from its checkpoint")
+    t.add_argument("--test-episodes", type=int, default=0, help="after training, play this many test episodes")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_train)
+
+    s = sub.add_parser("test", help="play a finished run's policies without learning (Table 2 protocol)")
+    s.add_argument("run_dir")
+    s.add_argument("--episodes", type=int, default=1000)
+    s.set_defaults(func=cmd_test)
+
+    r = sub.add_parser("render", help="GIF and MP4 of test episodes of a finished run (Figs 2 and 7)")
+    r.add_argument("run_dir")
+    r.add_argument("--out", default=None, help="folder for the animations (default RUN_DIR/episodes)")
+    r.add_argument("--episodes", type=int, default=1, help="how many episodes")
+    r.add_argument("--first", type=int, default=0, help="index of the first episode (selects start states)")
+    r.set_defaults(func=cmd_render)
+
+    rep = sub.add_parser("replicate", help="run every experiment that data/ lacks or holds stale")
+    rep.add_argument("--jobs", type=int, default=1, help="experiments run at once (one core each)")
+    rep.add_argument("--quick", action="store_true", help="reduced length, into scratch/quick (a few minutes)")
+    rep.add_argument("--data", default="data", help="where finished runs are kept (default data/)")
+    rep.add_argument("--only", nargs="*", default=None, help="restrict to these experiments")
+    rep.add_argument("--dry-run", action="store_true", help="only say what would run")
+    rep.set_defaults(func=cmd_replicate)
+
+    v = sub.add_parser("verify", help="check every file in data/ against its manifest's sha256")
+    v.add_argument("data", nargs="?", default="data")
+    v.set_defaults(func=cmd_verify)
+
+    ls = sub.add_parser("list", help="the experiment registry")
+    ls.set_defaults(func=cmd_list)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from replication.train import Interrupted, RunError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, RunError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Interrupted as err:
+        print(f"{err}; continue with the same command and --resume", file=sys.stderr)
+        return EXIT_INTERRUPTED

@@ -1,0 +1,62 @@
+"""Final policies: load a run's actors and play them (noise-free), from PettingZoo or in batch.
+
+>>> policy = replication.load_policy("data/main")
+>>> env = replication.env.parallel_env(**policy.scenario)
+>>> obs, _ = env.reset(seed=0)
+>>> actions = policy(obs)          # {agent: action (5,) float32}, softmax of the actor's logits
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors import safe_open
+from safetensors.torch import load_file
+
+from replication.maddpg import LAYER_NAMES, actor_forward, softmax_last
+
+
+class Policy:
+    """The final actors of a run as a callable from an observation dict to an action dict."""
+
+    def __init__(self, path: str | Path):
+        path = Path(path)
+        if path.is_dir():
+            path = path / "policy.safetensors"
+        if not path.exists():
+            raise FileNotFoundError(f"no policy file at {path}")
+        with safe_open(str(path), framework="pt") as f:
+            meta = f.metadata() or {}
+        self.agents: list[str] = json.loads(meta["agents"])
+        self.obs_dims: list[int] = json.loads(meta["obs_dims"])
+        self.action_type = meta.get("action_type", "gumbel")
+        self.scenario: dict = json.loads(meta["scenario"])
+        self.experiment, self.seed = meta.get("experiment"), meta.get("seed")
+        tensors = load_file(str(path))
+        self.params = [tensors[f"actor.{n}"] for n in LAYER_NAMES]
+        self.obs_pad = self.params[0].shape[1]
+
+    @torch.no_grad()
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """Padded observations (E, N, obs_pad) -> noise-free actions (E, N, act_dim) float32."""
+        x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).transpose(0, 1).contiguous()
+        out = actor_forward(self.params, x)[2]
+        a = torch.tanh(out) if self.action_type == "gaussian" else softmax_last(out)
+        return a.transpose(0, 1).contiguous().numpy()
+
+    def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        obs = np.zeros((1, len(self.agents), self.obs_pad), dtype=np.float32)
+        for i, name in enumerate(self.agents):
+            if name in observations:
+                o = np.asarray(observations[name], dtype=np.float32)
+                obs[0, i, : o.shape[0]] = o
+        act = self.act_batch(obs)[0]
+        return {name: act[i] for i, name in enumerate(self.agents) if name in observations}
+
+
+def load_policy(run_dir: str | Path) -> Policy:
+    """The final (noise-free) policies of the run in ``run_dir``."""
+    return Policy(run_dir)
