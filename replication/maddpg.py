@@ -40,7 +40,8 @@ With action_type="gaussian" (option only: tanh actions, DDPG-style deterministic
 update draws no noise.
 
 Layout: all agents' weights are stacked along a leading agent axis so each layer of all agents is
-one torch.baddbmm; the update has no Python loop over agents.
+one torch.bmm; the update has no Python loop over agents, and its gradients are written out by
+hand (checked against ReferenceMADDPG, which uses autograd, in tests/test_maddpg.py).
 """
 
 from __future__ import annotations
