@@ -29,12 +29,14 @@ class Policy:
         if not path.exists():
             raise FileNotFoundError(f"no policy file at {path}")
         with safe_open(str(path), framework="pt") as f:
-            meta = f.metadata() or {}
-        self.agents: list[str] = json.loads(meta["agents"])
-        self.obs_dims: list[int] = json.loads(meta["obs_dims"])
-        self.action_type = meta.get("action_type", "gumbel")
-        self.scenario: dict = json.loads(meta["scenario"])
-        self.experiment, self.seed = meta.get("experiment"), meta.get("seed")
+            meta = json.loads((f.metadata() or {}).get("policy", "{}"))
+        if "agents" not in meta:
+            raise ValueError(f"{path} is not a policy file of this archive (no 'policy' metadata)")
+        self.agents: list[str] = meta["agents"]
+        self.obs_dims: list[int] = meta["obs_dims"]
+        self.action_type: str = meta["action_type"]
+        self.scenario: dict = meta["scenario"]
+        self.experiment, self.seed = meta["experiment"], meta["seed"]
         tensors = load_file(str(path))
         self.params = [tensors[f"actor.{n}"] for n in LAYER_NAMES]
         self.obs_pad = self.params[0].shape[1]

@@ -360,14 +360,10 @@ def gzip_bytes(raw: bytes) -> bytes:
 
 
 def save_policy(path: Path, model: MADDPG, names, obs_dims, cfg: RunConfig) -> None:
-    meta = {
-        "agents": json.dumps(list(names)),
-        "obs_dims": json.dumps(list(obs_dims)),
-        "action_type": cfg.maddpg.action_type,
-        "experiment": cfg.experiment,
-        "seed": str(cfg.seed),
-        "scenario": json.dumps(cfg.to_dict()["scenario"], sort_keys=True),
-    }
+    # one metadata key: safetensors does not keep the order of several
+    info = {"agents": list(names), "obs_dims": list(obs_dims), "action_type": cfg.maddpg.action_type,
+            "experiment": cfg.experiment, "seed": cfg.seed, "scenario": cfg.to_dict()["scenario"]}
+    meta = {"policy": json.dumps(info, sort_keys=True)}
     tensors = {k: v.contiguous() for k, v in model.actor_state_dict().items()}
     tmp = path.with_name(path.name + ".tmp")
     save_file(tensors, tmp, metadata=meta)

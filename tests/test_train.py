@@ -1,0 +1,253 @@
+"""Training runs: determinism across processes, exact resume after SIGKILL or SIGTERM, clear errors."""
+
+import gzip
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication.experiments import EXPERIMENTS, resolve
+from replication.train import CKPT, CKPT_TMP, LOG, POLICY, Trainer, prepare_run_dir
+
+# A small run that learns: updates start after 20 episodes, small batch and buffer.
+SMALL = ["--set", "n_worlds=10", "--set", "learning_starts=500", "--set", "batch_size=64",
+         "--set", "buffer_size=2000", "--set", "checkpoint_every=30", "--set", "update_every=50"]
+SMALL_SET = dict(a.split("=") for a in SMALL[1::2])
+REPO = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
+def cli(*args, check=True, **kw):
+    proc = subprocess.run([sys.executable, "-m", "replication", *args], cwd=REPO, env=ENV,
+                          capture_output=True, text=True, timeout=300, **kw)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"exit {proc.returncode}\n{proc.stderr[-3000:]}")
+    return proc
+
+
+def train(out, *extra, episodes=120, seed=0, experiment="main"):
+    return cli("train", experiment, "--seed", str(seed), "--episodes", str(episodes), "--out", str(out),
+               "--no-progress", *SMALL, *extra)
+
+
+def outputs(run):
+    return (run / LOG).read_bytes(), (run / POLICY).read_bytes()
+
+
+@pytest.fixture(scope="module")
+def reference_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "run"
+    train(out)
+    return out
+
+
+def test_same_seed_two_processes_identical_and_other_seed_differs(reference_run, tmp_path):
+    train(tmp_path / "again")
+    assert outputs(tmp_path / "again") == outputs(reference_run)
+    train(tmp_path / "seed1", seed=1)
+    log0, pol0 = outputs(reference_run)
+    log1, pol1 = outputs(tmp_path / "seed1")
+    assert log1 != log0 and pol1 != pol0
+
+
+def test_log_has_one_row_per_episode_with_all_columns(reference_run):
+    log = pd.read_csv(reference_run / LOG)
+    assert list(log["episode"]) == list(range(120))
+    for col in ["T", "Ta", "Tr", "return/commander_0", "return/deceiver_2", "term/attacker/target_reached",
+                "term/deceiver/gauss_quadratic", "term/guardian/contact", "contacts/attacker_1", "lured", "deceiver_distance"]:
+        assert col in log.columns, col
+    assert "term/deceiver/evade_distance" not in log.columns  # not part of the deception reward
+    assert (log["Ta"] <= log["T"]).all()
+    manifest = json.loads((reference_run / "manifest.json").read_text())
+    for key in ("command", "config", "seed", "git", "environment", "threads", "train_wall_seconds", "outputs", "code_version"):
+        assert key in manifest, key
+    assert set(manifest["outputs"]) == {"config.json", LOG, POLICY}
+    assert manifest["config"]["maddpg"]["batch_size"] == 64
+
+
+def wait_for(pred, timeout=120):
+    t0 = time.time()
+    while not pred():
+        if time.time() - t0 > timeout:
+            raise TimeoutError
+        time.sleep(0.01)
+
+
+def test_sigkill_then_resume_equals_uninterrupted(reference_run, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "replication", "train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # kill once the second checkpoint exists and the run is past it
+    wait_for(lambda: (out / "progress.json").exists() and json.loads((out / "progress.json").read_text() or "{}").get("episode", 0) >= 70)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (out / LOG).exists(), "a killed run must not look finished"
+    train(out, "--resume")
+    assert outputs(out) == outputs(reference_run)
+
+
+def test_crash_during_checkpoint_write_then_resume_equals_uninterrupted(reference_run, tmp_path, monkeypatch):
+    """A crash halfway through writing a checkpoint leaves the previous one usable."""
+    cfg = resolve("main", 0, 120, SMALL_SET)
+    out = tmp_path / "crash"
+    trainer = prepare_run_dir(cfg, out, resume=False)
+    real_save = np.save
+    calls = {"n": 0}
+
+    def dying_save(path, arr, **kw):
+        if trainer.episode >= 60:  # the second checkpoint: die after its first buffer file
+            calls["n"] += 1
+            if calls["n"] == 2:
+                raise SystemExit("simulated crash")
+        return real_save(path, arr, **kw)
+
+    monkeypatch.setattr(np, "save", dying_save)
+    with pytest.raises(SystemExit):
+        trainer.train(progress=False)
+    monkeypatch.setattr(np, "save", real_save)
+    assert (out / CKPT_TMP).exists() and (out / CKPT / "meta.json").exists()
+    resumed = prepare_run_dir(cfg, out, resume=True)
+    assert resumed.episode == 30
+    resumed.train(progress=False)
+    assert outputs(out) == outputs(reference_run)
+
+
+def test_sigterm_saves_and_exits_cleanly_then_resumes(reference_run, tmp_path):
+    out = tmp_path / "term"
+    cmd = [sys.executable, "-m", "replication", "train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: (out / "progress.json").exists())
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the run finished before the signal arrived")
+    assert proc.returncode == 130, err
+    assert "checkpoint saved" in err and "--resume" in err
+    assert (out / CKPT / "meta.json").exists()
+    train(out, "--resume")
+    assert outputs(out) == outputs(reference_run)
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["train", "mian"], "unknown experiment 'mian'"),
+        (["train", "main", "--set", "lrr=0.1"], "unknown --set key 'lrr'"),
+        (["train", "main", "--set", "batch_size=big"], "--set batch_size=big: expected a int"),
+        (["train", "main", "--set", "n_deceivers=7"], "n_deceivers must be in [0, max_deceivers=4]"),
+        (["train", "main", "--set", "lr"], "--set expects key=value"),
+        (["train", "main", "--episodes", "0"], "--episodes must be >= 1"),
+        (["test", "/nonexistent/run"], "holds no finished run"),
+    ],
+)
+def test_bad_input_exits_2_with_a_clear_message(args, message, tmp_path):
+    proc = cli(*args, "--out", str(tmp_path / "x"), check=False) if args[0] == "train" else cli(*args, check=False)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_finished_run_folder_is_never_overwritten(reference_run):
+    before = outputs(reference_run)
+    proc = train(reference_run, check=False) if False else cli(
+        "train", "main", "--episodes", "120", "--out", str(reference_run), "--no-progress", *SMALL, check=False)
+    assert proc.returncode == 2 and "holds a finished run" in proc.stderr
+    assert outputs(reference_run) == before
+
+
+def stopped_run(tmp_path, name="stopped"):
+    """A run folder stopped after its first checkpoint (in-process, through the stop flag)."""
+    cfg = resolve("main", 0, 120, SMALL_SET)
+    out = tmp_path / name
+    trainer = prepare_run_dir(cfg, out, resume=False)
+    real = trainer.run_batch
+
+    def batch_then_stop():
+        stats = real()
+        if trainer.episode >= 30:
+            trainer.stop_requested = True
+        return stats
+
+    trainer.run_batch = batch_then_stop
+    from replication.train import Interrupted
+
+    with pytest.raises(Interrupted):
+        trainer.train(progress=False)
+    return out
+
+
+def test_resume_refuses_another_configuration(tmp_path):
+    out = stopped_run(tmp_path)
+    proc = cli("train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL,
+               "--set", "lr=0.001", "--resume", check=False)
+    assert proc.returncode == 2 and "another configuration" in proc.stderr
+    proc = cli("train", "control", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL, "--resume", check=False)
+    assert proc.returncode == 2 and "another configuration" in proc.stderr
+    proc = cli("train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL, check=False)
+    assert proc.returncode == 2 and "add --resume" in proc.stderr
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "meta"])
+def test_corrupt_checkpoint_is_refused_and_left_in_place(tmp_path, damage):
+    out = stopped_run(tmp_path)
+    ckpt = out / CKPT
+    target = {"truncate": ckpt / "model.safetensors", "flip": ckpt / "buffer.obs.npy", "meta": ckpt / "meta.json"}[damage]
+    data = bytearray(target.read_bytes())
+    if damage == "truncate":
+        data = data[: len(data) // 2]
+    elif damage == "flip":
+        data[-5] ^= 0xFF
+    else:
+        data = data[:10]
+    target.write_bytes(bytes(data))
+    snapshot = {p.name: p.read_bytes() for p in ckpt.iterdir()}
+    proc = cli("train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL, "--resume", check=False)
+    assert proc.returncode == 2 and "corrupt" in proc.stderr, proc.stderr
+    assert {p.name: p.read_bytes() for p in ckpt.iterdir()} == snapshot
+
+
+def test_checkpoint_of_another_code_version_is_refused(tmp_path, monkeypatch):
+    out = stopped_run(tmp_path)
+    meta = json.loads((out / CKPT / "meta.json").read_text())
+    meta["code_version"] = "0" * 64
+    (out / CKPT / "meta.json").write_text(json.dumps(meta))
+    proc = cli("train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL, "--resume", check=False)
+    assert proc.returncode == 2 and "another code version" in proc.stderr
+
+
+# ----------------------------------------------------------------------------- registry
+@pytest.mark.parametrize("name", list(EXPERIMENTS))
+def test_every_registered_experiment_loads_and_smoke_runs(name, tmp_path):
+    cfg = resolve(name, 0, 20, {"n_worlds": 10, "learning_starts": 250, "batch_size": 32, "buffer_size": 1000, "update_every": 50})
+    exp = EXPERIMENTS[name]
+    assert cfg.episodes == 20 and resolve(name).episodes == exp.episodes
+    if name.startswith("sweep-nd"):
+        assert cfg.scenario.n_deceivers == int(name[-1])
+    assert (cfg.scenario.deceiver_reward == "evade") == (name == "control")
+    trainer = prepare_run_dir(cfg, tmp_path / name, resume=False)
+    trainer.train(progress=False)
+    log = pd.read_csv(tmp_path / name / LOG)
+    assert len(log) == 20 and trainer.updates > 0
+
+
+def test_sweep_nd3_is_the_main_run():
+    assert resolve("sweep-nd3").scenario == resolve("main").scenario
+    assert EXPERIMENTS["sweep-nd3"].same_as == "main"
+
+
+def test_updates_follow_openai_ratio(tmp_path):
+    """One update round per update_every transitions once learning_starts transitions are stored."""
+    cfg = resolve("main", 0, 100, {"n_worlds": 20, "learning_starts": 1000, "update_every": 100, "batch_size": 32, "buffer_size": 5000})
+    trainer = prepare_run_dir(cfg, tmp_path / "r", resume=False)
+    trainer.train(progress=False)
+    # 2,500 transitions; from the step at which 1,000 are stored, one round per 100: rounds at 1,000..2,500
+    assert trainer.transitions == 2500 and trainer.updates == 16
