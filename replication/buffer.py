@@ -147,14 +147,17 @@ class EpisodeReplayBuffer:
 
     # ------------------------------------------------------------------- resume
     def state_dict(self) -> dict[str, np.ndarray]:
-        """Arrays of the rows written so far ([0, high_water)) plus the counters, for exact resume."""
+        """Arrays of the rows written so far ([0, high_water)) plus the counters, for exact resume.
+
+        The arrays are views into the buffer (a full buffer is 1.5 GB: no copy is made), so save
+        them before the buffer is written again."""
         h = self.high_water
         counters = [self.n_rows, self.T, self.start, self.n_cur, self.steps, self.n_full, h]
         return {
-            "obs": self.obs[:h].copy(),
-            "act": self.act[:h].copy(),
-            "rew": self.rew[:h].copy(),
-            "done": self.done[:h].copy(),
+            "obs": self.obs[:h],
+            "act": self.act[:h],
+            "rew": self.rew[:h],
+            "done": self.done[:h],
             "counters": np.asarray(counters, dtype=np.int64),
         }
 

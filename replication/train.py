@@ -331,7 +331,8 @@ class Trainer:
             tensors = load_file(src / "model.safetensors")
             self.noise_gen.set_state(tensors.pop("noise_gen_state"))
             self.model.load_state_dict({k[len("model."):]: v for k, v in tensors.items()})
-            buf = {n[len("buffer."):-len(".npy")]: np.load(src / n, allow_pickle=False) for n in meta["files"] if n.startswith("buffer.")}
+            buf = {n[len("buffer."):-len(".npy")]: np.load(src / n, mmap_mode="r", allow_pickle=False)
+                   for n in meta["files"] if n.startswith("buffer.")}
             self.buffer.load_state_dict(buf)
         except Exception as err:  # any decoding failure is a corrupt checkpoint
             raise RunError(f"checkpoint {src} could not be loaded: {err}") from None
