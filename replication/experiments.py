@@ -58,7 +58,7 @@ class RunSettings:
     n_worlds: int = 100
     """Parallel worlds stepped together (episodes of one batch start together). Our choice: 100
     makes one update round per vector step at update_every = 100."""
-    checkpoint_every: int = 5_000
+    checkpoint_every: int = 10_000
     """Episodes between checkpoints (rounded to whole batches of n_worlds)."""
     test_episodes: int = 1_000
     """Noise-free test episodes after training (paper Table 2)."""

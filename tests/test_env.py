@@ -340,3 +340,20 @@ def test_render_frame_and_animation(tmp_path):
     assert path.stat().st_size > 0
     with pytest.raises(ValueError, match=".gif or .mp4"):
         save_animation([frame], tmp_path / "ep.avi")
+
+
+def test_documented_observation_table_matches_the_code():
+    """paper/environment.md's layout table is the code's layout."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "paper" / "environment.md").read_text()
+    rows = {}
+    for line in text.splitlines():
+        m = re.match(r"\| (commander, guardian|attacker, deceiver) \| (.+) \| (\d+) \|", line)
+        if m:
+            rows[m.group(1)] = ([(n, int(w)) for n, w in re.findall(r"(\w+) \((\d+)\)", m.group(2))], int(m.group(3)))
+    cfg = ScenarioConfig()
+    for key, role in (("commander, guardian", "guardian"), ("attacker, deceiver", "attacker")):
+        blocks, total = rows[key]
+        assert blocks == obs_layout(cfg, role) and total == sum(w for _, w in blocks)
