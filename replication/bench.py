@@ -91,12 +91,6 @@ def print_env(res: dict) -> None:
         print(f"{r['impl']:<6} {r['preset']:<18} {r['worlds']:>6} {r['agents']:>6} {r['agent_steps_per_s']:>14,.0f} {r['vs_mpe2']:>8.1f}")
 
 
-def bench_train(**kw) -> dict:
-    from replication.train_bench import bench_train as run
-
-    return run(**kw)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m replication.bench", description=__doc__.splitlines()[0])
     p.add_argument("what", choices=["env", "train"])

@@ -39,7 +39,7 @@ from replication.buffer import EpisodeReplayBuffer
 from replication.env.rewards import TERMS
 from replication.env.world import BattlefieldEnv, relaxed_to_u
 from replication.experiments import RunConfig
-from replication.maddpg import MADDPG
+from replication.maddpg import MADDPG, retain_freed_memory
 from replication.provenance import atomic_write_bytes, atomic_write_json, code_version, environment, git_state, sha256_file
 
 CONFIG, PARTIAL_LOG, LOG, POLICY, MANIFEST = "config.json", "episodes.partial.csv", "episodes.csv.gz", "policy.safetensors", "manifest.json"
@@ -146,6 +146,7 @@ class Trainer:
 
     def __init__(self, cfg: RunConfig, run_dir: Path):
         torch.set_num_threads(THREADS)
+        retain_freed_memory()  # the update's temporaries stay mapped (faster; results unchanged)
         self.cfg, self.dir = cfg, Path(run_dir)
         streams = seed_streams(cfg.seed)
         self.env_rng = np.random.default_rng(streams["env"])

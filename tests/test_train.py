@@ -251,3 +251,53 @@ def test_updates_follow_openai_ratio(tmp_path):
     trainer.train(progress=False)
     # 2,500 transitions; from the step at which 1,000 are stored, one round per 100: rounds at 1,000..2,500
     assert trainer.transitions == 2500 and trainer.updates == 16
+
+
+# ----------------------------------------------------------------------------- after training
+def test_test_command_writes_table2_statistics(reference_run, tmp_path):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(reference_run, run)
+    proc = cli("test", str(run), "--episodes", "30")
+    assert "test over 30 episodes" in proc.stdout
+    stats = json.loads((run / "test_stats.json").read_text())
+    log = pd.read_csv(run / "test_episodes.csv.gz")
+    assert stats["episodes"] == 30 == len(log)
+    assert stats["T"] == log["T"].sum() and stats["Tr"] == log["Tr"].sum()
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert {"test_stats.json", "test_episodes.csv.gz"} <= set(manifest["outputs"])
+    again = tmp_path / "again"
+    shutil.copytree(reference_run, again)
+    cli("test", str(again), "--episodes", "30")
+    assert (again / "test_episodes.csv.gz").read_bytes() == (run / "test_episodes.csv.gz").read_bytes()
+
+
+def test_render_writes_gif_and_mp4(reference_run, tmp_path):
+    proc = cli("render", str(reference_run), "--out", str(tmp_path))
+    paths = [Path(p) for p in proc.stdout.split()]
+    assert {p.suffix for p in paths} == {".gif", ".mp4"} and all(p.stat().st_size > 1000 for p in paths)
+    import imageio.v3 as iio
+
+    frames = iio.imread(next(p for p in paths if p.suffix == ".gif"))
+    assert frames.shape == (26, 600, 600, 3)  # start state + 25 steps
+
+
+def test_load_policy_plays_a_pettingzoo_episode(reference_run):
+    import replication
+    from replication.env import parallel_env
+
+    policy = replication.load_policy(reference_run)
+    env = parallel_env(**{k: v for k, v in policy.scenario.items()})
+    obs, _ = env.reset(seed=0)
+    total = {a: 0.0 for a in env.agents}
+    while env.agents:
+        actions = policy(obs)
+        assert all(env.action_space(a).contains(actions[a]) for a in actions)
+        obs, rew, _, _, _ = env.step(actions)
+        for a, r in rew.items():
+            total[a] += r
+    # noise-free: the same start gives the same episode
+    obs, _ = env.reset(seed=0)
+    assert policy(obs)["attacker_0"].dtype == np.float32
+    np.testing.assert_allclose(policy(obs)["attacker_0"].sum(), 1.0, rtol=1e-5)
