@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -149,6 +150,10 @@ def resolve(name: str, seed: int = 0, episodes: int | None = None, overrides: di
     run = RunSettings(**groups["run"])
     if run.n_worlds < 1 or run.checkpoint_every < 1 or run.test_episodes < 0:
         raise ConfigError("n_worlds and checkpoint_every must be >= 1, test_episodes >= 0")
+    for f in dataclasses.fields(maddpg):
+        value = getattr(maddpg, f.name)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"{f.name} must be a finite number, got {value}")
     for key in ("lr", "gamma", "tau", "batch_size", "buffer_size", "hidden", "update_every"):
         if not getattr(maddpg, key) > 0:
             raise ConfigError(f"{key} must be > 0, got {getattr(maddpg, key)}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import os
@@ -14,18 +15,33 @@ from typing import Any
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_DIR = PACKAGE_DIR.parent
-# The modules whose source decides what a run computes. A run's checkpoint and manifest carry
-# their hash; a change to any of them makes earlier runs stale.
-RESULT_MODULES = ("env/config.py", "env/world.py", "env/rewards.py", "maddpg.py", "buffer.py", "train.py", "experiments.py")
+# The modules whose code decides what a run computes (training and its test episodes). A run's
+# checkpoint and manifest carry their hash; a change to any of them makes earlier runs stale.
+RESULT_MODULES = (
+    "env/config.py", "env/world.py", "env/rewards.py", "maddpg.py", "buffer.py", "train.py",
+    "experiments.py", "evaluate.py", "policy.py",
+)
 PACKAGES = ("numpy", "torch", "pandas", "safetensors", "pettingzoo", "gymnasium", "matplotlib")
 
 
+def _code_of(source: str) -> str:
+    """The module's syntax tree without docstrings or comments: editing documentation does not
+    change a module's code version (the tree's text form is that of this Python minor version)."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
+                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, include_attributes=False)
+
+
 def code_version() -> str:
-    """sha256 over the source of RESULT_MODULES (not of docs, notebooks or tests)."""
+    """sha256 over the code (docstrings and comments excluded) of RESULT_MODULES."""
     h = hashlib.sha256()
     for rel in RESULT_MODULES:
         h.update(rel.encode())
-        h.update((PACKAGE_DIR / rel).read_bytes())
+        h.update(_code_of((PACKAGE_DIR / rel).read_text()).encode())
     return h.hexdigest()
 
 

@@ -25,7 +25,8 @@ from replication.experiments import EXPERIMENTS, resolve
 from replication.provenance import code_version, sha256_file
 from replication.train import CONFIG, CKPT, CKPT_OLD, LOG, MANIFEST, POLICY
 
-PLAN = ("main", "control", "long", "sweep-nd0", "sweep-nd1", "sweep-nd2", "sweep-nd4")
+# longest first, so that two jobs finish close together
+PLAN = ("long", "main", "control", "sweep-nd4", "sweep-nd2", "sweep-nd1", "sweep-nd0")
 SEED = 0
 DATA_FILES = (CONFIG, LOG, POLICY, "test_episodes.csv.gz", "test_stats.json", MANIFEST)
 QUICK_DIR = Path("scratch/quick")

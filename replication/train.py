@@ -164,6 +164,7 @@ class Trainer:
         self.latest_block: dict[str, int] | None = None
         self._block = np.zeros(3, dtype=np.int64)
         self.stop_requested = False
+        self.git = git_state()  # of the checkout the run started from (kept across resumes)
 
     # ----------------------------------------------------------------- the loop
     def env(self, n_worlds: int) -> BattlefieldEnv:
@@ -257,7 +258,7 @@ class Trainer:
         atomic_write_bytes(d / LOG, gzip_bytes(raw))
         save_policy(d / POLICY, self.model, self.names, self.obs_dims, self.cfg)
         write_manifest(d, self.cfg, {"train_wall_seconds": round(self.wall_seconds, 1), "updates": self.updates,
-                                     "transitions": self.transitions})
+                                     "transitions": self.transitions, "git": self.git})
         (d / PARTIAL_LOG).unlink()
         for name in (CKPT, CKPT_OLD, CKPT_TMP):
             shutil.rmtree(d / name, ignore_errors=True)
@@ -291,6 +292,7 @@ class Trainer:
             "wall_seconds": self.prior_seconds + (time.time() - getattr(self, "_t_start", time.time())),
             "env_rng": self.env_rng.bit_generator.state,
             "replay_rng": self.replay_rng.bit_generator.state,
+            "git": self.git,
             "files": files,
         }
         for f in tmp.iterdir():
@@ -344,6 +346,7 @@ class Trainer:
         self._block = np.array(meta["block"], dtype=np.int64)
         self.latest_block = meta["latest_block"]
         self.prior_seconds = float(meta.get("wall_seconds", 0.0))
+        self.git = meta.get("git", self.git)
         log = d / PARTIAL_LOG
         if not log.exists() or log.stat().st_size < self.log_bytes:
             raise RunError(f"{log} is shorter than the checkpoint records ({self.log_bytes} bytes); the run cannot resume")

@@ -146,6 +146,7 @@ def test_sigterm_saves_and_exits_cleanly_then_resumes(reference_run, tmp_path):
         (["train", "main", "--set", "n_deceivers=7"], "n_deceivers must be in [0, max_deceivers=4]"),
         (["train", "main", "--set", "lr"], "--set expects key=value"),
         (["train", "main", "--episodes", "0"], "--episodes must be >= 1"),
+        (["train", "main", "--set", "lr=nan"], "lr must be a finite number"),
         (["test", "/nonexistent/run"], "holds no finished run"),
     ],
 )
@@ -301,3 +302,20 @@ def test_load_policy_plays_a_pettingzoo_episode(reference_run):
     obs, _ = env.reset(seed=0)
     assert policy(obs)["attacker_0"].dtype == np.float32
     np.testing.assert_allclose(policy(obs)["attacker_0"].sum(), 1.0, rtol=1e-5)
+
+
+def test_code_version_ignores_documentation_but_not_code(tmp_path, monkeypatch):
+    import replication.provenance as prov
+
+    src = tmp_path / "pkg"
+    (src / "env").mkdir(parents=True)
+    for rel in prov.RESULT_MODULES:
+        (src / rel).write_text((prov.PACKAGE_DIR / rel).read_text())
+    monkeypatch.setattr(prov, "PACKAGE_DIR", src)
+    base = prov.code_version()
+    train_py = src / "train.py"
+    text = train_py.read_text()
+    train_py.write_text(text.replace('"""Training runs:', '"""Training runs (edited docs):', 1) + "\n# a comment\n")
+    assert prov.code_version() == base
+    train_py.write_text(text.replace("THREADS = 1", "THREADS = 2"))
+    assert prov.code_version() != base
