@@ -1,0 +1,280 @@
+"""Shared loading, block sums and plot style for the figure notebooks (``notebooks/``).
+
+One place for what every figure shares: the colour of each role (taken from the renderer, so the
+curves match the rendered episodes: defenders red, the commander dark red, attackers blue,
+deceivers green), the paper's axis wording, and the block sums the paper plots.
+
+The paper plots "sum per 1,000 episodes" against "episodes (thousands)": block k holds the
+episodes k*B .. k*B+B-1 (episodes numbered from 0 in start order) with B = 1000. Short runs (the
+reduced-length ``--quick`` runs) use a smaller block, ``block_size_for``; their figures say so.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from replication.env.render import COLOURS
+
+PAPER_BLOCK = 1000
+"""Episodes per block in the paper's figures and Table 1."""
+PAPER_EPISODES = {"main": 81_000, "control": 81_000, "long": 121_000, **{f"sweep-nd{k}": 81_000 for k in range(5)}}
+"""Training length of each experiment in the paper."""
+ROLES = ("commander", "guardians", "attackers", "deceivers")
+ROLE_PREFIX = {"commander": "commander_", "guardians": "guardian_", "attackers": "attacker_", "deceivers": "deceiver_"}
+ROLE_COLOURS = {
+    "commander": COLOURS["commander"],
+    "guardians": COLOURS["guardian"],
+    "defenders": COLOURS["guardian"],
+    "attackers": COLOURS["attacker"],
+    "deceivers": COLOURS["deceiver"],
+}
+COUNT_COLOURS = {
+    "T": COLOURS["guardian"],   # defenders' interceptions of any attacking agent
+    "Ta": COLOURS["commander"],  # interceptions of attackers
+    "Tr": COLOURS["attacker"],  # attackers on a target
+}
+COUNT_LABELS = {
+    "T": "T: interceptions of attacking agents",
+    "Ta": "Ta: interceptions of attackers",
+    "Tr": "Tr: attackers reaching targets",
+}
+PAPER_COLOUR = "0.35"
+"""Grey for the paper's reported values (markers, bands)."""
+X_LABEL = "episodes (thousands)"
+
+
+def y_label(block: int = PAPER_BLOCK, what: str = "") -> str:
+    """The paper's ordinate wording, for blocks of ``block`` episodes."""
+    unit = f"sum per {block:,} episodes"
+    return f"{what} ({unit})" if what else unit
+
+
+def style() -> None:
+    """Matplotlib defaults for every figure (legible at 8-12 pt on a 150 dpi PNG)."""
+    import matplotlib as mpl
+
+    mpl.rcParams.update({
+        "figure.dpi": 100,
+        "savefig.dpi": 150,
+        "font.size": 10,
+        "axes.titlesize": 11,
+        "axes.labelsize": 10,
+        "legend.fontsize": 9,
+        "axes.grid": True,
+        "grid.alpha": 0.3,
+        "axes.spines.top": False,
+        "axes.spines.right": False,
+        "svg.hashsalt": "replication",  # stable ids in SVG output
+        "svg.fonttype": "none",
+    })
+
+
+# --- data ----------------------------------------------------------------------------------------
+
+def load_run(data_dir: str | Path, exp: str) -> tuple[pd.DataFrame, dict, dict]:
+    """(training log, test statistics, configuration) of ``data_dir/exp``.
+
+    The log has one row per training episode, sorted by episode number."""
+    d = Path(data_dir) / exp
+    if not (d / "episodes.csv.gz").exists():
+        raise FileNotFoundError(f"{d} holds no run (no episodes.csv.gz); run `python -m replication replicate`")
+    log = pd.read_csv(d / "episodes.csv.gz").sort_values("episode", ignore_index=True)
+    test = json.loads((d / "test_stats.json").read_text())
+    cfg = json.loads((d / "config.json").read_text())
+    return log, test, cfg
+
+
+def load_test_log(data_dir: str | Path, exp: str) -> pd.DataFrame:
+    """The per-episode log of the noise-free test episodes of ``data_dir/exp``."""
+    return pd.read_csv(Path(data_dir) / exp / "test_episodes.csv.gz")
+
+
+def block_size_for(n_episodes: int, block: int = PAPER_BLOCK) -> int:
+    """``block`` for full-length runs; ``n_episodes // 10`` (at least 1) when fewer than ten blocks fit."""
+    return int(min(block, max(n_episodes // 10, 1)))
+
+
+def block_sums(log: pd.DataFrame, columns: Sequence[str], block: int = PAPER_BLOCK) -> pd.DataFrame:
+    """Sums of ``columns`` over blocks of ``block`` episodes, indexed by block end in thousands.
+
+    Block k holds episodes k*block .. k*block+block-1; the block ending at episode 81,000 (index
+    81.0) is the paper's "80,001-81,000". An incomplete last block is dropped."""
+    n_blocks = int(log["episode"].max() + 1) // block
+    if n_blocks < 1:
+        raise ValueError(f"fewer than {block} episodes in the log")
+    k = log["episode"].to_numpy() // block
+    keep = k < n_blocks
+    sums = log.loc[keep, list(columns)].groupby(k[keep]).sum(min_count=1)
+    sums.index = (sums.index + 1) * block / 1000.0
+    sums.index.name = X_LABEL
+    return sums
+
+
+def agents_of(log: pd.DataFrame, role: str) -> list[str]:
+    """Agent names of one role (``commander``, ``guardians``, ``attackers``, ``deceivers``) in a log."""
+    prefix = "return/" + ROLE_PREFIX[role]
+    return [c.split("/", 1)[1] for c in log.columns if c.startswith(prefix)]
+
+
+def role_returns(log: pd.DataFrame) -> pd.DataFrame:
+    """Per episode, the summed return of each role's agents; a role without agents is left out.
+
+    Also ``defenders`` (commander + guardians) and ``attacking team`` (attackers + deceivers)."""
+    out = {}
+    for role in ROLES:
+        cols = ["return/" + a for a in agents_of(log, role)]
+        if cols:
+            out[role] = log[cols].sum(axis=1)
+    df = pd.DataFrame(out, index=log.index)
+    df["defenders"] = df[[r for r in ("commander", "guardians") if r in df]].sum(axis=1)
+    df["attacking team"] = df[[r for r in ("attackers", "deceivers") if r in df]].sum(axis=1)
+    df.insert(0, "episode", log["episode"])
+    return df
+
+
+# --- paper marks on our axes ---------------------------------------------------------------------
+
+class PaperScale:
+    """Places the paper's numbers on the axes of one of our runs.
+
+    For a full-length run this is the identity. For a reduced-length run, paper episodes are mapped
+    to the same fraction of our run (x) and paper counts per 1,000 episodes to counts per ``block``
+    (y), so the marks sit where the same shape would put them."""
+
+    def __init__(self, n_episodes: int, paper_episodes: int, block: int):
+        self.n_episodes, self.paper_episodes, self.block = int(n_episodes), int(paper_episodes), int(block)
+        self.full = self.n_episodes >= self.paper_episodes and self.block == PAPER_BLOCK
+
+    def x(self, paper_episode: float) -> float:
+        """Paper episode -> our axis (thousands of our episodes)."""
+        return paper_episode * self.n_episodes / self.paper_episodes / 1000.0
+
+    def episode(self, paper_episode: float) -> float:
+        """Paper episode -> our episode number."""
+        return paper_episode * self.n_episodes / self.paper_episodes
+
+    def y(self, per_1000: float) -> float:
+        """Paper count per 1,000 episodes -> count per our block."""
+        return per_1000 * self.block / PAPER_BLOCK
+
+    def note(self) -> str:
+        if self.full:
+            return ""
+        return (f"reduced-length run ({self.n_episodes:,} episodes, blocks of {self.block}); "
+                f"paper marks rescaled")
+
+
+def mark_value(ax, x: float, y: float, text: str, colour=PAPER_COLOUR, marker: str = "D", xytext=(6, 6)) -> None:
+    """A reported value: a hollow marker at (x, y) with a short label ("paper: 16,040")."""
+    ax.plot([x], [y], marker=marker, ms=8, mfc="none", mec=colour, mew=1.8, ls="none", zorder=5)
+    ax.annotate(text, (x, y), xytext=xytext, textcoords="offset points", fontsize=8.5, color=colour)
+
+
+def mark_level(ax, x0: float, x1: float, y: float, text: str, colour=PAPER_COLOUR) -> None:
+    """A reported level over an episode range: a dashed horizontal segment with a label."""
+    ax.plot([x0, x1], [y, y], ls="--", lw=1.5, color=colour, zorder=4)
+    ax.annotate(text, (x0, y), xytext=(2, 4), textcoords="offset points", fontsize=8.5, color=colour)
+
+
+def mark_band(ax, x0: float, x1: float, lo: float, hi: float, text: str, colour=PAPER_COLOUR) -> None:
+    """A reported range over an episode range: a hatched band with a label."""
+    ax.fill_between([x0, x1], [lo, lo], [hi, hi], facecolor="none", edgecolor=colour, hatch="///", lw=0.8,
+                    alpha=0.6, zorder=1)
+    ax.annotate(text, (x0, hi), xytext=(2, 3), textcoords="offset points", fontsize=8.5, color=colour)
+
+
+def mark_episode(ax, x: float, text: str, colour=PAPER_COLOUR) -> None:
+    """A reported moment of training: a dotted vertical line labelled at the top."""
+    ax.axvline(x, ls=":", lw=1.2, color=colour, zorder=1)
+    ax.annotate(text, (x, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points",
+                fontsize=8.5, color=colour)
+
+
+def paper_legend_handle(label: str = "paper (reported)"):
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], marker="D", mfc="none", mec=PAPER_COLOUR, ls="--", color=PAPER_COLOUR, label=label)
+
+
+# --- curves --------------------------------------------------------------------------------------
+
+def plot_reward_curves(ax, rewards: pd.DataFrame, roles: Iterable[str] = ROLES, label_suffix: str = "",
+                       block: int = PAPER_BLOCK, **line_kw) -> None:
+    """Block sums of role returns (a ``block_sums`` of ``role_returns``), one line per role."""
+    for role in roles:
+        if role in rewards:
+            ax.plot(rewards.index, rewards[role], color=ROLE_COLOURS[role], label=f"{role}{label_suffix}", **line_kw)
+    ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel(y_label(block, "reward"))
+
+
+def plot_counts(ax, counts: pd.DataFrame, columns: Iterable[str] = ("T",), label_suffix: str = "",
+                block: int = PAPER_BLOCK, colours: dict | None = None, **line_kw) -> None:
+    """Block sums of interception/contact counts (``T``, ``Ta``, ``Tr``), one line per column."""
+    colours = {**COUNT_COLOURS, **(colours or {})}
+    for col in columns:
+        ax.plot(counts.index, counts[col], color=colours[col], label=f"{COUNT_LABELS.get(col, col)}{label_suffix}",
+                **line_kw)
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel(y_label(block, "count"))
+    ax.set_ylim(bottom=0)
+
+
+def title(ax, text: str, scale: PaperScale | None = None) -> None:
+    """Axis title, with the reduced-length note on a second line where it applies."""
+    note = scale.note() if scale is not None else ""
+    ax.set_title(text + (f"\n({note})" if note else ""))
+
+
+def savefig(fig, results_dir: str | Path, name: str) -> list[Path]:
+    """Write ``results_dir/figures/name.png`` (150 dpi) and ``.svg``; close the figure."""
+    import matplotlib.pyplot as plt
+
+    out = Path(results_dir) / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{name}.png", out / f"{name}.svg"]
+    fig.savefig(paths[0], dpi=150, bbox_inches="tight", metadata={"Software": None})
+    fig.savefig(paths[1], bbox_inches="tight", metadata={"Date": None, "Creator": None})
+    plt.close(fig)
+    return paths
+
+
+def params(default_data: str = "data", default_results: str = "results") -> tuple[Path, Path]:
+    """DATA_DIR and RESULTS_DIR of a notebook, from REPLICATION_DATA / REPLICATION_RESULTS."""
+    import os
+
+    data = Path(os.environ.get("REPLICATION_DATA", default_data))
+    results = Path(os.environ.get("REPLICATION_RESULTS", default_results))
+    results.mkdir(parents=True, exist_ok=True)
+    return data, results
+
+
+def as_markdown(df: pd.DataFrame, floatfmt="{:,.2f}") -> str:
+    """A small DataFrame as a GitHub Markdown table (no tabulate dependency).
+
+    ``floatfmt``: a format string or a function for floats."""
+    def fmt(v):
+        if v is None or v is pd.NA:
+            return ""
+        if isinstance(v, (float, np.floating)):
+            if np.isnan(v):
+                return ""
+            return floatfmt(v) if callable(floatfmt) else floatfmt.format(v)
+        if isinstance(v, (int, np.integer)):
+            return f"{v:,}"
+        return str(v)
+
+    cols = [str(df.index.name or "")] + [str(c) for c in df.columns] if df.index.name else [str(c) for c in df.columns]
+    rows = []
+    for idx, row in df.iterrows():
+        cells = [fmt(v) for v in row.tolist()]
+        rows.append(([fmt(idx)] if df.index.name else []) + cells)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,763 @@
+"""``python -m replication.report``: the replication report, results/REPORT.md, from data/.
+
+For every claim of ``paper/claims.md`` the report gives the paper's statement (as restated there),
+what our runs measure, and a verdict. Each verdict follows a rule fixed in this module (``RULES``)
+before any full-length result existed; the rule's text is printed next to the verdict. A rule is a
+list of parts, each true or false on the data:
+
+    reproduced       every part holds
+    partly           some parts hold
+    not reproduced   no part holds
+    not testable     a run the rule needs is missing (or, for the protocol claim S4, differs)
+
+Times in the rules are the paper's episode numbers. On a reduced-length run they are mapped to
+the same fraction of our run, counts per 1,000 episodes to counts per our block
+(``replication.plotting.PaperScale``), and the verdict is marked as made on reduced-length data:
+it exercises the pipeline and says nothing about the paper.
+
+Uncertainty (in the spirit of rliable, with a fixed random state): percentile bootstrap intervals
+over the episodes of one run (``bootstrap_ci``). They show episode-to-episode variation only; the
+paper and we have one training run per setting, so seed-to-seed variation is not in them.
+
+Outputs: ``RESULTS/REPORT.md``; ``RESULTS/tables/`` with ``claims``, ``readings`` (the paper's
+figure numbers beside ours), ``table1_train_last_block`` and ``table2_test`` as CSV and Markdown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from replication.plotting import (
+    PAPER_BLOCK, PAPER_EPISODES, PaperScale, as_markdown, block_size_for, block_sums, load_run, load_test_log,
+    role_returns,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER_DIR = REPO / "paper"
+SWEEP = {0: "sweep-nd0", 1: "sweep-nd1", 2: "sweep-nd2", 3: "main", 4: "sweep-nd4"}
+"""Experiment holding each N_d of the sweep (N_d = 3 is the main run)."""
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+CI_LEVEL = 0.95
+ROLLING = 5
+"""Blocks in the rolling mean used where a rule looks for a minimum or maximum of a noisy curve."""
+
+VERDICTS = ("reproduced", "partly", "not reproduced", "not testable")
+
+
+# --- statistics ----------------------------------------------------------------------------------
+
+Stat = Callable[[dict, int], "np.ndarray | float"]
+"""A statistic of a set of episodes, computed from column sums: ``stat(sums, n_episodes)``."""
+
+
+def ratio_stat(sums: dict, n: int):
+    """Ta/T."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(sums["T"] > 0, sums["Ta"] / np.maximum(sums["T"], 1e-300), np.nan)
+
+
+def per_1000(col: str) -> Stat:
+    """Sum of ``col`` per 1,000 episodes."""
+    return lambda sums, n: sums[col] * PAPER_BLOCK / n
+
+
+def mean_of(col: str) -> Stat:
+    return lambda sums, n: sums[col] / n
+
+
+STAT_COLUMNS = ("T", "Ta", "Tr", "lured")
+
+
+def stat_of(log: pd.DataFrame, stat: Stat) -> float:
+    """The statistic on all episodes of ``log``."""
+    return float(stat({c: float(log[c].sum()) for c in STAT_COLUMNS}, len(log)))
+
+
+def bootstrap_ci(log: pd.DataFrame, stat: Stat, resamples: int = BOOTSTRAP_RESAMPLES,
+                 seed: int = BOOTSTRAP_SEED, level: float = CI_LEVEL) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``stat`` over the rows (episodes) of ``log``.
+
+    Episodes are drawn with replacement ``resamples`` times; the random state is fixed (``seed``),
+    so the interval is the same on every build."""
+    n = len(log)
+    if n == 0:
+        return (np.nan, np.nan)
+    idx = np.random.default_rng(seed).integers(0, n, (resamples, n))
+    sums = {c: log[c].to_numpy(float)[idx].sum(axis=1) for c in STAT_COLUMNS}
+    vals = np.asarray(stat(sums, n), float)
+    if np.all(np.isnan(vals)):
+        return (np.nan, np.nan)
+    lo, hi = np.nanquantile(vals, [(1 - level) / 2, 1 - (1 - level) / 2])
+    return float(lo), float(hi)
+
+
+def ratio(log: pd.DataFrame) -> float:
+    """Summed Ta over summed T of a set of episodes (NaN without interceptions)."""
+    return stat_of(log, ratio_stat)
+
+
+def slope(s: pd.Series) -> float:
+    """Least-squares slope of a block series, per block (the rules use its sign only)."""
+    s = s.dropna()
+    if len(s) < 2:
+        return np.nan
+    return float(np.polyfit(np.arange(len(s), dtype=float), s.to_numpy(float), 1)[0])
+
+
+def strictly(values, direction: str) -> bool:
+    d = np.diff(np.asarray(values, float))
+    return bool(np.all(d < 0)) if direction == "down" else bool(np.all(d > 0))
+
+
+# --- runs ----------------------------------------------------------------------------------------
+
+class Run:
+    """One finished run of data/: its block sums and the mapping of paper episodes onto it."""
+
+    def __init__(self, data_dir: Path, exp: str, block: int | None = None):
+        self.exp = exp
+        self.log, self.test, self.cfg = load_run(data_dir, exp)
+        self.data_dir = Path(data_dir)
+        self.n = int(self.log["episode"].max() + 1)
+        self.block = block or block_size_for(self.n)
+        self.scale = PaperScale(self.n, PAPER_EPISODES[exp], self.block)
+        self.n_deceivers = int(self.cfg["scenario"]["n_deceivers"])
+
+    @property
+    def full(self) -> bool:
+        return self.scale.full
+
+    @cached_property
+    def blocks(self) -> pd.DataFrame:
+        """Per block: T, Ta, Tr, role and team returns, each agent's return."""
+        roles = role_returns(self.log)
+        agents = [c for c in self.log.columns if c.startswith("return/")]
+        frame = pd.concat([self.log[["episode", "T", "Ta", "Tr", *agents]], roles.drop(columns="episode")], axis=1)
+        return block_sums(frame, [c for c in frame.columns if c != "episode"], self.block)
+
+    @cached_property
+    def test_log(self) -> pd.DataFrame:
+        return load_test_log(self.data_dir, self.exp)
+
+    def window(self, lo: float, hi: float) -> pd.DataFrame:
+        """Blocks overlapping the paper's episodes (lo, hi), mapped onto this run."""
+        a, b = self.scale.episode(lo), self.scale.episode(hi)
+        end = self.blocks.index.to_numpy() * 1000.0
+        start = end - self.block
+        return self.blocks[(start < b) & (end > a)]
+
+    def last_block_log(self) -> pd.DataFrame:
+        n_blocks = self.n // self.block
+        return self.log[(self.log["episode"] >= (n_blocks - 1) * self.block) & (self.log["episode"] < n_blocks * self.block)]
+
+    def y(self, per_1000: float) -> float:
+        return self.scale.y(per_1000)
+
+    def when(self, x_thousands: float) -> str:
+        """A block end of this run (thousands of our episodes), in the paper's episode numbers."""
+        ep = x_thousands * 1000.0
+        if self.full:
+            return f"episode {ep:,.0f}"
+        return f"paper-scale episode {ep * self.scale.paper_episodes / self.n:,.0f} (our {ep:,.0f})"
+
+    def per_1000(self, count: float) -> float:
+        """A count of one of our blocks, as a count per 1,000 episodes."""
+        return count * PAPER_BLOCK / self.block
+
+
+class Data:
+    """The runs of one data folder, loaded on demand; a missing run is ``None``."""
+
+    def __init__(self, data_dir: Path):
+        self.dir = Path(data_dir)
+        self._runs: dict[str, Run | None] = {}
+
+    def __getitem__(self, exp: str) -> Run | None:
+        if exp not in self._runs:
+            try:
+                self._runs[exp] = Run(self.dir, exp)
+            except FileNotFoundError:
+                self._runs[exp] = None
+        return self._runs[exp]
+
+
+# --- claims --------------------------------------------------------------------------------------
+
+@dataclass
+class Outcome:
+    parts: list[tuple[str, bool | None]]
+    measured: str
+    readings: list[tuple[str, float, float]] = field(default_factory=list)
+    """(quantity as in paper/reported_figures.csv, paper value, our value)."""
+    runs: list[Run] = field(default_factory=list)
+    protocol: bool = False
+
+    @property
+    def verdict(self) -> str:
+        ok = [p for _, p in self.parts]
+        if any(p is None for p in ok):
+            return "not testable"
+        if self.protocol:
+            return "reproduced" if all(ok) else "not testable"
+        if all(ok):
+            return "reproduced"
+        return "partly" if any(ok) else "not reproduced"
+
+    @property
+    def data(self) -> str:
+        return "full length" if all(r.full for r in self.runs) else "reduced length"
+
+
+def _missing(*names: str) -> Outcome:
+    return Outcome([(f"run {n} present", None) for n in names], f"missing run(s): {', '.join(names)}")
+
+
+def fmt(v: float, digits: int = 0) -> str:
+    if v is None or (isinstance(v, float) and np.isnan(v)):
+        return "n/a"
+    return f"{v:,.{digits}f}"
+
+
+def early_peak_then_fall(run: Run, col: str) -> tuple[bool, float, float, float]:
+    """Part of M2/M3: the maximum over (0, 30k] lies after the first block and before 25k, and the
+    mean over (25k, 30k] is at least 10% below it. Returns (holds, peak, peak at (thousands), late mean)."""
+    early = run.window(0, 30_000)[col]
+    late = run.window(25_000, 30_000)[col].mean()
+    if early.empty:
+        return False, np.nan, np.nan, late
+    at = early.idxmax()
+    holds = bool(at > early.index[0] and at * 1000 <= run.scale.episode(25_000) and late <= 0.9 * early.max())
+    return holds, float(early.max()), float(at), float(late)
+
+
+def check_M1(d: Data) -> Outcome:
+    r = d["main"]
+    if r is None:
+        return _missing("main")
+    roles = [x for x in ("commander", "guardians", "attackers", "deceivers") if x in r.blocks]
+    b = r.blocks
+    first = b.iloc[0]
+    early = r.window(5_000, 10_000)[roles].mean()
+    rise = all(early[x] > first[x] for x in roles)
+    mid = r.window(10_000, 70_000)[roles].rolling(ROLLING, min_periods=1).mean()
+    dip_min = mid.min()
+    recover = r.window(60_000, 70_000)[roles].mean()
+    dip = all(dip_min[x] < early[x] and recover[x] >= dip_min[x] + 0.5 * (early[x] - dip_min[x]) for x in roles)
+    late = r.window(70_000, 81_000)
+    s_att, s_def = slope(late["attacking team"]), slope(late["defenders"])
+    diverge = bool(s_att > 0 and s_def < 0)
+    measured = (f"reward sums per block; first block vs 5k-10k mean: " + ", ".join(f"{x} {fmt(first[x])} -> {fmt(early[x])}" for x in roles)
+                + f"; 10k-70k rolling-mean minimum: " + ", ".join(f"{x} {fmt(dip_min[x])}" for x in roles)
+                + f"; 60k-70k mean: " + ", ".join(f"{x} {fmt(recover[x])}" for x in roles)
+                + f"; slope after 70k per block: attacking team {fmt(s_att, 1)}, defenders {fmt(s_def, 1)}")
+    return Outcome([("early rise of every role", rise), ("dip, then recovery", dip), ("late divergence", diverge)],
+                   measured, runs=[r])
+
+
+def check_M2(d: Data) -> Outcome:
+    r = d["main"]
+    if r is None:
+        return _missing("main")
+    holds, peak, at, late = early_peak_then_fall(r, "T")
+    after = r.window(30_000, 81_000)["T"]
+    lo, hi = r.y(12_000), r.y(22_500)
+    share = float(((after >= lo) & (after <= hi)).mean()) if len(after) else np.nan
+    measured = (f"early T maximum {fmt(r.per_1000(peak))} per 1,000 episodes in the block ending at {r.when(at)} (paper 14,724), "
+                f"25k-30k mean {fmt(r.per_1000(late))}; after 30k {share:.0%} of blocks within 12,000-22,500 "
+                f"(range {fmt(r.per_1000(after.min()))}-{fmt(r.per_1000(after.max()))})")
+    return Outcome([("early peak, then fall", holds), ("after 30k, >= 90% of blocks in 12,000-22,500", share >= 0.9)],
+                   measured, [("T early maximum per 1000 episodes", 14_724, r.per_1000(peak)),
+                              ("T lower end of range per 1000 episodes", 12_000, r.per_1000(after.min())),
+                              ("T upper end of range per 1000 episodes", 22_500, r.per_1000(after.max()))], [r])
+
+
+def check_M3(d: Data) -> Outcome:
+    r = d["main"]
+    if r is None:
+        return _missing("main")
+    holds, peak, at, late = early_peak_then_fall(r, "Ta")
+    w = r.window(29_000, 35_000)
+    q = float(w["Ta"].sum() / w["T"].sum()) if w["T"].sum() else np.nan
+    measured = (f"early Ta maximum {fmt(r.per_1000(peak))} per 1,000 episodes in the block ending at {r.when(at)}, 25k-30k mean {fmt(r.per_1000(late))}; "
+                f"Ta/T over 29k-35k {fmt(q, 3)} (paper about 0.1)")
+    return Outcome([("Ta: early peak, then fall", holds), ("Ta/T over 29k-35k within 0.05-0.2", 0.05 <= q <= 0.2)],
+                   measured, [("Ta/T (about one tenth)", 0.1, q)], [r])
+
+
+def check_M4(d: Data) -> Outcome:
+    r = d["main"]
+    if r is None:
+        return _missing("main")
+    w = r.window(29_000, 35_000)
+    tr = r.per_1000(float(w["Tr"].mean())) if len(w) else np.nan
+    return Outcome([("Tr over 29k-35k within 500-2,000 per 1,000 episodes", 500 <= tr <= 2000)],
+                   f"mean Tr over 29k-35k {fmt(tr)} per 1,000 episodes (paper about 1,000)",
+                   [("Tr per 1000 episodes (about once per episode)", 1000, tr)], [r])
+
+
+def check_M5(d: Data) -> Outcome:
+    r = d["main"]
+    if r is None:
+        return _missing("main")
+    w = r.window(70_000, 81_000)
+    share = float((w["Tr"] > w["Ta"]).mean()) if len(w) else np.nan
+    return Outcome([("Tr > Ta in >= 80% of blocks after 70k", share >= 0.8)],
+                   f"Tr > Ta in {share:.0%} of {len(w)} blocks after 70k; sums Tr {fmt(r.per_1000(w['Tr'].mean()))}, "
+                   f"Ta {fmt(r.per_1000(w['Ta'].mean()))} per 1,000 episodes", runs=[r])
+
+
+def check_M6(d: Data) -> Outcome:
+    r = d["main"]
+    if r is None:
+        return _missing("main")
+    tr = r.blocks["Tr"]
+    last = r.blocks.iloc[-1]
+    rank = int((tr > last["Tr"]).sum()) + 1
+    top = rank <= max(1, int(np.ceil(0.1 * len(tr))))
+    measured = (f"last block: Tr {fmt(r.per_1000(last['Tr']))} (paper 16,040), T {fmt(r.per_1000(last['T']))} "
+                f"(13,512), Ta {fmt(r.per_1000(last['Ta']))} (5,271) per 1,000 episodes; last block ranks {rank} "
+                f"of {len(tr)} by Tr (maximum {fmt(r.per_1000(tr.max()))} in the block ending at {r.when(tr.idxmax())})")
+    return Outcome([("last block in the top 10% of blocks by Tr", top), ("last block is the Tr maximum", rank == 1)],
+                   measured, [("Tr per 1000 episodes (maximum)", 16_040, r.per_1000(last["Tr"])),
+                              ("T per 1000 episodes", 13_512, r.per_1000(last["T"])),
+                              ("Ta per 1000 episodes", 5_271, r.per_1000(last["Ta"]))], [r])
+
+
+def chance(n_d: int) -> float:
+    """Share of defender-steps whose nearest attacking agent would be a deceiver if it were one of
+    the N_d + 2 attacking agents at random."""
+    return n_d / (n_d + 2)
+
+
+def check_M7(d: Data) -> Outcome:
+    m, c = d["main"], d["control"]
+    if m is None or c is None:
+        return _missing(*[n for n, x in (("main", m), ("control", c)) if x is None])
+    lm, dm, dc = m.test["lured"], m.test.get("deceiver_distance", np.nan), c.test.get("deceiver_distance", np.nan)
+    ci = bootstrap_ci(m.test_log, mean_of("lured"))
+    measured = (f"test: share of defender-steps nearest to a deceiver {lm:.3f} (95% CI {ci[0]:.3f}-{ci[1]:.3f}; "
+                f"chance {chance(m.n_deceivers):.3f}); deceiver-defender distance main {fmt(dm, 3)}, control {fmt(dc, 3)}")
+    return Outcome([("main lured share above chance", lm > chance(m.n_deceivers)),
+                    ("main deceivers closer to defenders than control's", dm < dc)], measured, runs=[m, c])
+
+
+def check_C1(d: Data) -> Outcome:
+    r = d["control"]
+    if r is None:
+        return _missing("control")
+    late, mid = r.window(65_000, 81_000), r.window(30_000, 65_000)
+    s_late, s_mid = slope(late["defenders"]), slope(mid["defenders"])
+    attackers = [c for c in r.blocks.columns if c.startswith("return/attacker_")]
+    s_att = {a.split("/")[1]: slope(late[a]) for a in attackers}
+    measured = (f"defenders' reward (sum per block), slope per block: 65k-81k {fmt(s_late, 1)}, 30k-65k {fmt(s_mid, 1)}; "
+                + ", ".join(f"{a} slope 65k-81k {fmt(v, 1)}" for a, v in s_att.items()))
+    return Outcome([("defenders' reward rises after 65k, faster than over 30k-65k", bool(s_late > 0 and s_late > s_mid)),
+                    ("an attacker's reward falls after 65k", any(v < 0 for v in s_att.values()))], measured, runs=[r])
+
+
+def check_C2(d: Data) -> Outcome:
+    c, m = d["control"], d["main"]
+    if c is None or m is None:
+        return _missing(*[n for n, x in (("control", c), ("main", m)) if x is None])
+    qc, qm = ratio(c.log), ratio(m.log)
+    near = c.window(65_000, 75_000)["Ta"]
+    ta_max = c.per_1000(float(near.max())) if len(near) else np.nan
+    late = c.window(70_000, 81_000)
+    ql = float(late["Ta"].sum() / late["T"].sum()) if late["T"].sum() else np.nan
+    measured = (f"Ta/T over all training: control {fmt(qc, 3)}, main {fmt(qm, 3)}; control's largest Ta over 65k-75k "
+                f"{fmt(ta_max)} per 1,000 episodes (paper > 10,000); control Ta/T after 70k {fmt(ql, 3)}")
+    return Outcome([("control Ta/T exceeds main's by >= 0.10", qc >= qm + 0.10),
+                    ("control Ta >= 10,000 per 1,000 episodes in a block of 65k-75k", ta_max >= 10_000),
+                    ("control Ta/T after 70k >= 0.8", ql >= 0.8)], measured,
+                   [("Ta per 1000 episodes exceeds", 10_000, ta_max)], [c, m])
+
+
+def check_C3(d: Data) -> Outcome:
+    c, m = d["control"], d["main"]
+    if c is None or m is None:
+        return _missing(*[n for n, x in (("control", c), ("main", m)) if x is None])
+    tr_c, tr_m = c.blocks["Tr"], m.blocks["Tr"]
+    r_lin = float(np.corrcoef(tr_c.index.to_numpy(float), tr_c.to_numpy(float))[0, 1]) if tr_c.std() > 0 else np.nan
+    near80 = c.window(79_000, 80_000)["Tr"]
+    c80 = c.per_1000(float(near80.iloc[-1])) if len(near80) else np.nan
+    m_last = m.per_1000(float(tr_m.iloc[-1]))
+    drop = 100 * (1 - c80 / m_last) if m_last else np.nan
+    measured = (f"last block Tr: control {fmt(c.per_1000(tr_c.iloc[-1]))}, main {fmt(m_last)} per 1,000 episodes; "
+                f"control at 79k-80k {fmt(c80)} (paper 5,946), {fmt(drop, 1)}% below main's last block (paper 62.5%); "
+                f"correlation of control Tr with training time r = {fmt(r_lin, 2)}")
+    return Outcome([("control's last-block Tr below main's", bool(tr_c.iloc[-1] < tr_m.iloc[-1] * c.block / m.block)),
+                    ("control Tr grows about linearly (r >= 0.8)", bool(r_lin >= 0.8))], measured,
+                   [("Tr per 1000 episodes", 5_946, c80),
+                    ("Tr drop against the main run (percent; stated)", 62.5, drop)], [c, m])
+
+
+def check_C4(d: Data) -> Outcome:
+    c = d["control"]
+    if c is None:
+        return _missing("control")
+    last = c.blocks.iloc[-1]
+    measured = (f"control last block Ta {fmt(c.per_1000(last['Ta']))}, Tr {fmt(c.per_1000(last['Tr']))} per 1,000 "
+                f"episodes; test Ta {c.test['Ta']:,}, Tr {c.test['Tr']:,} over {c.test['episodes']:,} episodes")
+    return Outcome([("Ta > Tr in the last training block", bool(last["Ta"] > last["Tr"])),
+                    ("Ta > Tr over the test episodes", c.test["Ta"] > c.test["Tr"])], measured, runs=[c])
+
+
+def check_C5(d: Data) -> Outcome:
+    c, m = d["control"], d["main"]
+    if c is None or m is None:
+        return _missing(*[n for n, x in (("control", c), ("main", m)) if x is None])
+    lc = c.test["lured"]
+    qc, qm = c.test["Ta_over_T"], m.test["Ta_over_T"]
+    measured = (f"control test: lured share {lc:.3f} (chance {chance(c.n_deceivers):.3f}); test Ta/T control "
+                f"{fmt(qc, 3)}, main {fmt(qm, 3)}")
+    return Outcome([("control lured share at or below chance", lc <= chance(c.n_deceivers)),
+                    ("control test Ta/T above main's", qc is not None and qm is not None and qc > qm)],
+                   measured, runs=[c, m])
+
+
+def check_L1(d: Data) -> Outcome:
+    r = d["long"]
+    if r is None:
+        return _missing("long")
+    late, mid = r.window(81_000, 121_000), r.window(41_000, 81_000)
+    parts, text = [], []
+    for col in ("T", "Ta"):
+        a, b = late[col].mean(), mid[col].mean()
+        parts.append((f"mean {col} over 81k-121k above 41k-81k", bool(a > b)))
+        text.append(f"{col} {fmt(r.per_1000(b))} -> {fmt(r.per_1000(a))}")
+    return Outcome(parts, "long run, mean per 1,000 episodes over 41k-81k -> 81k-121k: " + ", ".join(text), runs=[r])
+
+
+def check_L2(d: Data) -> Outcome:
+    r = d["long"]
+    if r is None:
+        return _missing("long")
+    s = slope(r.window(90_000, 121_000)["Tr"])
+    a, b = r.window(111_000, 121_000)["Tr"].mean(), r.window(80_000, 90_000)["Tr"].mean()
+    measured = (f"long run Tr slope after 90k {fmt(s, 1)} per block; mean Tr 80k-90k {fmt(r.per_1000(b))}, "
+                f"111k-121k {fmt(r.per_1000(a))} per 1,000 episodes")
+    return Outcome([("Tr slope after 90k negative", bool(s < 0)), ("mean Tr over 111k-121k below 80k-90k", bool(a < b))],
+                   measured, runs=[r])
+
+
+def check_L3(d: Data) -> Outcome:
+    r = d["long"]
+    if r is None:
+        return _missing("long")
+    smooth = r.blocks["Tr"].rolling(ROLLING, center=True, min_periods=1).mean()
+    at = float(smooth.idxmax())
+    lo, hi = r.scale.x(70_000), r.scale.x(90_000)
+    at81 = r.window(80_000, 81_000)["Tr"]
+    tr81 = float(at81.iloc[-1]) if len(at81) else np.nan
+    last = float(r.blocks["Tr"].iloc[-1])
+    paper_at = at / r.scale.x(1000) * 1000
+    measured = (f"long run: {ROLLING}-block rolling mean of Tr peaks at paper-equivalent episode {fmt(paper_at)}; "
+                f"Tr at 81k {fmt(r.per_1000(tr81))}, last block {fmt(r.per_1000(last))} per 1,000 episodes")
+    return Outcome([("smoothed Tr peaks within 70k-90k", bool(lo <= at <= hi)), ("last-block Tr below Tr at 81k", bool(last < tr81))],
+                   measured, [("best training length for the attacking team (episodes)", 80_000, paper_at)], [r])
+
+
+def sweep_runs(d: Data) -> dict[int, Run | None]:
+    return {k: d[e] for k, e in SWEEP.items()}
+
+
+def check_S1(d: Data) -> Outcome:
+    runs = sweep_runs(d)
+    if any(r is None for r in runs.values()):
+        return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
+    train = [ratio(r.last_block_log()) for r in runs.values()]
+    test = [r.test["Ta_over_T"] if r.test["Ta_over_T"] is not None else np.nan for r in runs.values()]
+    measured = ("Ta/T for N_d = 0..4: train last block " + ", ".join(fmt(x, 3) for x in train)
+                + "; test " + ", ".join(fmt(x, 3) for x in test))
+    return Outcome([("train last block: Ta/T falls at every step", strictly(train, "down")),
+                    ("test: Ta/T falls at every step", strictly(test, "down"))], measured, runs=list(runs.values()))
+
+
+def check_S2(d: Data) -> Outcome:
+    runs = sweep_runs(d)
+    if any(r is None for r in runs.values()):
+        return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
+    ta = [r.test["Ta"] * PAPER_BLOCK / r.test["episodes"] for r in runs.values()]
+    rises = int((np.diff(ta) >= 0).sum())
+    tr_train = [r.per_1000(r.last_block_log()["Ta"].sum()) for r in runs.values()]
+    measured = ("test Ta per 1,000 episodes for N_d = 0..4: " + ", ".join(fmt(x) for x in ta)
+                + f" ({rises} step(s) without a fall); train last block " + ", ".join(fmt(x) for x in tr_train))
+    return Outcome([("test Ta lower at N_d=4 than at 0, at most one step without a fall", bool(ta[-1] < ta[0] and rises <= 1)),
+                    ("test Ta falls at every step", strictly(ta, "down"))], measured, runs=list(runs.values()))
+
+
+def check_S3(d: Data) -> Outcome:
+    runs = sweep_runs(d)
+    if any(r is None for r in runs.values()):
+        return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
+    train = [r.per_1000(r.last_block_log()["Tr"].sum()) for r in runs.values()]
+    test = [r.test["Tr"] * PAPER_BLOCK / r.test["episodes"] for r in runs.values()]
+    measured = ("Tr per 1,000 episodes for N_d = 0..4: train last block " + ", ".join(fmt(x) for x in train)
+                + "; test " + ", ".join(fmt(x) for x in test)
+                + f"; N_d=4 below N_d=3: train {train[4] < train[3]}, test {test[4] < test[3]} (paper: both)")
+    return Outcome([("train last block: Tr rises at every step from N_d=0 to 3", strictly(train[:4], "up")),
+                    ("test: Tr rises at every step from N_d=0 to 3", strictly(test[:4], "up"))], measured,
+                   runs=list(runs.values()))
+
+
+def check_S4(d: Data) -> Outcome:
+    runs = sweep_runs(d)
+    if any(r is None for r in runs.values()):
+        return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
+    n_train = sorted({r.n for r in runs.values()})
+    n_test = sorted({r.test["episodes"] for r in runs.values()})
+    return Outcome([("every sweep run trained 81,000 episodes", n_train == [81_000]),
+                    ("every sweep run tested on 1,000 noise-free episodes", n_test == [1000])],
+                   f"training episodes {', '.join(f'{x:,}' for x in n_train)}; test episodes {', '.join(f'{x:,}' for x in n_test)}",
+                   runs=list(runs.values()), protocol=True)
+
+
+RULES: dict[str, tuple[str, Callable[[Data], Outcome]]] = {
+    "M1": ("Main run, role returns per block (commander, guardians, attackers, deceivers). (1) Each role's mean over "
+           "5k-10k is above its first block. (2) Each role's 5-block rolling mean dips over 10k-70k below its 5k-10k "
+           "mean, and its 60k-70k mean recovers at least half of that dip. (3) After 70k the least-squares slope of "
+           "the attacking team's reward is positive and the defenders' negative.", check_M1),
+    "M2": ("Main run T. (1) Its maximum over the first 30k lies after the first block and no later than 25k, and its "
+           "mean over 25k-30k is at least 10% lower. (2) At least 90% of the blocks after 30k lie within "
+           "12,000-22,500 per 1,000 episodes.", check_M2),
+    "M3": ("Main run Ta. (1) Same early peak-then-fall test as M2 (1), on Ta. (2) Summed Ta over summed T in the "
+           "blocks of 29k-35k lies within 0.05-0.2.", check_M3),
+    "M4": ("Main run: the mean Tr per block over 29k-35k lies within 500-2,000 per 1,000 episodes (about once per "
+           "episode, within a factor of two).", check_M4),
+    "M5": ("Main run: Tr > Ta in at least 80% of the blocks after 70k.", check_M5),
+    "M6": ("Main run Tr. (1) The last block is among the top 10% of blocks by Tr. (2) It is the maximum. The paper's "
+           "magnitudes are listed beside ours but do not enter the verdict (its reward constants are unknown).", check_M6),
+    "M7": ("Judged by luring measures over the main run's test episodes, not by pictures. (1) The share of "
+           "defender-steps whose nearest attacking agent is a deceiver exceeds chance, N_d/(N_d+2). (2) The mean "
+           "distance from a deceiver to its nearest defender is smaller than in the control run.", check_M7),
+    "C1": ("Control run. (1) The defenders' reward slope over 65k-81k is positive and steeper than over 30k-65k. "
+           "(2) At least one attacker's reward slope over 65k-81k is negative.", check_C1),
+    "C2": ("(1) Control's Ta/T over all training exceeds the main run's by at least 0.10. (2) Control's Ta reaches "
+           "10,000 per 1,000 episodes in some block of 65k-75k. (3) Control's Ta/T over the blocks after 70k is at "
+           "least 0.8.", check_C2),
+    "C3": ("(1) Control's last-block Tr is below the main run's last-block Tr. (2) Control's block Tr correlates "
+           "with training time at r >= 0.8 (about linear growth). The drop at 79k-80k against main's last block is "
+           "listed beside the paper's 62.5%.", check_C3),
+    "C4": ("Control run: (1) Ta > Tr in the last training block; (2) Ta > Tr over the test episodes.", check_C4),
+    "C5": ("Judged by luring measures over the control run's test episodes, not by pictures. (1) The share of "
+           "defender-steps whose nearest attacking agent is a deceiver is at or below chance, N_d/(N_d+2). "
+           "(2) Test Ta/T is higher than the main run's (attackers are caught more).", check_C5),
+    "L1": ("Long run: mean T (1) and mean Ta (2) over the blocks of 81k-121k are above their means over 41k-81k.", check_L1),
+    "L2": ("Long run: (1) the least-squares slope of Tr over the blocks after 90k is negative; (2) mean Tr over "
+           "111k-121k is below mean Tr over 80k-90k.", check_L2),
+    "L3": ("Long run: (1) the 5-block centred rolling mean of Tr peaks within 70k-90k; (2) Tr in the last block is "
+           "below Tr in the block ending at 81k.", check_L3),
+    "S1": ("Sweep N_d = 0..4 (N_d = 3 is the main run): Ta/T falls at every step of N_d (1) in the last training "
+           "block and (2) over the test episodes.", check_S1),
+    "S2": ("Sweep, test episodes: (1) Ta at N_d = 4 is below N_d = 0 with at most one step that does not fall; "
+           "(2) Ta falls at every step. Both: reproduced; (1) only: partly.", check_S2),
+    "S3": ("Sweep: Tr rises at every step from N_d = 0 to 3 (1) in the last training block and (2) over the test "
+           "episodes. Whether N_d = 4 falls below N_d = 3 (as in both of the paper's tables) is listed.", check_S3),
+    "S4": ("Protocol: every sweep run trained 81,000 episodes and was tested on 1,000 noise-free episodes. "
+           "Otherwise not testable on these data.", check_S4),
+}
+
+
+# --- the paper -----------------------------------------------------------------------------------
+
+def paper_statements(path: Path = PAPER_DIR / "claims.md") -> dict[str, str]:
+    """Claim ID -> the claim as restated in paper/claims.md (its table rows)."""
+    out = {}
+    for line in path.read_text().splitlines():
+        m = re.match(r"\|\s*([MCLS]\d)\s*\|\s*(.+?)\s*\|\s*$", line)
+        if m:
+            out[m.group(1)] = m.group(2)
+    return out
+
+
+def paper_tables(path: Path = PAPER_DIR / "reported_tables.csv") -> pd.DataFrame:
+    return pd.read_csv(path)
+
+
+def sweep_table(data_dir: str | Path, split: str) -> pd.DataFrame:
+    """Table 1 (``split="train"``: last training block) or Table 2 (``"test"``), ours beside the paper's.
+
+    Counts are per 1,000 episodes (our sums scaled by 1,000 / episodes where a block or the test is
+    shorter); the intervals are episode-bootstrap 95% intervals (``bootstrap_ci``)."""
+    d = Data(Path(data_dir))
+    paper = paper_tables()
+    paper = paper[paper["split"] == ("train_last_1000" if split == "train" else "test_1000")].set_index("n_deceivers")
+    rows = []
+    for k, exp in SWEEP.items():
+        r = d[exp]
+        row = {"N_d": k, "experiment": exp}
+        if r is not None:
+            log = r.last_block_log() if split == "train" else r.test_log
+            if split == "train":
+                lo, hi = int(log["episode"].min()) + 1, int(log["episode"].max()) + 1
+                row["episodes"] = f"{lo:,}-{hi:,}"
+            else:
+                row["episodes"] = f"{len(log):,} test"
+            for col in ("T", "Ta"):
+                row[col] = stat_of(log, per_1000(col))
+            row["Ta/T %"] = 100 * ratio(log)
+            ci = bootstrap_ci(log, ratio_stat)
+            row["Ta/T % lo"], row["Ta/T % hi"] = 100 * ci[0], 100 * ci[1]
+            row["Tr"] = stat_of(log, per_1000("Tr"))
+            row["Tr lo"], row["Tr hi"] = bootstrap_ci(log, per_1000("Tr"))
+        p = paper.loc[k]
+        row.update({"paper T": int(p["T"]), "paper Ta": int(p["Ta"]), "paper Ta/T %": float(p["Ta_over_T_percent"]),
+                    "paper Tr": int(p["Tr"])})
+        rows.append(row)
+    df = pd.DataFrame(rows).set_index("N_d")
+    for col in ("T", "Ta", "Tr", "Tr lo", "Tr hi"):
+        if col in df:
+            df[col] = df[col].round().astype("Int64")
+    return df
+
+
+def sweep_markdown(df: pd.DataFrame) -> str:
+    """A ``sweep_table`` as Markdown, each interval in one cell ("lo-hi")."""
+    show = df.copy()
+    if "Ta/T % lo" in show:
+        show["Ta/T % CI"] = [f"{a:.1f}-{b:.1f}" if pd.notna(a) else "" for a, b in zip(show.pop("Ta/T % lo"), show.pop("Ta/T % hi"))]
+        show["Tr CI"] = [f"{a:,}-{b:,}" if pd.notna(a) else "" for a, b in zip(show.pop("Tr lo"), show.pop("Tr hi"))]
+        order = ["experiment", "episodes", "T", "Ta", "Ta/T %", "Ta/T % CI", "Tr", "Tr CI",
+                 "paper T", "paper Ta", "paper Ta/T %", "paper Tr"]
+        show = show[[c for c in order if c in show]]
+    return as_markdown(show)
+
+
+def number(v: float) -> str:
+    """Counts with thousands separators, small values with three significant digits."""
+    if v is None or (isinstance(v, float) and np.isnan(v)):
+        return "n/a"
+    return f"{v:,.0f}" if abs(v) >= 100 else f"{v:.3g}"
+
+
+# --- the report ----------------------------------------------------------------------------------
+
+def evaluate(data_dir: Path) -> dict[str, Outcome]:
+    d = Data(data_dir)
+    return {cid: fn(d) for cid, (_, fn) in RULES.items()}
+
+
+def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:
+    tables.mkdir(parents=True, exist_ok=True)
+    df.to_csv(tables / f"{name}.csv", index=index, float_format="%.6g", lineterminator="\n")
+    if md is None:
+        md = as_markdown(df if index else df.set_index(df.columns[0]), number)
+    (tables / f"{name}.md").write_text(md)
+    return md
+
+
+def _provenance(data_dir: Path) -> list[str]:
+    lines = []
+    for exp in ("main", "control", "long", *[SWEEP[k] for k in (0, 1, 2, 4)]):
+        m = data_dir / exp / "manifest.json"
+        if m.exists():
+            man = json.loads(m.read_text())
+            cfg = man.get("config", {})
+            lines.append(f"| {exp} | {cfg.get('episodes', 'n/a'):,} | {cfg.get('seed', 'n/a')} | "
+                         f"`{str(man.get('code_version', 'n/a'))[:12]}` |")
+        else:
+            lines.append(f"| {exp} | missing | | |")
+    return lines
+
+
+def _relative(path: Path, base: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(base.resolve()))
+    except ValueError:
+        return str(path)
+
+
+def generate(data_dir: str | Path = "data", results_dir: str | Path = "results") -> Path:
+    """Write RESULTS/REPORT.md and RESULTS/tables/; return the report's path."""
+    data_dir, results_dir = Path(data_dir), Path(results_dir)
+    results_dir.mkdir(parents=True, exist_ok=True)
+    tables = results_dir / "tables"
+    statements = paper_statements()
+    outcomes = evaluate(data_dir)
+
+    claims = pd.DataFrame([
+        {"claim_id": cid, "verdict": o.verdict, "data": o.data if o.runs else "missing",
+         "parts_holding": f"{sum(bool(p) for _, p in o.parts)}/{len(o.parts)}", "measured": o.measured, "rule": RULES[cid][0]}
+        for cid, o in outcomes.items()
+    ])
+    _write_table(claims, tables, "claims", index=False)
+    readings = pd.DataFrame([{"claim_id": cid, "quantity": q, "paper": p, "ours": v}
+                             for cid, o in outcomes.items() for q, p, v in o.readings])
+    if readings.empty:
+        readings = pd.DataFrame(columns=["claim_id", "quantity", "paper", "ours"])
+    _write_table(readings, tables, "readings", index=False)
+    t1, t2 = (sweep_table(data_dir, split) for split in ("train", "test"))
+    t1 = _write_table(t1, tables, "table1_train_last_block", md=sweep_markdown(t1))
+    t2 = _write_table(t2, tables, "table2_test", md=sweep_markdown(t2))
+
+    reduced = any(o.data == "reduced length" for o in outcomes.values() if o.runs)
+    out = ["# Replication report", ""]
+    out += [f"Built by `python -m replication.report --data {data_dir} --results {results_dir}` from the runs in "
+            f"`{data_dir}/` and the paper's numbers in `paper/reported_tables.csv` and `paper/reported_figures.csv`. "
+            "Each verdict follows the rule printed beside it; the rules are fixed in `replication/report.py`.", ""]
+    if reduced:
+        out += ["> **Reduced-length data.** Some runs are shorter than the paper's. Their rules are applied on a "
+                "rescaled time axis and their verdicts check the pipeline only; they are no evidence for or "
+                "against the paper.", ""]
+    out += ["| run | episodes | seed | code version |", "|---|---|---|---|", *_provenance(data_dir), ""]
+    out += ["## Verdicts", "", "| claim | verdict | data | parts holding |", "|---|---|---|---|"]
+    out += [f"| [{r.claim_id}](#{r.claim_id.lower()}) | {r.verdict} | {r.data} | {r.parts_holding} |"
+            for r in claims.itertuples()]
+    counts = claims["verdict"].value_counts()
+    out += ["", "Totals: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in VERDICTS) + ".", ""]
+    out += ["## Claims", ""]
+    for cid, o in outcomes.items():
+        out += [f"### {cid}", "", f"**Paper.** {statements.get(cid, '(not in paper/claims.md)')}", "",
+                f"**Ours.** {o.measured}", "", f"**Rule.** {RULES[cid][0]}", ""]
+        out += [f"- {'holds' if p else ('missing' if p is None else 'fails')}: {text}" for text, p in o.parts]
+        out += ["", f"**Verdict: {o.verdict}**" + (f" ({o.data} data)" if o.runs else ""), ""]
+    out += ["## Tables 1 and 2, ours beside the paper", "",
+            "Counts per 1,000 episodes; CI: 95% episode-bootstrap interval "
+            f"({BOOTSTRAP_RESAMPLES} resamples, random state {BOOTSTRAP_SEED}); it covers episode-to-episode "
+            "variation within one run, not variation between training seeds.", "",
+            "**Table 1: last training block**", "", t1, "**Table 2: test episodes**", "", t2]
+    if not readings.empty:
+        out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
+    figs = sorted((results_dir / "figures").glob("*.png")) if (results_dir / "figures").exists() else []
+    if figs:
+        out += ["## Figures", ""] + [f"- [{p.stem}](figures/{p.name})" for p in figs] + [""]
+    out += ["## Where our setup differs from the paper", ""]
+    dev = PAPER_DIR / "deviations.md"
+    if dev.exists():
+        text = dev.read_text().strip().splitlines()
+        if text and text[0].startswith("# "):
+            text = text[1:]
+        while text and not text[0].strip():
+            text = text[1:]
+        out += [re.sub(r"^(#+) ", r"#\1 ", line) if line.startswith("#") else line for line in text]
+        out += ["", f"(From `paper/deviations.md`; constants in `paper/constants.md`.)", ""]
+    else:
+        out += ["See the documents in `paper/`.", ""]
+    path = results_dir / "REPORT.md"
+    path.write_text("\n".join(out).rstrip() + "\n")
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m replication.report", description=__doc__.splitlines()[0])
+    p.add_argument("--data", default="data", help="folder of finished runs (default data/)")
+    p.add_argument("--results", default="results", help="where REPORT.md and tables/ go (default results/)")
+    args = p.parse_args(argv)
+    path = generate(args.data, args.results)
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
