@@ -1,7 +1,7 @@
 # Build, test and replication entry points.
 #
 #   make test                 install the locked environment into .venv, run the tests
-#   make replicate            all experiments, then the figures (JOBS=N, QUICK=1)
+#   make replicate            all experiments, then the figures (JOBS=N; QUICK=1: reduced, into scratch/quick)
 #   make figures              rebuild the figures from the saved runs
 #   make verify               check data/ against its recorded checksums and manifests
 #   make bench                environment and training throughput
@@ -70,15 +70,19 @@ $(VENV)/.installed: $(VENV)/.deps-installed pyproject.toml
 test: venv
 	$(VPY) -m pytest -q tests
 
+# QUICK=1: every experiment at reduced length into scratch/quick/{data,results}
+DATA ?= $(if $(QUICK),scratch/quick/data,data)
+RESULTS ?= $(if $(QUICK),scratch/quick/results,results)
+
 replicate: venv
 	$(VPY) -m replication replicate $(if $(JOBS),--jobs $(JOBS)) $(if $(QUICK),--quick)
-	$(MAKE) figures
+	$(MAKE) figures DATA=$(DATA) RESULTS=$(RESULTS)
 
 figures: venv
-	$(VPY) -m replication.figures
+	$(VPY) -m replication.figures --data $(DATA) --results $(RESULTS)
 
 verify: venv
-	$(VPY) -m replication verify data
+	$(VPY) -m replication verify $(DATA)
 
 bench: venv
 	$(VPY) -m replication.bench env

@@ -1,0 +1,115 @@
+"""`make replicate`'s pipeline at reduced length, and the published data/ against its manifests."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from replication.replicate import DATA_FILES, PLAN, QUICK, status, verify
+
+REPO = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
+def replicate(cwd, *args):
+    return subprocess.run([sys.executable, "-m", "replication", "replicate", "--quick", *args], cwd=cwd, env=ENV,
+                          capture_output=True, text=True, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("quick")
+    proc = replicate(cwd, "--jobs", "2")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return cwd, proc
+
+
+def test_quick_pipeline_runs_every_experiment_end_to_end(quick):
+    cwd, proc = quick
+    data = cwd / "scratch" / "quick" / "data"
+    for exp in PLAN:
+        assert sorted(p.name for p in (data / exp).iterdir()) == sorted(DATA_FILES), exp
+        log = pd.read_csv(data / exp / "episodes.csv.gz")
+        n = QUICK["long_episodes"] if exp == "long" else QUICK["episodes"]
+        assert list(log["episode"]) == list(range(n))
+        stats = json.loads((data / exp / "test_stats.json").read_text())
+        assert stats["episodes"] == QUICK["test_episodes"]
+    assert "verified 35 files in 7 runs" in proc.stdout
+
+
+def test_second_call_finds_everything_current_and_trains_nothing(quick):
+    cwd, _ = quick
+    proc = replicate(cwd)
+    assert proc.returncode == 0 and "every experiment in scratch/quick/data/ is current" in proc.stdout
+
+
+def test_stale_run_is_detected(quick, tmp_path):
+    import shutil
+
+    cwd, _ = quick
+    data = tmp_path / "data"
+    shutil.copytree(cwd / "scratch" / "quick" / "data", data)
+    assert status("main", data, quick=True) == "current"
+    m = json.loads((data / "main" / "manifest.json").read_text())
+    m["config_digest"] = "0" * 64
+    (data / "main" / "manifest.json").write_text(json.dumps(m))
+    assert status("main", data, quick=True) == "stale: configuration changed"
+    (data / "control" / "test_stats.json").unlink()
+    assert status("control", data, quick=True).startswith("stale: missing")
+    assert status("main", tmp_path / "nowhere", quick=True) == "missing"
+
+
+def test_verify_reports_a_changed_file(quick, tmp_path, capsys):
+    import shutil
+
+    cwd, _ = quick
+    data = tmp_path / "data"
+    shutil.copytree(cwd / "scratch" / "quick" / "data", data)
+    assert verify(data) == 0
+    with open(data / "main" / "test_stats.json", "a") as f:
+        f.write(" ")
+    assert verify(data) == 1
+    assert "main/test_stats.json: sha256 does not match" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- published data
+DATA = REPO / "data"
+MANIFEST_KEYS = ("experiment", "seed", "config", "config_digest", "code_version", "git", "command", "reproduce",
+                 "threads", "environment", "train_wall_seconds", "outputs")
+
+
+def published_runs():
+    return sorted(p for p in DATA.iterdir() if p.is_dir()) if DATA.exists() else []
+
+
+def test_every_experiment_of_the_plan_is_published():
+    missing = [exp for exp in PLAN if not (DATA / exp / "manifest.json").exists()]
+    assert not missing, f"data/ lacks {missing}: run `make replicate`"
+
+
+@pytest.mark.parametrize("run", published_runs(), ids=lambda p: p.name)
+def test_published_manifest_is_complete_and_hashes_match(run):
+    m = json.loads((run / "manifest.json").read_text())
+    for key in MANIFEST_KEYS:
+        assert key in m, key
+    assert m["git"]["commit"] and m["threads"] == 1
+    assert set(m["outputs"]) == {p.name for p in run.iterdir() if p.name != "manifest.json"}
+    assert {"config.json", "episodes.csv.gz", "policy.safetensors", "test_stats.json"} <= set(m["outputs"])
+    assert json.loads((run / "config.json").read_text()) == m["config"]
+    assert verify_one(run)
+
+
+def verify_one(run):
+    from replication.provenance import sha256_file
+
+    outputs = json.loads((run / "manifest.json").read_text())["outputs"]
+    return all(sha256_file(run / name) == rec["sha256"] for name, rec in outputs.items())
+
+
+def test_published_data_stays_small():
+    total = sum(p.stat().st_size for p in DATA.rglob("*") if p.is_file()) if DATA.exists() else 0
+    assert total < 100 * 2**20, f"data/ is {total / 2**20:.0f} MiB"
