@@ -188,11 +188,13 @@ def mark_band(ax, x0: float, x1: float, lo: float, hi: float, text: str, colour=
     ax.annotate(text, (x0, hi), xytext=(2, 3), textcoords="offset points", fontsize=8.5, color=colour)
 
 
-def mark_episode(ax, x: float, text: str, colour=PAPER_COLOUR) -> None:
-    """A reported moment of training: a dotted vertical line labelled at the top."""
+def mark_episode(ax, x: float, text: str = "", colour=PAPER_COLOUR, side: str = "right") -> None:
+    """A reported moment of training: a dotted vertical line, labelled at the top on ``side``."""
     ax.axvline(x, ls=":", lw=1.2, color=colour, zorder=1)
-    ax.annotate(text, (x, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points",
-                fontsize=8.5, color=colour)
+    if text:
+        dx, ha = (3, "left") if side == "right" else (-3, "right")
+        ax.annotate(text, (x, 1.0), xycoords=("data", "axes fraction"), xytext=(dx, -4), textcoords="offset points",
+                    fontsize=8.5, color=colour, ha=ha, va="top")
 
 
 def paper_legend_handle(label: str = "paper (reported)"):
@@ -214,6 +216,15 @@ def plot_reward_curves(ax, rewards: pd.DataFrame, roles: Iterable[str] = ROLES, 
     ax.set_ylabel(y_label(block, "reward"))
 
 
+def plot_reward_panels(axes, rewards: pd.DataFrame, block: int = PAPER_BLOCK, label_suffix: str = "", **line_kw) -> None:
+    """Two panels: the defenders' roles (commander, guardians) above, the attacking roles
+    (attackers, deceivers) below; their reward scales differ by an order of magnitude."""
+    top, bottom = axes
+    plot_reward_curves(top, rewards, ("commander", "guardians"), label_suffix, block, **line_kw)
+    plot_reward_curves(bottom, rewards, ("attackers", "deceivers"), label_suffix, block, **line_kw)
+    top.set_xlabel("")
+
+
 def plot_counts(ax, counts: pd.DataFrame, columns: Iterable[str] = ("T",), label_suffix: str = "",
                 block: int = PAPER_BLOCK, colours: dict | None = None, **line_kw) -> None:
     """Block sums of interception/contact counts (``T``, ``Ta``, ``Tr``), one line per column."""
@@ -223,7 +234,12 @@ def plot_counts(ax, counts: pd.DataFrame, columns: Iterable[str] = ("T",), label
                 **line_kw)
     ax.set_xlabel(X_LABEL)
     ax.set_ylabel(y_label(block, "count"))
-    ax.set_ylim(bottom=0)
+
+
+def floor(*axes) -> None:
+    """Start the y axis at zero, keeping the autoscaled top (call after every curve and mark)."""
+    for ax in axes:
+        ax.set_ylim(bottom=0)
 
 
 def title(ax, text: str, scale: PaperScale | None = None) -> None:

@@ -1,0 +1,90 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Deceiver sweep: paper Tables 1 and 2
+#
+# Runs with N_d = 0..4 deceivers (`data/sweep-nd0` ... `sweep-nd4`; N_d = 3 is `data/main`).
+# Table 1 is the last training block, Table 2 the noise-free test episodes. Counts are per 1,000
+# episodes; intervals are 95% bootstrap intervals over the episodes of one run
+# (`replication.report.bootstrap_ci`, fixed random state): they show episode-to-episode spread,
+# not the spread between training seeds. Claims S1-S4 of `paper/claims.md`.
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+
+from replication import plotting as P
+from replication.report import SWEEP, sweep_markdown, sweep_table
+
+P.style()
+DATA_DIR, RESULTS_DIR = P.params()
+tables = {split: sweep_table(DATA_DIR, split) for split in ("train", "test")}
+blocks = {k: P.block_size_for(int(P.load_run(DATA_DIR, e)[0]["episode"].max() + 1)) for k, e in SWEEP.items()}
+tests = {k: P.load_run(DATA_DIR, e)[1]["episodes"] for k, e in SWEEP.items()}
+reduced = any(b != P.PAPER_BLOCK for b in blocks.values()) or any(t != 1000 for t in tests.values())
+note = (f"\n(reduced-length runs: last block of {min(blocks.values())}-{max(blocks.values())} episodes, "
+        f"{min(tests.values())} test episodes; counts rescaled to 1,000)") if reduced else ""
+
+# %% [markdown]
+# ## Table 1: last training block, ours beside the paper
+
+# %%
+print(sweep_markdown(tables["train"]))
+
+# %% [markdown]
+# ## Table 2: test episodes, ours beside the paper
+
+# %%
+print(sweep_markdown(tables["test"]))
+
+# %% [markdown]
+# ## Ta/T and Tr against N_d (claims S1-S3)
+#
+# Filled markers: ours, with bootstrap intervals; hollow grey markers: the paper. Circles and
+# solid lines: last training block (Table 1); squares and dashed lines: test (Table 2).
+
+# %%
+nd = np.arange(5)
+STYLE = {"train": dict(marker="o", ls="-"), "test": dict(marker="s", ls="--")}
+NAME = {"train": "last training block", "test": "test"}
+fig, axes = plt.subplots(1, 3, figsize=(13, 4.3))
+for split, t in tables.items():
+    st = STYLE[split]
+    for ax, col, lo, hi, pcol, colour in (
+        (axes[0], "Ta/T %", "Ta/T % lo", "Ta/T % hi", "paper Ta/T %", P.COUNT_COLOURS["Ta"]),
+        (axes[1], "Ta", None, None, "paper Ta", P.COUNT_COLOURS["Ta"]),
+        (axes[2], "Tr", "Tr lo", "Tr hi", "paper Tr", P.COUNT_COLOURS["Tr"]),
+    ):
+        y = t[col].astype(float).to_numpy()
+        err = None
+        if lo:
+            err = np.vstack([y - t[lo].astype(float).to_numpy(), t[hi].astype(float).to_numpy() - y])
+        ax.errorbar(nd + (-0.06 if split == "train" else 0.06), y, yerr=err, color=colour, capsize=3, lw=1.6,
+                    label=f"ours, {NAME[split]}", **st)
+        ax.plot(nd, t[pcol].astype(float), color=P.PAPER_COLOUR, mfc="none", mew=1.5, lw=1.0,
+                label=f"paper, {NAME[split]}", **st)
+for ax, what in zip(axes, ("Ta/T (%)", "Ta per 1,000 episodes", "Tr per 1,000 episodes")):
+    ax.set_xticks(nd)
+    ax.set_xlabel("number of deceivers N_d")
+    ax.set_ylabel(what)
+    ax.set_ylim(bottom=0)
+axes[0].set_ylim(0, 105)
+axes[0].plot(nd, 100 * 2 / (nd + 2), color="0.7", lw=0.8, ls=":", label="2/(N_d+2): no preference")
+axes[0].legend(fontsize=8, loc="lower left")
+axes[0].set_title("Ta/T (S1)")
+axes[1].set_title("Ta (S2)")
+axes[2].set_title("Tr (S3)")
+fig.suptitle("Deceiver sweep, ours vs paper (Tables 1 and 2)" + note, y=1.02)
+fig.tight_layout()
+P.savefig(fig, RESULTS_DIR, "sweep_vs_nd")

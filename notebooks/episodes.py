@@ -1,0 +1,96 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Rendered test episodes: paper Figs 2 and 7
+#
+# One noise-free test episode of the trained main policies (Fig 2, deception reward) and one of
+# the control policies (Fig 7, deceivers that only evade), drawn 600x600 as in the paper: larger
+# red discs are defenders (dark red: the commander), small blue discs attackers, small green
+# discs deceivers, dark blue dots targets, the black disc the obstacle, light green discs forests.
+#
+# The episode is the first one of the rendering stream (episode seed 0), not a chosen one. GIF and
+# MP4 of the same episode go to `RESULTS/episodes/`; the strips below show six of its 26 frames.
+# Claims M7 and C5 are judged in the report by luring measures over all test episodes, since a
+# single picture cannot carry them.
+
+# %%
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Patch
+
+from replication import plotting as P
+from replication.env.render import COLOURS, FRAME_SECONDS
+from replication.evaluate import load_run, play, render_run
+
+P.style()
+DATA_DIR, RESULTS_DIR = P.params()
+EPISODE_SEED = 0
+N_STILLS = 6
+LEGEND = [Patch(color=COLOURS[k], label=label) for k, label in (
+    ("commander", "commander"), ("guardian", "guardian"), ("attacker", "attacker"), ("deceiver", "deceiver"),
+    ("target", "target"), ("obstacle", "obstacle"), ("forest", "forest"))]
+
+
+def episode(exp):
+    """Animations of the episode, its frames and its one-row log."""
+    run_dir = Path(DATA_DIR) / exp
+    paths = render_run(run_dir, out=Path(RESULTS_DIR) / "episodes", worlds=1, episode_seed=EPISODE_SEED)
+    cfg, policy = load_run(run_dir)
+    # the start state stream of render_run, so the stills show the animated episode
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 7, EPISODE_SEED]))
+    log, frames = play(cfg, policy, 1, rng, n_worlds=1, frames_of=1)
+    return paths, [step[0] for step in frames], log.iloc[0], cfg
+
+
+def strip(exp, fig_no, what):
+    paths, frames, row, cfg = episode(exp)
+    steps = np.linspace(0, len(frames) - 1, N_STILLS).round().astype(int)
+    fig, axes = plt.subplots(1, N_STILLS, figsize=(2.6 * N_STILLS, 3.3))
+    for ax, k in zip(axes, steps):
+        ax.imshow(frames[k])
+        ax.set_title(f"step {k} (t = {k * FRAME_SECONDS:.1f} s)", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.grid(False)
+        for side in ax.spines.values():
+            side.set_visible(True)
+            side.set_color("0.6")
+    n_d = cfg.scenario.n_deceivers
+    dd = row["deceiver_distance"]
+    fig.suptitle(
+        f"Fig {fig_no}, {what}: one test episode of the {exp} policies after {cfg.episodes:,} training episodes\n"
+        f"this episode: T {int(row['T'])}, Ta {int(row['Ta'])}, Tr {int(row['Tr'])}; defender-steps nearest to a deceiver "
+        f"{row['lured']:.0%} (chance {n_d / (n_d + 2):.0%}); mean deceiver-defender distance {dd:.2f}",
+        fontsize=10, y=1.04)
+    fig.legend(handles=LEGEND, loc="lower center", ncol=len(LEGEND), fontsize=8.5, bbox_to_anchor=(0.5, -0.06),
+               frameon=False)
+    P.savefig(fig, RESULTS_DIR, f"fig{fig_no:02d}_{exp}_episode")
+    for p in paths:
+        print(p)
+    return frames
+
+
+# %% [markdown]
+# ## Fig 2: main policies (deception reward)
+
+# %%
+main_frames = strip("main", 2, "deceivers with the deception reward")
+
+# %% [markdown]
+# ## Fig 7: control policies (deceivers only evade)
+
+# %%
+control_frames = strip("control", 7, "deceivers that only evade (control)")

@@ -1,0 +1,119 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Long run: paper Figs 12-15
+#
+# The main setting trained for 121,000 episodes (`data/long`). Solid lines are the long run; the
+# main run (81,000 episodes, an independent run with the same settings) is dashed and faint. Grey
+# marks: where the paper's main run stops (81k), where it says the attackers turn conservative
+# (about 90k, claim L2) and its best training length (about 80k, claim L3).
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from replication import plotting as P
+
+P.style()
+DATA_DIR, RESULTS_DIR = P.params()
+ROLLING = 5  # blocks in the rolling mean of Tr (as in replication.report, claim L3)
+
+log, test, cfg = P.load_run(DATA_DIR, "long")
+n = int(log["episode"].max() + 1)
+B = P.block_size_for(n)
+S = P.PaperScale(n, P.PAPER_EPISODES["long"], B)
+roles = P.role_returns(log)
+rewards = P.block_sums(roles, [c for c in roles.columns if c != "episode"], B)
+counts = P.block_sums(log, ["T", "Ta", "Tr"], B)
+
+mlog, mtest, _ = P.load_run(DATA_DIR, "main")
+mroles = P.role_returns(mlog)
+# the main run is cut into blocks of the long run's size, so the two curves share one ordinate
+mrewards = P.block_sums(mroles, [c for c in mroles.columns if c != "episode"], B)
+mcounts = P.block_sums(mlog, ["T", "Ta", "Tr"], B)
+# on a reduced-length run, map the main run's episodes onto the long run's time axis
+m_n = int(mlog["episode"].max() + 1)
+stretch = S.x(P.PAPER_EPISODES["main"]) / (m_n / 1000.0) if not S.full else 1.0
+mrewards.index = mrewards.index * stretch
+mcounts.index = mcounts.index * stretch
+MAIN = dict(ls="--", alpha=0.5, lw=1.2)
+print(f"long: {n:,} episodes, main: {m_n:,} episodes, blocks of {B:,}")
+
+
+def marks(ax, labels=True):
+    P.mark_episode(ax, S.x(81_000), "main run ends (81k)" if labels else "", side="left")
+    P.mark_episode(ax, S.x(90_000), "paper: attackers turn\nconservative (~90k)" if labels else "")
+
+
+# %% [markdown]
+# ## Fig 12: reward per role
+
+# %%
+fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+P.plot_reward_panels(axes, rewards, B, " (long)", lw=1.6)
+P.plot_reward_panels(axes, mrewards, B, " (main)", **MAIN)
+for ax in axes:
+    marks(ax, ax is axes[0])
+    ax.legend(loc="best", ncol=2, fontsize=8)
+P.title(axes[0], "Fig 12, long run (solid) vs main run (dashed): reward of each role", S)
+P.savefig(fig, RESULTS_DIR, "fig12_long_rewards")
+
+# %% [markdown]
+# ## Figs 13 and 14: T and Ta (claim L1)
+
+# %%
+for col, fig_no in (("T", 13), ("Ta", 14)):
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    P.plot_counts(ax, counts, [col], " (long)", B, lw=1.6)
+    P.plot_counts(ax, mcounts, [col], " (main)", B, **MAIN)
+    marks(ax)
+    ax.axvspan(S.x(81_000), S.x(121_000), color="0.9", zorder=0, label="beyond the main run's length")
+    ax.legend(loc="upper left")
+    P.floor(ax)
+    P.title(ax, f"Fig {fig_no}, long run vs main run: {col}", S)
+    P.savefig(fig, RESULTS_DIR, f"fig{fig_no}_long_{col}")
+
+# %% [markdown]
+# ## Fig 15: Tr (claims L2, L3)
+#
+# The thick line is a centred rolling mean over 5 blocks; its peak is what claim L3's rule
+# looks at.
+
+# %%
+fig, ax = plt.subplots(figsize=(8, 4.5))
+P.plot_counts(ax, counts, ["Tr"], " (long)", B, lw=1.0, alpha=0.7)
+smooth = counts["Tr"].rolling(ROLLING, center=True, min_periods=1).mean()
+ax.plot(smooth.index, smooth, color=P.COUNT_COLOURS["Tr"], lw=2.6, label=f"Tr (long), {ROLLING}-block rolling mean")
+P.plot_counts(ax, mcounts, ["Tr"], " (main)", B, **MAIN)
+ax.plot([smooth.idxmax()], [smooth.max()], marker="v", ms=9, color=P.COUNT_COLOURS["Tr"], ls="none",
+        label=f"peak of the rolling mean ({smooth.idxmax():g}k)")
+ax.axvspan(S.x(70_000), S.x(90_000), color=P.PAPER_COLOUR, alpha=0.12, zorder=0, label="paper: best length ~80k (70-90k)")
+P.mark_value(ax, S.x(81_000), S.y(16_040), "paper main: 16,040", xytext=(6, 4))
+marks(ax)
+ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="upper left", fontsize=8)
+P.floor(ax)
+P.title(ax, "Fig 15, long run vs main run: Tr", S)
+P.savefig(fig, RESULTS_DIR, "fig15_long_Tr")
+
+# %% [markdown]
+# ## Long-run numbers by stretch of training (per 1,000 episodes)
+
+# %%
+edges = [0, 41_000, 81_000, 90_000, 111_000, 121_000]
+rows = {}
+for a, b in zip(edges[:-1], edges[1:]):
+    w = counts[(counts.index > S.x(a)) & (counts.index <= S.x(b))] * P.PAPER_BLOCK / B
+    rows[f"{a // 1000}k-{b // 1000}k"] = w.mean()
+print(pd.DataFrame(rows).round(0).to_string())

@@ -1,0 +1,123 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Main run: paper Figs 3-6
+#
+# Three deceivers with the deception reward, 81,000 training episodes (`data/main`). Each curve is
+# a sum over blocks of 1,000 consecutive training episodes, as in the paper. Grey marks are the
+# paper's numbers (`paper/reported_figures.csv`, claims M1-M6 of `paper/claims.md`). On a
+# reduced-length run the blocks are shorter and the marks are rescaled (see the figure titles).
+#
+# Built by `python -m replication.figures`; parameters come from `REPLICATION_DATA` and
+# `REPLICATION_RESULTS`.
+
+# %%
+import matplotlib.pyplot as plt
+import pandas as pd
+
+from replication import plotting as P
+
+P.style()
+DATA_DIR, RESULTS_DIR = P.params()
+EXP = "main"
+
+log, test, cfg = P.load_run(DATA_DIR, EXP)
+n = int(log["episode"].max() + 1)
+B = P.block_size_for(n)
+S = P.PaperScale(n, P.PAPER_EPISODES[EXP], B)
+roles = P.role_returns(log)
+rewards = P.block_sums(roles, [c for c in roles.columns if c != "episode"], B)
+counts = P.block_sums(log, ["T", "Ta", "Tr"], B)
+print(f"{EXP}: {n:,} training episodes, blocks of {B:,}, {len(counts)} blocks")
+
+# %% [markdown]
+# ## Fig 3: reward per role (claim M1)
+
+# %%
+fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+P.plot_reward_panels(axes, rewards, B)
+for ax in axes:
+    P.mark_episode(ax, S.x(10_000), "paper: fast rise\nends ~10k" if ax is axes[0] else "")
+    P.mark_episode(ax, S.x(70_000), "paper: attackers gain,\ndefenders lose\nafter 70k" if ax is axes[0] else "",
+                   side="left")
+    ax.legend(loc="best")
+P.title(axes[0], "Fig 3, main run: reward of each role", S)
+P.savefig(fig, RESULTS_DIR, "fig03_main_rewards")
+
+# %% [markdown]
+# ## Fig 4: T, interceptions of any attacking agent (claims M2, M6)
+
+# %%
+fig, ax = plt.subplots(figsize=(8, 4.5))
+P.plot_counts(ax, counts, ["T"], block=B)
+P.mark_level(ax, 0, S.x(30_000), S.y(14_724), "paper: early maximum 14,724")
+P.mark_band(ax, S.x(30_000), S.x(81_000), S.y(12_000), S.y(22_500), "paper: 12,000-22,500 after 30k")
+P.mark_value(ax, S.x(81_000), S.y(13_512), "paper: 13,512", xytext=(-70, -16))
+ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="upper left")
+P.floor(ax)
+P.title(ax, "Fig 4, main run: T", S)
+P.savefig(fig, RESULTS_DIR, "fig04_main_T")
+
+# %% [markdown]
+# ## Fig 5: Ta, interceptions of attackers (claims M3, M6)
+#
+# The lower panel shows the share Ta/T per block; the paper puts it near one tenth over
+# episodes 29,000-35,000.
+
+# %%
+fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+P.plot_counts(ax, counts, ["Ta"], block=B)
+P.mark_value(ax, S.x(81_000), S.y(5_271), "paper: 5,271", xytext=(-65, 8))
+ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="upper left")
+ax.set_xlabel("")
+share = counts["Ta"] / counts["T"]
+ax2.plot(share.index, share, color=P.COUNT_COLOURS["Ta"], label="Ta/T")
+P.mark_level(ax2, S.x(29_000), S.x(35_000), 0.1, "paper: ~0.1")
+P.floor(ax)
+ax2.set_ylim(0, 1.05)
+ax2.set_ylabel("Ta/T per block")
+ax2.set_xlabel(P.X_LABEL)
+ax2.legend(loc="upper right")
+P.title(ax, "Fig 5, main run: Ta", S)
+P.savefig(fig, RESULTS_DIR, "fig05_main_Ta")
+
+# %% [markdown]
+# ## Fig 6: Tr, attackers reaching targets (claims M4, M5, M6)
+#
+# Ta is drawn thin for the comparison of claim M5 (Tr above Ta after about 70,000 episodes).
+
+# %%
+fig, ax = plt.subplots(figsize=(8, 4.5))
+P.plot_counts(ax, counts, ["Tr"], block=B, lw=2)
+P.plot_counts(ax, counts, ["Ta"], block=B, lw=1, alpha=0.6)
+P.mark_level(ax, S.x(29_000), S.x(35_000), S.y(1_000), "paper: ~1,000")
+P.mark_value(ax, S.x(81_000), S.y(16_040), "paper: 16,040 (maximum)", xytext=(-140, 4))
+P.mark_episode(ax, S.x(70_000), "paper: Tr > Ta\nafter 70k", side="left")
+ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="upper left")
+P.floor(ax)
+P.title(ax, "Fig 6, main run: Tr", S)
+P.savefig(fig, RESULTS_DIR, "fig06_main_Tr")
+
+# %% [markdown]
+# ## Last block and test, beside the paper (Table 1 and 2, row N_d = 3)
+
+# %%
+last = counts.iloc[-1] * P.PAPER_BLOCK / B
+summary = pd.DataFrame({
+    "ours, last block (per 1,000 episodes)": [last["T"], last["Ta"], last["Tr"]],
+    "paper, 80,001-81,000": [13_512, 5_271, 16_040],
+    f"ours, test (per 1,000 of {test['episodes']:,} episodes)": [test[k] * 1000 / test["episodes"] for k in ("T", "Ta", "Tr")],
+    "paper, test": [10_365, 4_254, 10_810],
+}, index=["T", "Ta", "Tr"]).round(0)
+print(summary.to_string())

@@ -1,0 +1,140 @@
+"""``python -m replication.figures [--data DIR] [--results DIR]``: every figure, table and the report.
+
+Each ``notebooks/*.py`` (jupytext percent format, the only form kept in git) is converted to a
+notebook under ``build/figures/``, executed headless (nbconvert's ExecutePreprocessor, kernel
+``python3``, MPLBACKEND=Agg) with ``REPLICATION_DATA`` / ``REPLICATION_RESULTS`` pointing at the
+chosen folders, and kept executed under ``RESULTS/notebooks/``. The notebooks write their figures
+to ``RESULTS/figures/`` (PNG and SVG) instead of embedding them, so the executed notebooks stay
+small. Then ``replication.report`` writes ``RESULTS/REPORT.md`` and ``RESULTS/tables/``.
+
+The idea of one executed source per figure group, rebuilt by make, follows cebra-figures
+(AdaptiveMotorControlLab/cebra-figures). A failing cell stops the build with a non-zero exit status
+that names the notebook and the cell's error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+NOTEBOOKS = REPO / "notebooks"
+BUILD = REPO / "build" / "figures"
+ANSI = re.compile(r"\x1b\[[0-9;]*m")
+TIMEOUT = 600
+"""Seconds a single cell may run."""
+
+
+class FigureError(RuntimeError):
+    """A notebook failed to execute."""
+
+
+def notebook_sources(folder: Path = NOTEBOOKS, only: list[str] | None = None) -> list[Path]:
+    paths = sorted(p for p in folder.glob("*.py") if not p.name.startswith("_"))
+    if only:
+        unknown = set(only) - {p.stem for p in paths}
+        if unknown:
+            raise FigureError(f"unknown notebook(s): {', '.join(sorted(unknown))}; known: {', '.join(p.stem for p in paths)}")
+        paths = [p for p in paths if p.stem in only]
+    return paths
+
+
+def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path = BUILD) -> tuple[Path, float]:
+    """Convert, execute and keep one notebook; return (executed notebook, seconds)."""
+    import jupytext
+    import nbformat
+    from nbconvert.preprocessors import CellExecutionError, ExecutePreprocessor
+
+    build_dir.mkdir(parents=True, exist_ok=True)
+    nb = jupytext.read(source)
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    built = build_dir / f"{source.stem}.ipynb"
+    nbformat.write(nb, built)
+
+    env_keys = {"REPLICATION_DATA": str(data_dir.resolve()), "REPLICATION_RESULTS": str(results_dir.resolve()),
+                "MPLBACKEND": "Agg", "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1"),
+                "PYTHONHASHSEED": "0"}
+    saved = {k: os.environ.get(k) for k in env_keys}
+    os.environ.update(env_keys)  # the kernel inherits this process's environment
+    t0 = time.perf_counter()
+    out_dir = results_dir / "notebooks"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    executed = out_dir / f"{source.stem}.ipynb"
+    try:
+        ep = ExecutePreprocessor(timeout=TIMEOUT, kernel_name="python3")
+        try:
+            ep.preprocess(nb, {"metadata": {"path": str(REPO)}})
+        except CellExecutionError as err:
+            nbformat.write(nb, built)  # the partly executed notebook, for inspection
+            raise FigureError(f"notebook {source.relative_to(REPO) if source.is_relative_to(REPO) else source} failed "
+                              f"(partly executed copy: {built}):\n{_cell_error(err)}") from None
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    _strip_volatile(nb)
+    nbformat.write(nb, executed)
+    return executed, time.perf_counter() - t0
+
+
+def _cell_error(err) -> str:
+    """The failing cell's error: its type, message and the last lines of the traceback."""
+    name, value = getattr(err, "ename", "") or "", getattr(err, "evalue", "") or ""
+    text = ANSI.sub("", str(err)).strip().splitlines()
+    tail = "\n".join(text[-25:])
+    return f"{name}: {value}\n{tail}" if name else tail
+
+
+def _strip_volatile(nb) -> None:
+    """Drop execution timestamps so a rebuild on the same data gives the same file."""
+    for cell in nb.cells:
+        cell.get("metadata", {}).pop("execution", None)
+
+
+def build(data_dir: str | Path = "data", results_dir: str | Path = "results", only: list[str] | None = None,
+          report: bool = True, build_dir: Path = BUILD, log=print) -> list[Path]:
+    """Execute the notebooks in order, then write the report. Raises ``FigureError`` on failure."""
+    data_dir, results_dir = Path(data_dir), Path(results_dir)
+    if not data_dir.is_dir():
+        raise FigureError(f"no data folder {data_dir}; run `python -m replication replicate` (or --quick)")
+    results_dir.mkdir(parents=True, exist_ok=True)
+    done = []
+    for source in notebook_sources(only=only):
+        path, seconds = execute(source, data_dir, results_dir, build_dir)
+        log(f"{source.name:<22} {seconds:6.1f} s -> {path}")
+        done.append(path)
+    if report:
+        from replication.report import generate
+
+        t0 = time.perf_counter()
+        path = generate(data_dir, results_dir)
+        log(f"{'report':<22} {time.perf_counter() - t0:6.1f} s -> {path}")
+        done.append(path)
+    return done
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m replication.figures", description="Execute the figure notebooks and write the report.")
+    p.add_argument("--data", default="data", help="folder of finished runs (default data/)")
+    p.add_argument("--results", default="results", help="output folder (default results/)")
+    p.add_argument("--only", nargs="*", default=None, help="run only these notebooks (by name, e.g. main_run)")
+    p.add_argument("--no-report", action="store_true", help="skip REPORT.md")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        build(args.data, args.results, args.only, not args.no_report)
+    except FigureError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    print(f"done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
