@@ -33,8 +33,9 @@ tables = {split: sweep_table(DATA_DIR, split) for split in ("train", "test")}
 blocks = {k: P.block_size_for(int(P.load_run(DATA_DIR, e)[0]["episode"].max() + 1)) for k, e in SWEEP.items()}
 tests = {k: P.load_run(DATA_DIR, e)[1]["episodes"] for k, e in SWEEP.items()}
 reduced = any(b != P.PAPER_BLOCK for b in blocks.values()) or any(t != 1000 for t in tests.values())
-note = (f"\n(reduced-length runs: last block of {min(blocks.values())}-{max(blocks.values())} episodes, "
-        f"{min(tests.values())} test episodes; counts rescaled to 1,000)") if reduced else ""
+span = lambda v: f"{min(v):,}" if min(v) == max(v) else f"{min(v):,}-{max(v):,}"
+note = (f"\n(reduced-length runs: last block of {span(blocks.values())} episodes, {span(tests.values())} test episodes; "
+        "counts rescaled to 1,000 episodes)") if reduced else ""
 
 # %% [markdown]
 # ## Table 1: last training block, ours beside the paper
@@ -63,13 +64,11 @@ for split, t in tables.items():
     st = STYLE[split]
     for ax, col, lo, hi, pcol, colour in (
         (axes[0], "Ta/T %", "Ta/T % lo", "Ta/T % hi", "paper Ta/T %", P.COUNT_COLOURS["Ta"]),
-        (axes[1], "Ta", None, None, "paper Ta", P.COUNT_COLOURS["Ta"]),
+        (axes[1], "Ta", "Ta lo", "Ta hi", "paper Ta", P.COUNT_COLOURS["Ta"]),
         (axes[2], "Tr", "Tr lo", "Tr hi", "paper Tr", P.COUNT_COLOURS["Tr"]),
     ):
         y = t[col].astype(float).to_numpy()
-        err = None
-        if lo:
-            err = np.vstack([y - t[lo].astype(float).to_numpy(), t[hi].astype(float).to_numpy() - y])
+        err = np.vstack([y - t[lo].astype(float).to_numpy(), t[hi].astype(float).to_numpy() - y])
         ax.errorbar(nd + (-0.06 if split == "train" else 0.06), y, yerr=err, color=colour, capsize=3, lw=1.6,
                     label=f"ours, {NAME[split]}", **st)
         ax.plot(nd, t[pcol].astype(float), color=P.PAPER_COLOUR, mfc="none", mew=1.5, lw=1.0,
@@ -80,7 +79,7 @@ for ax, what in zip(axes, ("Ta/T (%)", "Ta per 1,000 episodes", "Tr per 1,000 ep
     ax.set_ylabel(what)
     ax.set_ylim(bottom=0)
 axes[0].set_ylim(0, 105)
-axes[0].plot(nd, 100 * 2 / (nd + 2), color="0.7", lw=0.8, ls=":", label="2/(N_d+2): no preference")
+axes[0].plot(nd, 100 * 2 / (nd + 2), color="0.55", lw=1.0, ls=":", label="2/(N_d+2): no preference by role")
 axes[0].legend(fontsize=8, loc="lower left")
 axes[0].set_title("Ta/T (S1)")
 axes[1].set_title("Ta (S2)")

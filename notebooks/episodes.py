@@ -58,8 +58,9 @@ def episode(exp):
 def strip(exp, fig_no, what):
     paths, frames, row, cfg = episode(exp)
     steps = np.linspace(0, len(frames) - 1, N_STILLS).round().astype(int)
-    fig, axes = plt.subplots(1, N_STILLS, figsize=(2.6 * N_STILLS, 3.3))
-    for ax, k in zip(axes, steps):
+    fig, axes = plt.subplots(2, N_STILLS // 2, figsize=(10, 7.8))
+    fig.subplots_adjust(left=0.01, right=0.99, bottom=0.07, top=0.86, wspace=0.04, hspace=0.12)
+    for ax, k in zip(axes.flat, steps):
         ax.imshow(frames[k])
         ax.set_title(f"step {k} (t = {k * FRAME_SECONDS:.1f} s)", fontsize=9)
         ax.set_xticks([])
@@ -71,11 +72,11 @@ def strip(exp, fig_no, what):
     n_d = cfg.scenario.n_deceivers
     dd = row["deceiver_distance"]
     fig.suptitle(
-        f"Fig {fig_no}, {what}: one test episode of the {exp} policies after {cfg.episodes:,} training episodes\n"
+        f"Fig {fig_no}, {what}: one test episode after {cfg.episodes:,} training episodes\n"
         f"this episode: T {int(row['T'])}, Ta {int(row['Ta'])}, Tr {int(row['Tr'])}; defender-steps nearest to a deceiver "
-        f"{row['lured']:.0%} (chance {n_d / (n_d + 2):.0%}); mean deceiver-defender distance {dd:.2f}",
-        fontsize=10, y=1.04)
-    fig.legend(handles=LEGEND, loc="lower center", ncol=len(LEGEND), fontsize=8.5, bbox_to_anchor=(0.5, -0.06),
+        f"{row['lured']:.0%} (chance {n_d / (n_d + 2):.0%}); deceiver-defender distance {dd:.2f}",
+        fontsize=10.5, y=0.975)
+    fig.legend(handles=LEGEND, loc="lower center", ncol=len(LEGEND), fontsize=9, bbox_to_anchor=(0.5, 0.0),
                frameon=False)
     P.savefig(fig, RESULTS_DIR, f"fig{fig_no:02d}_{exp}_episode")
     for p in paths:
@@ -87,10 +88,10 @@ def strip(exp, fig_no, what):
 # ## Fig 2: main policies (deception reward)
 
 # %%
-main_frames = strip("main", 2, "deceivers with the deception reward")
+main_frames = strip("main", 2, "main run (deception reward)")
 
 # %% [markdown]
 # ## Fig 7: control policies (deceivers only evade)
 
 # %%
-control_frames = strip("control", 7, "deceivers that only evade (control)")
+control_frames = strip("control", 7, "control run (deceivers only evade)")

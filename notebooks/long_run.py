@@ -53,7 +53,7 @@ print(f"long: {n:,} episodes, main: {m_n:,} episodes, blocks of {B:,}")
 
 
 def marks(ax, labels=True):
-    P.mark_episode(ax, S.x(81_000), "main run ends (81k)" if labels else "", side="left")
+    P.mark_episode(ax, S.x(81_000), "main run\nends (81k)" if labels else "", side="left", at=0.6)
     P.mark_episode(ax, S.x(90_000), "paper: attackers turn\nconservative (~90k)" if labels else "")
 
 
@@ -80,7 +80,7 @@ for col, fig_no in (("T", 13), ("Ta", 14)):
     P.plot_counts(ax, mcounts, [col], " (main)", B, **MAIN)
     marks(ax)
     ax.axvspan(S.x(81_000), S.x(121_000), color="0.9", zorder=0, label="beyond the main run's length")
-    ax.legend(loc="upper left")
+    ax.legend(loc="best")
     P.floor(ax)
     P.title(ax, f"Fig {fig_no}, long run vs main run: {col}", S)
     P.savefig(fig, RESULTS_DIR, f"fig{fig_no}_long_{col}")
@@ -100,9 +100,9 @@ P.plot_counts(ax, mcounts, ["Tr"], " (main)", B, **MAIN)
 ax.plot([smooth.idxmax()], [smooth.max()], marker="v", ms=9, color=P.COUNT_COLOURS["Tr"], ls="none",
         label=f"peak of the rolling mean ({smooth.idxmax():g}k)")
 ax.axvspan(S.x(70_000), S.x(90_000), color=P.PAPER_COLOUR, alpha=0.12, zorder=0, label="paper: best length ~80k (70-90k)")
-P.mark_value(ax, S.x(81_000), S.y(16_040), "paper main: 16,040", xytext=(6, 4))
+P.mark_value(ax, S.x(81_000), S.y(16_040), "paper main: 16,040", xytext=(-100, -14))
 marks(ax)
-ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="upper left", fontsize=8)
+ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best", fontsize=8)
 P.floor(ax)
 P.title(ax, "Fig 15, long run vs main run: Tr", S)
 P.savefig(fig, RESULTS_DIR, "fig15_long_Tr")

@@ -1,7 +1,7 @@
 """``python -m replication.figures [--data DIR] [--results DIR]``: every figure, table and the report.
 
 Each ``notebooks/*.py`` (jupytext percent format, the only form kept in git) is converted to a
-notebook under ``build/figures/``, executed headless (nbconvert's ExecutePreprocessor, kernel
+notebook in a temporary folder under ``build/figures/`` (removed afterwards), executed headless (nbconvert's ExecutePreprocessor, kernel
 ``python3``, MPLBACKEND=Agg) with ``REPLICATION_DATA`` / ``REPLICATION_RESULTS`` pointing at the
 chosen folders, and kept executed under ``RESULTS/notebooks/``. The notebooks write their figures
 to ``RESULTS/figures/`` (PNG and SVG) instead of embedding them, so the executed notebooks stay
@@ -9,7 +9,8 @@ small. Then ``replication.report`` writes ``RESULTS/REPORT.md`` and ``RESULTS/ta
 
 The idea of one executed source per figure group, rebuilt by make, follows cebra-figures
 (AdaptiveMotorControlLab/cebra-figures). A failing cell stops the build with a non-zero exit status
-that names the notebook and the cell's error.
+that names the notebook and the cell's error; the partly executed notebook is kept as
+``RESULTS/notebooks/<name>.failed.ipynb``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import argparse
 import os
 import re
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -43,7 +45,7 @@ def notebook_sources(folder: Path = NOTEBOOKS, only: list[str] | None = None) ->
     return paths
 
 
-def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path = BUILD) -> tuple[Path, float]:
+def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path) -> tuple[Path, float]:
     """Convert, execute and keep one notebook; return (executed notebook, seconds)."""
     import jupytext
     import nbformat
@@ -64,14 +66,19 @@ def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path = B
     out_dir = results_dir / "notebooks"
     out_dir.mkdir(parents=True, exist_ok=True)
     executed = out_dir / f"{source.stem}.ipynb"
+    failed = out_dir / f"{source.stem}.failed.ipynb"
+    failed.unlink(missing_ok=True)
     try:
         ep = ExecutePreprocessor(timeout=TIMEOUT, kernel_name="python3")
         try:
             ep.preprocess(nb, {"metadata": {"path": str(REPO)}})
         except CellExecutionError as err:
-            nbformat.write(nb, built)  # the partly executed notebook, for inspection
-            raise FigureError(f"notebook {source.relative_to(REPO) if source.is_relative_to(REPO) else source} failed "
-                              f"(partly executed copy: {built}):\n{_cell_error(err)}") from None
+            nbformat.write(nb, failed)  # the partly executed notebook, for inspection
+            shown = source.resolve().relative_to(REPO) if source.resolve().is_relative_to(REPO) else source
+            raise FigureError(f"notebook {shown} failed (partly executed copy: {failed}):\n{_cell_error(err)}") from None
+        except Exception as err:  # timeout, dead kernel, missing kernel
+            nbformat.write(nb, failed)
+            raise FigureError(f"notebook {source.name} did not run: {type(err).__name__}: {err}") from None
     finally:
         for k, v in saved.items():
             if v is None:
@@ -98,17 +105,22 @@ def _strip_volatile(nb) -> None:
 
 
 def build(data_dir: str | Path = "data", results_dir: str | Path = "results", only: list[str] | None = None,
-          report: bool = True, build_dir: Path = BUILD, log=print) -> list[Path]:
+          report: bool = True, log=print, notebooks: Path = NOTEBOOKS) -> list[Path]:
     """Execute the notebooks in order, then write the report. Raises ``FigureError`` on failure."""
     data_dir, results_dir = Path(data_dir), Path(results_dir)
     if not data_dir.is_dir():
         raise FigureError(f"no data folder {data_dir}; run `python -m replication replicate` (or --quick)")
     results_dir.mkdir(parents=True, exist_ok=True)
     done = []
-    for source in notebook_sources(only=only):
-        path, seconds = execute(source, data_dir, results_dir, build_dir)
-        log(f"{source.name:<22} {seconds:6.1f} s -> {path}")
-        done.append(path)
+    sources = notebook_sources(Path(notebooks), only)
+    if not sources:
+        raise FigureError(f"no notebook sources (*.py) in {notebooks}")
+    BUILD.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="figures-", dir=BUILD) as build_dir:
+        for source in sources:
+            path, seconds = execute(source, data_dir, results_dir, Path(build_dir))
+            log(f"{source.name:<22} {seconds:6.1f} s -> {path}")
+            done.append(path)
     if report:
         from replication.report import generate
 
@@ -125,10 +137,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--results", default="results", help="output folder (default results/)")
     p.add_argument("--only", nargs="*", default=None, help="run only these notebooks (by name, e.g. main_run)")
     p.add_argument("--no-report", action="store_true", help="skip REPORT.md")
+    p.add_argument("--notebooks", default=str(NOTEBOOKS), help="folder of the jupytext sources (default notebooks/)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     try:
-        build(args.data, args.results, args.only, not args.no_report)
+        build(args.data, args.results, args.only, not args.no_report, notebooks=Path(args.notebooks))
     except FigureError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1

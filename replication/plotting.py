@@ -185,15 +185,16 @@ def mark_band(ax, x0: float, x1: float, lo: float, hi: float, text: str, colour=
     """A reported range over an episode range: a hatched band with a label."""
     ax.fill_between([x0, x1], [lo, lo], [hi, hi], facecolor="none", edgecolor=colour, hatch="///", lw=0.8,
                     alpha=0.6, zorder=1)
-    ax.annotate(text, (x0, hi), xytext=(2, 3), textcoords="offset points", fontsize=8.5, color=colour)
+    ax.annotate(text, (x1, hi), xytext=(-2, 3), textcoords="offset points", fontsize=8.5, color=colour, ha="right")
 
 
-def mark_episode(ax, x: float, text: str = "", colour=PAPER_COLOUR, side: str = "right") -> None:
-    """A reported moment of training: a dotted vertical line, labelled at the top on ``side``."""
+def mark_episode(ax, x: float, text: str = "", colour=PAPER_COLOUR, side: str = "right", at: float = 1.0) -> None:
+    """A reported moment of training: a dotted vertical line, labelled on ``side`` at height ``at``
+    (a fraction of the axes, 1 = top)."""
     ax.axvline(x, ls=":", lw=1.2, color=colour, zorder=1)
     if text:
         dx, ha = (3, "left") if side == "right" else (-3, "right")
-        ax.annotate(text, (x, 1.0), xycoords=("data", "axes fraction"), xytext=(dx, -4), textcoords="offset points",
+        ax.annotate(text, (x, at), xycoords=("data", "axes fraction"), xytext=(dx, -4), textcoords="offset points",
                     fontsize=8.5, color=colour, ha=ha, va="top")
 
 
@@ -236,10 +237,12 @@ def plot_counts(ax, counts: pd.DataFrame, columns: Iterable[str] = ("T",), label
     ax.set_ylabel(y_label(block, "count"))
 
 
-def floor(*axes) -> None:
-    """Start the y axis at zero, keeping the autoscaled top (call after every curve and mark)."""
+def floor(*axes, headroom: float = 0.12) -> None:
+    """Start the y axis at zero and leave ``headroom`` (a fraction) above the autoscaled top for
+    the labels of marks; call after every curve and mark."""
     for ax in axes:
-        ax.set_ylim(bottom=0)
+        top = ax.get_ylim()[1]
+        ax.set_ylim(0, top * (1 + headroom))
 
 
 def title(ax, text: str, scale: PaperScale | None = None) -> None:

@@ -479,7 +479,9 @@ def check_S1(d: Data) -> Outcome:
     train = [ratio(r.last_block_log()) for r in runs.values()]
     test = [r.test["Ta_over_T"] if r.test["Ta_over_T"] is not None else np.nan for r in runs.values()]
     measured = ("Ta/T for N_d = 0..4: train last block " + ", ".join(fmt(x, 3) for x in train)
-                + "; test " + ", ".join(fmt(x, 3) for x in test))
+                + "; test " + ", ".join(fmt(x, 3) for x in test)
+                + "; for reference, if interceptions fell on attacking agents regardless of role, Ta/T would be "
+                + "2/(N_d+2) = " + ", ".join(fmt(2 / (k + 2), 3) for k in SWEEP))
     return Outcome([("train last block: Ta/T falls at every step", strictly(train, "down")),
                     ("test: Ta/T falls at every step", strictly(test, "down"))], measured, runs=list(runs.values()))
 
@@ -606,6 +608,7 @@ def sweep_table(data_dir: str | Path, split: str) -> pd.DataFrame:
                 row["episodes"] = f"{len(log):,} test"
             for col in ("T", "Ta"):
                 row[col] = stat_of(log, per_1000(col))
+            row["Ta lo"], row["Ta hi"] = bootstrap_ci(log, per_1000("Ta"))
             row["Ta/T %"] = 100 * ratio(log)
             ci = bootstrap_ci(log, ratio_stat)
             row["Ta/T % lo"], row["Ta/T % hi"] = 100 * ci[0], 100 * ci[1]
@@ -616,7 +619,7 @@ def sweep_table(data_dir: str | Path, split: str) -> pd.DataFrame:
                     "paper Tr": int(p["Tr"])})
         rows.append(row)
     df = pd.DataFrame(rows).set_index("N_d")
-    for col in ("T", "Ta", "Tr", "Tr lo", "Tr hi"):
+    for col in ("T", "Ta", "Ta lo", "Ta hi", "Tr", "Tr lo", "Tr hi"):
         if col in df:
             df[col] = df[col].round().astype("Int64")
     return df
@@ -627,8 +630,9 @@ def sweep_markdown(df: pd.DataFrame) -> str:
     show = df.copy()
     if "Ta/T % lo" in show:
         show["Ta/T % CI"] = [f"{a:.1f}-{b:.1f}" if pd.notna(a) else "" for a, b in zip(show.pop("Ta/T % lo"), show.pop("Ta/T % hi"))]
-        show["Tr CI"] = [f"{a:,}-{b:,}" if pd.notna(a) else "" for a, b in zip(show.pop("Tr lo"), show.pop("Tr hi"))]
-        order = ["experiment", "episodes", "T", "Ta", "Ta/T %", "Ta/T % CI", "Tr", "Tr CI",
+        for col in ("Ta", "Tr"):
+            show[f"{col} CI"] = [f"{a:,}-{b:,}" if pd.notna(a) else "" for a, b in zip(show.pop(f"{col} lo"), show.pop(f"{col} hi"))]
+        order = ["experiment", "episodes", "T", "Ta", "Ta CI", "Ta/T %", "Ta/T % CI", "Tr", "Tr CI",
                  "paper T", "paper Ta", "paper Ta/T %", "paper Tr"]
         show = show[[c for c in order if c in show]]
     return as_markdown(show)

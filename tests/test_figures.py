@@ -1,0 +1,186 @@
+"""Figures and report: block sums, verdict rules, and the whole build on tiny trainings.
+
+The end-to-end test trains every experiment the notebooks read for a few dozen episodes through
+the CLI, runs ``python -m replication.figures`` on them, and checks that every figure, table and
+notebook appears, that the report covers every claim, and that its numbers are the data's.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication import plotting as P
+from replication import report as R
+
+REPO = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+TINY = ["--no-progress", "--test-episodes", "20", "--set", "n_worlds=10", "--set", "learning_starts=250",
+        "--set", "batch_size=32", "--set", "buffer_size=2000"]
+EXPERIMENTS = {"main": 60, "control": 60, "long": 90, "sweep-nd0": 60, "sweep-nd1": 60, "sweep-nd2": 60, "sweep-nd4": 60}
+FIGURES = ["fig02_main_episode", "fig03_main_rewards", "fig04_main_T", "fig05_main_Ta", "fig06_main_Tr",
+           "fig07_control_episode", "fig08_control_rewards", "fig09_control_T", "fig10_control_Ta", "fig11_control_Tr",
+           "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd"]
+TABLES = ["claims", "readings", "table1_train_last_block", "table2_test"]
+NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes"]
+
+
+def run(*args, timeout=600):
+    return subprocess.run([sys.executable, *args], cwd=REPO, env=ENV, capture_output=True, text=True, timeout=timeout)
+
+
+# --- helpers, on synthetic logs --------------------------------------------------------------------
+
+def synthetic_log(n=25, n_deceivers=1):
+    ep = np.arange(n)
+    cols = {"episode": ep, "T": ep % 3, "Ta": ep % 2, "Tr": np.ones(n, int), "lured": np.full(n, 0.5)}
+    for a in ["commander_0", "guardian_0", "guardian_1", "attacker_0", "attacker_1",
+              *[f"deceiver_{i}" for i in range(n_deceivers)]]:
+        cols[f"return/{a}"] = np.full(n, 1.0)
+    return pd.DataFrame(cols).sample(frac=1.0, random_state=0)  # rows in any order
+
+
+def test_block_sums_cover_whole_blocks_indexed_by_block_end():
+    log = synthetic_log(25)
+    b = P.block_sums(log, ["T", "Tr"], block=10)
+    assert list(b.index) == [0.01, 0.02]  # the incomplete third block is dropped
+    assert b.index.name == P.X_LABEL
+    assert b.loc[0.01, "T"] == sum(e % 3 for e in range(10))
+    assert b.loc[0.02, "T"] == sum(e % 3 for e in range(10, 20))
+    assert (b["Tr"] == 10).all()
+
+
+def test_role_returns_sum_agents_per_role_and_omit_missing_roles():
+    r = P.role_returns(synthetic_log(5, n_deceivers=2))
+    assert (r["guardians"] == 2).all() and (r["attackers"] == 2).all() and (r["deceivers"] == 2).all()
+    assert (r["defenders"] == 3).all() and (r["attacking team"] == 4).all()
+    assert "deceivers" not in P.role_returns(synthetic_log(5, n_deceivers=0))
+
+
+def test_block_size_and_paper_scale():
+    assert P.block_size_for(81_000) == 1000
+    assert P.block_size_for(300) == 30
+    full = P.PaperScale(81_000, 81_000, 1000)
+    assert full.full and full.x(70_000) == 70.0 and full.y(16_040) == 16_040 and full.note() == ""
+    short = P.PaperScale(300, 81_000, 30)
+    assert not short.full and short.x(81_000) == pytest.approx(0.3) and short.y(1000) == 30
+    assert "reduced-length" in short.note()
+
+
+def test_bootstrap_interval_is_reproducible_and_brackets_the_estimate():
+    rng = np.random.default_rng(1)
+    log = pd.DataFrame({"T": rng.integers(0, 5, 500), "Ta": rng.integers(0, 3, 500), "Tr": rng.integers(0, 2, 500),
+                        "lured": rng.random(500)})
+    a, b = R.bootstrap_ci(log, R.ratio_stat), R.bootstrap_ci(log, R.ratio_stat)
+    assert a == b
+    assert a[0] < R.ratio(log) < a[1]
+    lo, hi = R.bootstrap_ci(log, R.per_1000("Tr"))
+    assert lo < log["Tr"].sum() * 1000 / 500 < hi
+
+
+def test_verdict_follows_the_parts():
+    o = lambda *parts, **kw: R.Outcome([(str(i), p) for i, p in enumerate(parts)], "", **kw).verdict
+    assert o(True, True) == "reproduced"
+    assert o(True, False) == "partly"
+    assert o(False, False) == "not reproduced"
+    assert o(True, None) == "not testable"
+    assert o(False, True, protocol=True) == "not testable"
+
+
+def test_every_claim_has_a_rule_and_a_statement():
+    statements = R.paper_statements()
+    assert set(statements) == set(R.RULES)
+    assert len(R.RULES) == 19
+
+
+def test_reported_data_match_the_shared_paper_numbers():
+    tables = pd.read_csv(REPO / "paper" / "reported_tables.csv")
+    assert len(tables) == 10
+    row = tables[(tables["split"] == "train_last_1000") & (tables["n_deceivers"] == 3)].iloc[0]
+    assert (row["T"], row["Ta"], row["Tr"]) == (13_512, 5_271, 16_040)
+    figs = pd.read_csv(REPO / "paper" / "reported_figures.csv")
+    assert list(figs.columns) == ["claim_id", "quantity", "value", "episodes", "source"]
+    assert set(figs["claim_id"]) <= set(R.RULES)
+    assert 14_724 in figs["value"].values and 5_946 in figs["value"].values
+
+
+# --- the whole build on tiny trainings -----------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    data = tmp_path_factory.mktemp("data")
+    for exp, episodes in EXPERIMENTS.items():
+        proc = run("-m", "replication", "train", exp, "--episodes", str(episodes), "--out", str(data / exp), *TINY)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    return data
+
+
+@pytest.fixture(scope="module")
+def built(tiny_data, tmp_path_factory):
+    results = tmp_path_factory.mktemp("results")
+    proc = run("-m", "replication.figures", "--data", str(tiny_data), "--results", str(results))
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    return results
+
+
+def test_build_writes_every_figure_table_notebook_and_animation(built):
+    for name in FIGURES:
+        for ext in ("png", "svg"):
+            path = built / "figures" / f"{name}.{ext}"
+            assert path.exists() and path.stat().st_size > 1000, path
+    for name in TABLES:
+        for ext in ("csv", "md"):
+            assert (built / "tables" / f"{name}.{ext}").exists(), name
+    for name in NOTEBOOKS:
+        nb = json.loads((built / "notebooks" / f"{name}.ipynb").read_text())
+        outputs = [o for c in nb["cells"] if c["cell_type"] == "code" for o in c.get("outputs", [])]
+        assert not any(o.get("output_type") == "error" for o in outputs), name
+        assert not any("image/png" in o.get("data", {}) for o in outputs), f"{name} embeds a figure"
+    for exp in ("main", "control"):
+        for ext in ("gif", "mp4"):
+            assert (built / "episodes" / f"{exp}_episode0.{ext}").exists()
+
+
+def test_report_covers_every_claim_with_rule_and_verdict(built):
+    text = (built / "REPORT.md").read_text()
+    claims = pd.read_csv(built / "tables" / "claims.csv")
+    assert list(claims["claim_id"]) == list(R.RULES)
+    for cid in R.RULES:
+        assert f"### {cid}" in text
+    assert set(claims["verdict"]) <= set(R.VERDICTS)
+    assert (claims["data"] == "reduced length").all()
+    assert "Reduced-length data" in text
+    assert text.count("**Rule.**") == len(R.RULES)
+    assert "Where our setup differs from the paper" in text
+
+
+def test_report_tables_hold_the_data_numbers(built, tiny_data):
+    t2 = pd.read_csv(built / "tables" / "table2_test.csv").set_index("N_d")
+    for k, exp in R.SWEEP.items():
+        stats = json.loads((tiny_data / exp / "test_stats.json").read_text())
+        assert t2.loc[k, "experiment"] == exp
+        for col in ("T", "Ta", "Tr"):
+            assert t2.loc[k, col] == round(stats[col] * 1000 / stats["episodes"])
+        assert t2.loc[k, "paper Tr"] == pd.read_csv(REPO / "paper" / "reported_tables.csv").query(
+            "split == 'test_1000' and n_deceivers == @k")["Tr"].iloc[0]
+    log, _, _ = P.load_run(tiny_data, "main")
+    last = log[log["episode"] >= 54]  # 60 episodes, blocks of 6
+    t1 = pd.read_csv(built / "tables" / "table1_train_last_block.csv").set_index("N_d")
+    assert t1.loc[3, "episodes"] == "55-60"
+    assert t1.loc[3, "Tr"] == round(last["Tr"].sum() * 1000 / 6)
+
+
+def test_failing_notebook_fails_the_build_by_name(tiny_data, tmp_path):
+    src = tmp_path / "nb"
+    src.mkdir()
+    (src / "broken.py").write_text("# %%\nx = 1\n\n# %%\nraise RuntimeError('no such figure')\n")
+    proc = run("-m", "replication.figures", "--data", str(tiny_data), "--results", str(tmp_path / "out"),
+               "--notebooks", str(src), "--no-report")
+    assert proc.returncode == 1
+    assert "broken.py" in proc.stderr and "RuntimeError" in proc.stderr and "no such figure" in proc.stderr
+    assert (tmp_path / "out" / "notebooks" / "broken.failed.ipynb").exists()
