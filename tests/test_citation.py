@@ -1,0 +1,52 @@
+"""Citation metadata: CITATION.cff validates against CFF 1.2.0, .zenodo.json agrees with it."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER_TITLE = "A Deep Reinforcement Learning Method based on Deterministic Policy Gradient for Multi-Agent Cooperative Competition"
+TITLE = "Replication of Zuo: MADDPG deception tactics in a multi-agent particle world"
+
+
+def cffconvert() -> str:
+    local = Path(sys.executable).parent / "cffconvert"
+    found = str(local) if local.exists() else shutil.which("cffconvert")
+    if not found:
+        pytest.fail("cffconvert is not installed (it is in requirements.in)")
+    return found
+
+
+def test_citation_cff_validates():
+    proc = subprocess.run([cffconvert(), "--validate", "-i", str(REPO / "CITATION.cff")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "valid" in (proc.stdout + proc.stderr).lower()
+
+
+def test_citation_cff_names_the_archive_and_the_paper():
+    text = (REPO / "CITATION.cff").read_text()
+    for needle in (TITLE, PAPER_TITLE, "Control Engineering and Applied Informatics", "family-names: Zuo",
+                   "given-names: Xuan", "version: 1.0.0", 'date-released: "2026-12-14"', "license: MIT",
+                   "type: article", 'name: "The replication archive authors"'):
+        assert needle in text, needle
+
+
+def test_zenodo_json_parses_and_matches():
+    meta = json.loads((REPO / ".zenodo.json").read_text())
+    assert meta["title"] == TITLE
+    assert meta["upload_type"] == "software"
+    assert meta["version"] == "1.0.0" and meta["publication_date"] == "2026-12-14" and meta["license"] == "MIT"
+    assert meta["creators"] == [{"name": "The replication archive authors"}]
+    assert any(PAPER_TITLE in ref and "Zuo" in ref and "Control Engineering and Applied Informatics" in ref
+               for ref in meta["references"])
+
+
+def test_license_is_mit_for_the_archive_authors():
+    text = (REPO / "LICENSE").read_text()
+    assert text.startswith("MIT License")
+    assert "Copyright (c) 2026 The replication archive authors" in text
