@@ -313,7 +313,7 @@ def check_M5(d: Data) -> Outcome:
     w = r.window(70_000, 81_000)
     share = float((w["Tr"] > w["Ta"]).mean()) if len(w) else np.nan
     return Outcome([("Tr > Ta in >= 80% of blocks after 70k", share >= 0.8)],
-                   f"Tr > Ta in {share:.0%} of {len(w)} blocks after 70k; sums Tr {fmt(r.per_1000(w['Tr'].mean()))}, "
+                   f"Tr > Ta in {share:.0%} of {len(w)} blocks after 70k; block means Tr {fmt(r.per_1000(w['Tr'].mean()))}, "
                    f"Ta {fmt(r.per_1000(w['Ta'].mean()))} per 1,000 episodes", runs=[r])
 
 
