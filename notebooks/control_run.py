@@ -16,8 +16,9 @@
 #
 # The controlled experiment: the three deceivers are rewarded only for staying out of the
 # defenders' reach (`data/control`), 81,000 episodes. Solid lines are the control run, dashed
-# faint lines the main run (deception reward) for comparison. Grey marks are the paper's numbers
-# for claims C1-C4 (`paper/claims.md`).
+# faint lines the main run (deception reward) for comparison. Both runs use seed 0, so they share
+# start states and initial networks: their counts coincide until updates begin and then part.
+# Grey marks are the paper's numbers for claims C1-C4 (`paper/claims.md`).
 
 # %%
 import matplotlib.pyplot as plt

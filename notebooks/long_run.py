@@ -15,9 +15,12 @@
 # # Long run: paper Figs 12-15
 #
 # The main setting trained for 121,000 episodes (`data/long`). Solid lines are the long run; the
-# main run (81,000 episodes, an independent run with the same settings) is dashed and faint. Grey
-# marks: where the paper's main run stops (81k), where it says the attackers turn conservative
-# (about 90k, claim L2) and its best training length (about 80k, claim L3).
+# main run (81,000 episodes) is dashed and faint. Both use the same seed and settings and training
+# is deterministic, so the long run's first 81,000 episodes repeat the main run and the dashed
+# curves should hide under the solid ones: a visible check, not a second sample. (The paper does
+# not say whether its long run was a separate run.) Grey marks: where the main run stops (81k),
+# where the paper says the attackers turn conservative (about 90k, claim L2) and its best
+# training length (about 80k, claim L3).
 
 # %%
 import matplotlib.pyplot as plt
@@ -67,7 +70,7 @@ P.plot_reward_panels(axes, mrewards, B, " (main)", **MAIN)
 for ax in axes:
     marks(ax, ax is axes[0])
     ax.legend(loc="best", ncol=2, fontsize=8)
-P.title(axes[0], "Fig 12, long run (solid) vs main run (dashed): reward of each role", S)
+P.title(axes[0], "Fig 12, long run (solid; main run dashed): reward of each role", S)
 P.savefig(fig, RESULTS_DIR, "fig12_long_rewards")
 
 # %% [markdown]
@@ -82,7 +85,7 @@ for col, fig_no in (("T", 13), ("Ta", 14)):
     ax.axvspan(S.x(81_000), S.x(121_000), color="0.9", zorder=0, label="beyond the main run's length")
     ax.legend(loc="best")
     P.floor(ax)
-    P.title(ax, f"Fig {fig_no}, long run vs main run: {col}", S)
+    P.title(ax, f"Fig {fig_no}, long run (main run dashed): {col}", S)
     P.savefig(fig, RESULTS_DIR, f"fig{fig_no}_long_{col}")
 
 # %% [markdown]
@@ -104,7 +107,7 @@ P.mark_value(ax, S.x(81_000), S.y(16_040), "paper main: 16,040", xytext=(-100, -
 marks(ax)
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best", fontsize=8)
 P.floor(ax)
-P.title(ax, "Fig 15, long run vs main run: Tr", S)
+P.title(ax, "Fig 15, long run (main run dashed): Tr", S)
 P.savefig(fig, RESULTS_DIR, "fig15_long_Tr")
 
 # %% [markdown]
