@@ -63,8 +63,10 @@ def status(exp: str, data_dir: Path, quick: bool) -> str:
 
 
 def _work_dir_usable(work: Path, cfg) -> bool:
-    """Can the working folder be resumed (same configuration, checkpoint of this code)?"""
-    if not (work / CONFIG).exists():
+    """Can the working folder be resumed (same configuration, checkpoint of this code)?
+    A finished folder is never resumed: it is either published as it is (see ``replicate``) or
+    trained again."""
+    if not (work / CONFIG).exists() or (work / MANIFEST).exists():
         return False
     if json.loads((work / CONFIG).read_text()) != cfg.to_dict():
         return False
@@ -150,6 +152,11 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
             while pending and len(running) < jobs and not stop["flag"]:
                 exp = pending.pop(0)
                 work = runs_dir / exp
+                if status(exp, runs_dir, quick) == "current":  # finished earlier, not yet published
+                    publish(work, data_dir / exp)
+                    seen[exp] = cfgs[exp].episodes
+                    tqdm.write(f"published {exp} from {work}")
+                    continue
                 if work.exists() and not _work_dir_usable(work, cfgs[exp]):
                     shutil.rmtree(work)
                 work.parent.mkdir(parents=True, exist_ok=True)

@@ -113,3 +113,29 @@ def verify_one(run):
 def test_published_data_stays_small():
     total = sum(p.stat().st_size for p in DATA.rglob("*") if p.is_file()) if DATA.exists() else 0
     assert total < 100 * 2**20, f"data/ is {total / 2**20:.0f} MiB"
+
+
+def test_finished_but_stale_work_folder_is_trained_again(quick, tmp_path):
+    """A working folder that finished under other settings is not resumed: it is trained anew."""
+    import shutil
+
+    cwd, _ = quick
+    work = tmp_path / "scratch" / "quick"
+    shutil.copytree(cwd / "scratch" / "quick", work)
+    m = json.loads((work / "data" / "sweep-nd0" / "manifest.json").read_text())
+    m["code_version"] = "0" * 64
+    for folder in ("data", "runs"):
+        (work / folder / "sweep-nd0" / "manifest.json").write_text(json.dumps(m))
+    proc = replicate(tmp_path, "--only", "sweep-nd0")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "stale: code changed" in proc.stdout
+    assert status("sweep-nd0", work / "data", quick=True) == "current"
+
+
+def test_long_run_continues_the_main_run():
+    """Same seed and settings: the long run's first 81,000 episodes are the main run's, bit for bit."""
+    if not ((DATA / "main").exists() and (DATA / "long").exists()):
+        pytest.skip("data/ lacks main or long")
+    main = pd.read_csv(DATA / "main" / "episodes.csv.gz")
+    long = pd.read_csv(DATA / "long" / "episodes.csv.gz")
+    pd.testing.assert_frame_equal(long.iloc[: len(main)], main)
