@@ -55,6 +55,8 @@ def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path) ->
 
     build_dir.mkdir(parents=True, exist_ok=True)
     nb = jupytext.read(source)
+    for i, cell in enumerate(nb.cells):  # stable ids, so a rebuild changes no byte of an unchanged notebook
+        cell["id"] = f"{source.stem}-{i}"
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     built = build_dir / f"{source.stem}.ipynb"
     nbformat.write(nb, built)
