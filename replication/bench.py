@@ -32,7 +32,7 @@ def _median_rate(fn, work: float, repeats: int) -> float:
 
 def bench_env(steps: int = 200, repeats: int = 5) -> dict:
     """Agent-steps per second of our vectorized env (E = 1, 64, 1024) and of mpe2, random actions."""
-    from replication.env import BattlefieldEnv, ScenarioConfig, make_config
+    from replication.env import BattlefieldEnv, make_config
 
     rows = []
     for preset in ("paper", "simple_world_comm"):

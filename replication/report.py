@@ -257,9 +257,9 @@ def check_M1(d: Data) -> Outcome:
     late = r.window(70_000, 81_000)
     s_att, s_def = slope(late["attacking team"]), slope(late["defenders"])
     diverge = bool(s_att > 0 and s_def < 0)
-    measured = (f"reward sums per block; first block vs 5k-10k mean: " + ", ".join(f"{x} {fmt(first[x])} -> {fmt(early[x])}" for x in roles)
-                + f"; 10k-70k rolling-mean minimum: " + ", ".join(f"{x} {fmt(dip_min[x])}" for x in roles)
-                + f"; 60k-70k mean: " + ", ".join(f"{x} {fmt(recover[x])}" for x in roles)
+    measured = ("reward sums per block; first block vs 5k-10k mean: " + ", ".join(f"{x} {fmt(first[x])} -> {fmt(early[x])}" for x in roles)
+                + "; 10k-70k rolling-mean minimum: " + ", ".join(f"{x} {fmt(dip_min[x])}" for x in roles)
+                + "; 60k-70k mean: " + ", ".join(f"{x} {fmt(recover[x])}" for x in roles)
                 + f"; slope after 70k per block: attacking team {fmt(s_att, 1)}, defenders {fmt(s_def, 1)}")
     return Outcome([("early rise of every role", rise), ("dip, then recovery", dip), ("late divergence", diverge)],
                    measured, runs=[r])
@@ -745,7 +745,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
         while text and not text[0].strip():
             text = text[1:]
         out += [re.sub(r"^(#+) ", r"#\1 ", line) if line.startswith("#") else line for line in text]
-        out += ["", f"(From `paper/deviations.md`; constants in `paper/constants.md`.)", ""]
+        out += ["", "(From `paper/deviations.md`; constants in `paper/constants.md`.)", ""]
     else:
         out += ["See the documents in `paper/`.", ""]
     path = results_dir / "REPORT.md"

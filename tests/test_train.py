@@ -1,7 +1,5 @@
 """Training runs: determinism across processes, exact resume after SIGKILL or SIGTERM, clear errors."""
 
-import gzip
-import io
 import json
 import os
 import signal
@@ -15,7 +13,7 @@ import pandas as pd
 import pytest
 
 from replication.experiments import EXPERIMENTS, resolve
-from replication.train import CKPT, CKPT_TMP, LOG, POLICY, Trainer, prepare_run_dir
+from replication.train import CKPT, CKPT_TMP, LOG, POLICY, prepare_run_dir
 
 # A small run that learns: updates start after 20 episodes, small batch and buffer.
 SMALL = ["--set", "n_worlds=10", "--set", "learning_starts=500", "--set", "batch_size=64",
@@ -159,8 +157,7 @@ def test_bad_input_exits_2_with_a_clear_message(args, message, tmp_path):
 
 def test_finished_run_folder_is_never_overwritten(reference_run):
     before = outputs(reference_run)
-    proc = train(reference_run, check=False) if False else cli(
-        "train", "main", "--episodes", "120", "--out", str(reference_run), "--no-progress", *SMALL, check=False)
+    proc = cli("train", "main", "--episodes", "120", "--out", str(reference_run), "--no-progress", *SMALL, check=False)
     assert proc.returncode == 2 and "holds a finished run" in proc.stderr
     assert outputs(reference_run) == before
 
@@ -216,7 +213,7 @@ def test_corrupt_checkpoint_is_refused_and_left_in_place(tmp_path, damage):
     assert {p.name: p.read_bytes() for p in ckpt.iterdir()} == snapshot
 
 
-def test_checkpoint_of_another_code_version_is_refused(tmp_path, monkeypatch):
+def test_checkpoint_of_another_code_version_is_refused(tmp_path):
     out = stopped_run(tmp_path)
     meta = json.loads((out / CKPT / "meta.json").read_text())
     meta["code_version"] = "0" * 64
