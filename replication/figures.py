@@ -61,7 +61,7 @@ def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path) ->
     built = build_dir / f"{source.stem}.ipynb"
     nbformat.write(nb, built)
 
-    env_keys = {"REPLICATION_DATA": str(data_dir.resolve()), "REPLICATION_RESULTS": str(results_dir.resolve()),
+    env_keys = {"REPLICATION_DATA": _shown(data_dir), "REPLICATION_RESULTS": _shown(results_dir),
                 "MPLBACKEND": "Agg", "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1"),
                 "PYTHONHASHSEED": "0"}
     saved = {k: os.environ.get(k) for k in env_keys}
@@ -92,6 +92,13 @@ def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path) ->
     _strip_volatile(nb)
     nbformat.write(nb, executed)
     return executed, time.perf_counter() - t0
+
+
+def _shown(path: Path) -> str:
+    """A folder as the notebooks (run in the repository root) get it: relative to the root when
+    inside it, so that executed notebooks do not depend on where the repository lies."""
+    path = path.resolve()
+    return str(path.relative_to(REPO)) if path.is_relative_to(REPO) else str(path)
 
 
 def _cell_error(err) -> str:
