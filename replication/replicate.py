@@ -192,28 +192,31 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
     return verify(data_dir)
 
 
+def manifest_problems(run: Path) -> list[str]:
+    """What in one run folder disagrees with its manifest: missing, changed or unlisted files."""
+    mpath = run / MANIFEST
+    if not mpath.exists():
+        return [f"{run}: no {MANIFEST}"]
+    outputs = json.loads(mpath.read_text()).get("outputs", {})
+    problems = []
+    for name, rec in outputs.items():
+        p = run / name
+        if not p.exists():
+            problems.append(f"{p}: listed in the manifest but missing")
+        elif sha256_file(p) != rec["sha256"]:
+            problems.append(f"{p}: sha256 does not match the manifest")
+    for p in run.iterdir():
+        if p.is_file() and p.name != MANIFEST and p.name not in outputs:
+            problems.append(f"{p}: not listed in the manifest")
+    return problems
+
+
 def verify(data_dir: Path = Path("data")) -> int:
     """Check every file in data/ against its manifest's sha256; 0 if all match."""
     data_dir = Path(data_dir)
     runs = sorted(p for p in data_dir.iterdir() if p.is_dir()) if data_dir.exists() else []
-    problems = []
-    checked = 0
-    for d in runs:
-        mpath = d / MANIFEST
-        if not mpath.exists():
-            problems.append(f"{d}: no {MANIFEST}")
-            continue
-        outputs = json.loads(mpath.read_text()).get("outputs", {})
-        for name, rec in outputs.items():
-            p = d / name
-            if not p.exists():
-                problems.append(f"{p}: listed in the manifest but missing")
-            elif sha256_file(p) != rec["sha256"]:
-                problems.append(f"{p}: sha256 does not match the manifest")
-            checked += 1
-        for p in d.iterdir():
-            if p.is_file() and p.name != MANIFEST and p.name not in outputs:
-                problems.append(f"{p}: not listed in the manifest")
+    problems = [line for d in runs for line in manifest_problems(d)]
+    checked = sum(len(json.loads((d / MANIFEST).read_text()).get("outputs", {})) for d in runs if (d / MANIFEST).exists())
     for line in problems:
         print(f"MISMATCH {line}")
     print(f"verified {checked} files in {len(runs)} runs under {data_dir}/: {'OK' if not problems else f'{len(problems)} problem(s)'}")

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from replication.replicate import DATA_FILES, PLAN, QUICK, status, verify
+from replication.replicate import DATA_FILES, PLAN, QUICK, manifest_problems, status, verify
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
@@ -100,14 +100,7 @@ def test_published_manifest_is_complete_and_hashes_match(run):
     assert set(m["outputs"]) == {p.name for p in run.iterdir() if p.name != "manifest.json"}
     assert {"config.json", "episodes.csv.gz", "policy.safetensors", "test_stats.json"} <= set(m["outputs"])
     assert json.loads((run / "config.json").read_text()) == m["config"]
-    assert verify_one(run)
-
-
-def verify_one(run):
-    from replication.provenance import sha256_file
-
-    outputs = json.loads((run / "manifest.json").read_text())["outputs"]
-    return all(sha256_file(run / name) == rec["sha256"] for name, rec in outputs.items())
+    assert manifest_problems(run) == []
 
 
 def test_published_data_stays_small():
