@@ -82,7 +82,9 @@ def matmul_gflops(size: int = 2048, repeats: int = 5) -> float:
 def bench_update(repeats: int = 21, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, act_dim: int = 5,
                  batch_size: int = 1024, seed: int = 0, threads: int = 1, retain_memory: bool = True) -> dict:
     """Median ms per update round, batched vs reference (same process, same batch), their ratio,
-    analytic FLOPs, achieved GFLOP/s, and the 2048^3 matmul GFLOP/s on the same thread count.
+    analytic FLOPs, achieved GFLOP/s, and the 2048^3 matmul GFLOP/s on the same thread count; also
+    the batched update cycling through FRESH_BATCHES distinct minibatches (batched_fresh_ms, the
+    case of training, where no minibatch is in cache) and op_shares() of the fresh case.
 
     Batched and reference are timed in alternating blocks (3 blocks of repeats // 3) so that drift
     in machine load hits both alike; each figure is the median over all repeats. With
@@ -99,14 +101,23 @@ def bench_update(repeats: int = 21, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, 
     noise_gen = torch.Generator().manual_seed(seed + 1)
     per_block = max(1, repeats // 3)
 
-    def timed() -> tuple[float, float]:
-        batched, reference = [], []
+    # As in training, every update can also get a minibatch it has not seen (cold caches).
+    fresh = [synthetic_batch(obs_dims, act_dim, batch_size, gen) for _ in range(FRESH_BATCHES)]
+    turn = [0]
+
+    def update_fresh() -> None:
+        turn[0] += 1
+        model.update(fresh[turn[0] % len(fresh)], noise_gen)
+
+    def timed() -> tuple[float, float, float]:
+        batched, reference, batched_fresh = [], [], []
         for _ in range(3):
             batched += _times_ms(lambda: model.update(batch, noise_gen), per_block)
             reference += _times_ms(lambda: ref.update(batch, noise), per_block, warmup=1)
-        return statistics.median(batched), statistics.median(reference)
+            batched_fresh += _times_ms(update_fresh, per_block)
+        return statistics.median(batched), statistics.median(reference), statistics.median(batched_fresh)
 
-    ms_b, ms_r = timed()
+    ms_b, ms_r, ms_f = timed()
     flops = update_flops(obs_dims, act_dim, batch_size, cfg.hidden)
     out = {
         "threads": threads,
@@ -116,15 +127,42 @@ def bench_update(repeats: int = 21, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, 
         "batched_ms": ms_b,
         "reference_ms": ms_r,
         "speedup": ms_r / ms_b,
+        "batched_fresh_ms": ms_f,
         "update_gflop": flops / 1e9,
         "batched_gflops": flops / (ms_b * 1e-3) / 1e9,
         "matmul_2048_gflops": matmul_gflops(),
     }
     if retain_memory and retain_freed_memory():
-        ms_b2, ms_r2 = timed()
-        out.update({"batched_retained_ms": ms_b2, "reference_retained_ms": ms_r2,
+        ms_b2, ms_r2, ms_f2 = timed()
+        out.update({"batched_retained_ms": ms_b2, "reference_retained_ms": ms_r2, "batched_fresh_retained_ms": ms_f2,
                     "speedup_retained": ms_r2 / ms_b2, "batched_retained_gflops": flops / (ms_b2 * 1e-3) / 1e9})
+    out["op_shares"] = op_shares(model, fresh)
     return out
+
+
+#: Distinct minibatches cycled through when timing the update "as in training" (about 21 MB each).
+FRESH_BATCHES = 8
+
+
+def op_shares(model: MADDPG, batches: Sequence[Batch], rounds: int = 8) -> dict[str, float]:
+    """Where an update's time goes: the share of operator self-time (torch.profiler, which adds
+    its own overhead, so only shares are reported) in matmuls (bmm, baddbmm), in random draws
+    and in everything else (bias adds, ReLUs and their gradients, softmax, clipping, Adam)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    gen = torch.Generator().manual_seed(0)
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for k in range(rounds):
+            model.update(batches[k % len(batches)], gen)
+    groups = {"matmul": 0.0, "random": 0.0, "other": 0.0}
+    for ev in prof.key_averages():
+        if not ev.key.startswith("aten::"):
+            continue
+        name = ev.key[len("aten::"):]
+        group = "matmul" if name in ("bmm", "baddbmm", "baddbmm_") else "random" if name == "uniform_" else "other"
+        groups[group] += ev.self_cpu_time_total
+    total = sum(groups.values()) or 1.0
+    return {k: v / total for k, v in groups.items()}
 
 
 _BUFFER_SCRIPT = r"""

@@ -56,8 +56,13 @@ def print_train(res: dict) -> None:
     print(f"MADDPG update round, {u['n_agents']} agents, batch {u['batch_size']}, {u['threads']} thread (medians of {u['repeats']})")
     print(f"  per-agent reference loop   {u['reference_ms']:8.1f} ms")
     print(f"  batched update             {u['batched_ms']:8.1f} ms   ({u['speedup']:.2f}x the reference)")
+    print(f"  batched, fresh minibatches {u['batched_fresh_ms']:8.1f} ms   (a minibatch not in cache, as in training)")
     if "batched_retained_ms" in u:
-        print(f"  with freed memory retained {u['batched_retained_ms']:8.1f} ms   ({u['speedup_retained']:.2f}x the reference, as in training)")
+        print(f"  with freed memory retained {u['batched_retained_ms']:8.1f} ms   ({u['speedup_retained']:.2f}x the reference)")
+        print(f"    and fresh minibatches    {u['batched_fresh_retained_ms']:8.1f} ms   (the training setting)")
+    sh = u["op_shares"]
+    print(f"  time shares (profiler)     matmuls {sh['matmul']:.0%}, random draws {sh['random']:.0%}, "
+          f"other ops {sh['other']:.0%} (bias adds, ReLUs, softmax, clipping, Adam)")
     print(f"  work per update            {u['update_gflop']:8.2f} GFLOP -> {u['batched_gflops']:.0f} GFLOP/s "
           f"(2048^3 matmul on this core: {u['matmul_2048_gflops']:.0f} GFLOP/s)")
     print(f"end to end (main setting, learning throughout): {e['episodes_per_s']:.1f} episodes/s, "
