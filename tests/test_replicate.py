@@ -91,6 +91,13 @@ def test_every_experiment_of_the_plan_is_published():
     assert not missing, f"data/ lacks {missing}: run `make replicate`"
 
 
+def test_published_data_is_current_for_the_committed_code_and_configs():
+    """data/ is what the code of this commit makes: a change to a result module or to an
+    experiment's settings must come with its rerun (`make replicate`)."""
+    stale = {exp: s for exp in PLAN if (s := status(exp, DATA, quick=False)) != "current"}
+    assert not stale, f"data/ is not current: {stale}; run `make replicate`"
+
+
 @pytest.mark.parametrize("run", published_runs(), ids=lambda p: p.name)
 def test_published_manifest_is_complete_and_hashes_match(run):
     m = json.loads((run / "manifest.json").read_text())
