@@ -139,3 +139,15 @@ def test_long_run_continues_the_main_run():
     main = pd.read_csv(DATA / "main" / "episodes.csv.gz")
     long = pd.read_csv(DATA / "long" / "episodes.csv.gz")
     pd.testing.assert_frame_equal(long.iloc[: len(main)], main)
+
+
+@pytest.mark.parametrize("exp", ["main", "control"])
+def test_pilot_table_in_paper_matches_the_published_pilot_runs(exp):
+    """paper/pilot.md's test figures are those of data/pilot-<exp>-s1000-20k, as printed there."""
+    stats = json.loads((DATA / f"pilot-{exp}-s1000-20k" / "test_stats.json").read_text())
+    row = next(line for line in (REPO / "paper" / "pilot.md").read_text().splitlines()
+               if line.startswith(f"| {exp}, seed 1000 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")][1:]
+    expected = [f"{stats['T']:,}", f"{stats['Ta']:,}", f"{stats['Ta_over_T']:.2f}", f"{stats['Tr']:,}",
+                f"{stats['lured']:.2f}", f"{stats['deceiver_distance']:.2f}"]
+    assert cells == expected
