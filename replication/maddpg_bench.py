@@ -7,7 +7,9 @@ single-thread matmul rate and the peak memory of a full replay buffer.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -23,29 +25,44 @@ from replication.maddpg import MADDPG, MADDPGConfig, ReferenceMADDPG, retain_fre
 DEFAULT_OBS_DIMS = (40, 40, 40, 38, 38, 38, 38, 38)
 
 
-def update_flops(obs_dims: Sequence[int], act_dim: int, batch_size: int, hidden: int = 64) -> int:
-    """Multiply-add FLOPs (2 per multiply-add) of the matmuls in one MADDPG.update round, at the
-    padded sizes it computes. Elementwise work (softmax, Adam, ...) is not counted."""
+def update_matmuls(obs_dims: Sequence[int], act_dim: int, batch_size: int,
+                   hidden: int = 64) -> list[tuple[int, int, int, int]]:
+    """The batched matmuls of one MADDPG.update round, in order, as (agents, rows, inner, cols):
+    each is torch.bmm of (agents, rows, inner) by (agents, inner, cols), at the padded sizes."""
     n, d, a, b, h = len(obs_dims), max(obs_dims), act_dim, batch_size, hidden
-    c_in = n * d + n * a
 
-    def mm(rows: int, k: int, m: int) -> int:
-        return 2 * rows * k * m
+    def actor_fwd(rows: int) -> list[tuple[int, int, int, int]]:
+        return [(n, rows, d, h), (n, rows, h, h), (n, rows, h, a)]
 
-    actor_fwd = mm(1, d, h) + mm(1, h, h) + mm(1, h, a)        # per row
-    critic_fwd = mm(1, c_in, h) + mm(1, h, h) + mm(1, h, 1)
-    flops = 0
-    flops += n * n * b * actor_fwd                                # eq. 4: target actors j on every minibatch i
-    flops += n * b * critic_fwd                                   # target critics
-    flops += n * b * critic_fwd                                   # eq. 3: critic forward
-    flops += n * b * critic_fwd                                   # weight gradients (same size as forward)
-    flops += n * b * (mm(1, 1, h) + mm(1, h, h))                  # input gradients of layers 3 and 2
-    flops += n * b * actor_fwd                                    # eq. 2: actor forward
-    flops += n * b * critic_fwd                                   # critic forward with the new action
-    flops += n * b * (mm(1, 1, h) + mm(1, h, h) + mm(1, h, n * a))  # critic input gradients to actions
-    flops += n * b * actor_fwd                                    # actor weight gradients
-    flops += n * b * (mm(1, a, h) + mm(1, h, h))                  # actor input gradients of layers 3 and 2
-    return flops
+    critic_fwd = [(n, b, n * d, h), (n, b, n * a, h), (n, b, h, h), (n, b, h, 1)]
+    return (
+        actor_fwd(n * b)                                  # eq. 4: target actors j on every minibatch i
+        + critic_fwd                                      # target critics
+        + critic_fwd                                      # eq. 3: critic forward
+        + [(n, 1, b, h), (n, h, b, h), (n, b, h, h),      # critic gradients: W3, W2, back through W2,
+           (n, n * d, b, h), (n, n * a, b, h)]            # W1 (observation and action rows)
+        + actor_fwd(b)                                    # eq. 2: actor forward
+        + critic_fwd                                      # critic forward with the new action
+        + [(n, b, h, h), (n, b, h, a)]                    # back through the critic to the own action
+        + [(n, h, b, a), (n, b, a, h), (n, h, b, h), (n, b, h, h), (n, d, b, h)]  # actor gradients
+    )
+
+
+def update_flops(obs_dims: Sequence[int], act_dim: int, batch_size: int, hidden: int = 64) -> int:
+    """Multiply-add FLOPs (2 per multiply-add) of the matmuls in one MADDPG.update round
+    (update_matmuls). Elementwise work (softmax, Adam, ...) is not counted."""
+    return sum(2 * k * r * i * c for k, r, i, c in update_matmuls(obs_dims, act_dim, batch_size, hidden))
+
+
+def matmul_floor_ms(obs_dims: Sequence[int], act_dim: int, batch_size: int, hidden: int = 64,
+                    repeats: int = 7) -> float:
+    """Sum over update_matmuls of each matmul's median time alone on contiguous inputs (ms): what
+    the matmuls of a round cost at this machine's speed for their shapes, before any other work."""
+    total = 0.0
+    for k, r, i, c in update_matmuls(obs_dims, act_dim, batch_size, hidden):
+        x, w, out = torch.randn(k, r, i), torch.randn(k, i, c), torch.empty(k, r, c)
+        total += statistics.median(_times_ms(lambda: torch.bmm(x, w, out=out), repeats))
+    return total
 
 
 def synthetic_batch(obs_dims: Sequence[int], act_dim: int, batch_size: int, gen: torch.Generator) -> Batch:
@@ -128,6 +145,7 @@ def bench_update(repeats: int = 21, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, 
         "reference_ms": ms_r,
         "speedup": ms_r / ms_b,
         "batched_fresh_ms": ms_f,
+        "matmul_floor_ms": matmul_floor_ms(obs_dims, act_dim, batch_size, cfg.hidden),
         "update_gflop": flops / 1e9,
         "batched_gflops": flops / (ms_b * 1e-3) / 1e9,
         "matmul_2048_gflops": matmul_gflops(),
@@ -144,6 +162,20 @@ def bench_update(repeats: int = 21, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, 
 FRESH_BATCHES = 8
 
 
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence file descriptor 2 (the profiler's C++ library logs its start and stop there)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def op_shares(model: MADDPG, batches: Sequence[Batch], rounds: int = 8) -> dict[str, float]:
     """Where an update's time goes: the share of operator self-time (torch.profiler, which adds
     its own overhead, so only shares are reported) in matmuls (bmm, baddbmm), in random draws
@@ -151,7 +183,7 @@ def op_shares(model: MADDPG, batches: Sequence[Batch], rounds: int = 8) -> dict[
     from torch.profiler import ProfilerActivity, profile
 
     gen = torch.Generator().manual_seed(0)
-    with profile(activities=[ProfilerActivity.CPU]) as prof:
+    with _quiet_stderr(), profile(activities=[ProfilerActivity.CPU]) as prof:
         for k in range(rounds):
             model.update(batches[k % len(batches)], gen)
     groups = {"matmul": 0.0, "random": 0.0, "other": 0.0}

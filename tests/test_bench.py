@@ -9,7 +9,8 @@ from replication.maddpg_bench import bench_update
 
 def test_update_benchmark_reports_all_figures_on_a_small_problem():
     res = bench_update(repeats=3, obs_dims=(6, 5, 4), batch_size=32, retain_memory=False)
-    for key in ("batched_ms", "reference_ms", "batched_fresh_ms", "speedup", "update_gflop", "matmul_2048_gflops"):
+    for key in ("batched_ms", "reference_ms", "batched_fresh_ms", "speedup", "matmul_floor_ms", "update_gflop",
+                "matmul_2048_gflops"):
         assert res[key] > 0, key
     shares = res["op_shares"]
     assert set(shares) == {"matmul", "random", "other"}
@@ -24,3 +25,29 @@ def test_env_benchmark_cli_writes_its_table_as_json(tmp_path, capsys):
     assert {r["worlds"] for r in rows if r["impl"] == "ours"} == {1, 64, 1024}
     assert all(r["agent_steps_per_s"] > 0 for r in rows)
     assert "x mpe2" in capsys.readouterr().out
+
+
+def test_benchmark_counts_exactly_the_matmuls_that_the_update_runs():
+    """update_matmuls (the FLOP count and the matmul floor of the benchmark) lists the batched
+    matmuls of MADDPG.update, shape for shape, as the profiler records them."""
+    import torch
+    from torch.profiler import ProfilerActivity, profile
+
+    from replication.maddpg import MADDPG, MADDPGConfig
+    from replication.maddpg_bench import synthetic_batch, update_matmuls
+
+    dims, act, b = (6, 5, 4), 5, 32
+    model = MADDPG(dims, act, MADDPGConfig(batch_size=b), seed=0)
+    batch = synthetic_batch(dims, act, b, torch.Generator().manual_seed(0))
+    with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+        model.update(batch, torch.Generator().manual_seed(1))
+    seen = []
+    for ev in prof.events():
+        if ev.name == "aten::bmm":
+            x, w = ev.input_shapes[:2]
+        elif ev.name == "aten::baddbmm_":
+            x, w = ev.input_shapes[1:3]
+        else:
+            continue
+        seen.append((x[0], x[1], x[2], w[2]))
+    assert sorted(seen) == sorted(update_matmuls(dims, act, b))

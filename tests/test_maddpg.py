@@ -189,5 +189,6 @@ def test_state_dict_exact_resume_via_safetensors():
 
 
 def test_update_flops_matches_design_estimate():
-    """DESIGN section 7 / the benchmark: about 2.9-3.2 GFLOP per round at batch 1024."""
+    """DESIGN section 7 / the benchmark: about 2.9-3.2 GFLOP per round at batch 1024 (3.14 with
+    the padded observation size of 40)."""
     assert 2.8e9 < update_flops(OBS_DIMS, A, 1024) < 3.3e9
