@@ -1,6 +1,7 @@
 """Benchmark of one MADDPG update round: batched (replication.maddpg.MADDPG) against the per-agent
-reference loop (ReferenceMADDPG), timed in the same process on one thread, plus the machine's
-single-thread matmul rate and the peak memory of a full replay buffer.
+reference loop (ReferenceMADDPG), timed in the same process on one thread, plus where the
+update's time goes (operator shares; its matmuls timed alone), the machine's single-thread matmul
+rate and the peak memory of a full replay buffer.
 
 ``bench_update`` is called by the benchmark CLI; every number it returns is a median over repeats.
 """

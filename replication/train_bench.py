@@ -2,8 +2,10 @@
 
 Prints the per-update time of the per-agent reference loop (written like openai/maddpg's) and of
 the batched update for the main setting (8 agents, batch 1024), their ratio, the batched update's
-achieved GFLOP/s against a 2048^3 matmul on the same core, the peak memory of a process holding a
-full 1e6-transition buffer, and end-to-end training throughput in episodes per second.
+achieved GFLOP/s against a 2048^3 matmul on the same core, the update on fresh minibatches (as in
+training) with its time shares by kind of operator and the time of its matmuls alone, the peak
+memory of a process holding a full 1e6-transition buffer, and end-to-end training throughput in
+episodes per second.
 """
 
 from __future__ import annotations
