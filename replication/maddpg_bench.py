@@ -9,6 +9,7 @@ rate and the peak memory of a full replay buffer.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import os
 import statistics
@@ -62,7 +63,7 @@ def matmul_floor_ms(obs_dims: Sequence[int], act_dim: int, batch_size: int, hidd
     total = 0.0
     for k, r, i, c in update_matmuls(obs_dims, act_dim, batch_size, hidden):
         x, w, out = torch.randn(k, r, i), torch.randn(k, i, c), torch.empty(k, r, c)
-        total += statistics.median(_times_ms(lambda: torch.bmm(x, w, out=out), repeats))
+        total += statistics.median(_times_ms(lambda x=x, w=w, out=out: torch.bmm(x, w, out=out), repeats))
     return total
 
 
@@ -121,11 +122,10 @@ def bench_update(repeats: int = 21, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, 
 
     # As in training, every update can also get a minibatch it has not seen (cold caches).
     fresh = [synthetic_batch(obs_dims, act_dim, batch_size, gen) for _ in range(FRESH_BATCHES)]
-    turn = [0]
+    next_fresh = itertools.cycle(fresh)
 
     def update_fresh() -> None:
-        turn[0] += 1
-        model.update(fresh[turn[0] % len(fresh)], noise_gen)
+        model.update(next(next_fresh), noise_gen)
 
     def timed() -> tuple[float, float, float]:
         batched, reference, batched_fresh = [], [], []

@@ -3,8 +3,12 @@ depend on the machine)."""
 
 import json
 
+import torch
+from torch.profiler import ProfilerActivity, profile
+
 from replication import bench
-from replication.maddpg_bench import bench_update
+from replication.maddpg import MADDPG, MADDPGConfig
+from replication.maddpg_bench import bench_update, synthetic_batch, update_matmuls
 
 
 def test_update_benchmark_reports_all_figures_on_a_small_problem():
@@ -30,12 +34,6 @@ def test_env_benchmark_cli_writes_its_table_as_json(tmp_path, capsys):
 def test_benchmark_counts_exactly_the_matmuls_that_the_update_runs():
     """update_matmuls (the FLOP count and the matmul floor of the benchmark) lists the batched
     matmuls of MADDPG.update, shape for shape, as the profiler records them."""
-    import torch
-    from torch.profiler import ProfilerActivity, profile
-
-    from replication.maddpg import MADDPG, MADDPGConfig
-    from replication.maddpg_bench import synthetic_batch, update_matmuls
-
     dims, act, b = (6, 5, 4), 5, 32
     model = MADDPG(dims, act, MADDPGConfig(batch_size=b), seed=0)
     batch = synthetic_batch(dims, act, b, torch.Generator().manual_seed(0))
