@@ -21,7 +21,12 @@ from collections.abc import Sequence
 import torch
 
 from replication.buffer import Batch
-from replication.maddpg import MADDPG, MADDPGConfig, ReferenceMADDPG, retain_freed_memory
+from replication.maddpg import (
+    MADDPG,
+    MADDPGConfig,
+    ReferenceMADDPG,
+    retain_freed_memory,
+)
 
 #: Observation sizes of the main scene's 8 agents (3 defenders, 2 attackers, 3 deceivers) used by the benchmark.
 DEFAULT_OBS_DIMS = (40, 40, 40, 38, 38, 38, 38, 38)
@@ -57,14 +62,33 @@ def update_flops(obs_dims: Sequence[int], act_dim: int, batch_size: int, hidden:
 
 
 def matmul_floor_ms(obs_dims: Sequence[int], act_dim: int, batch_size: int, hidden: int = 64,
-                    repeats: int = 7) -> float:
+                    repeats: int = 7, cold: bool = False) -> float:
     """Sum over update_matmuls of each matmul's median time alone on contiguous inputs (ms): what
-    the matmuls of a round cost at this machine's speed for their shapes, before any other work."""
+    the matmuls of a round cost at this machine's speed for their shapes, before any other work.
+
+    cold=False: every repeat multiplies the same tensors, which then sit in the core's cache.
+    cold=True: the repeats cycle through enough distinct copies of the inputs and output (at least
+    COLD_BYTES in all) that each call finds them out of cache, as in an update round, whose
+    minibatch and activations (tens of MB) do not fit in a core's cache."""
     total = 0.0
     for k, r, i, c in update_matmuls(obs_dims, act_dim, batch_size, hidden):
-        x, w, out = torch.randn(k, r, i), torch.randn(k, i, c), torch.empty(k, r, c)
-        total += statistics.median(_times_ms(lambda x=x, w=w, out=out: torch.bmm(x, w, out=out), repeats))
+        copies = 1
+        if cold:
+            copies = max(2, min(256, -(-COLD_BYTES // (4 * k * (r * i + i * c + r * c)))))
+        sets = [(torch.randn(k, r, i), torch.randn(k, i, c), torch.empty(k, r, c)) for _ in range(copies)]
+        cycle = itertools.cycle(sets)
+
+        def one(cycle: itertools.cycle = cycle) -> None:
+            x, w, out = next(cycle)
+            torch.bmm(x, w, out=out)
+
+        total += statistics.median(_times_ms(one, repeats, warmup=max(2, copies)))
     return total
+
+
+#: Bytes of distinct matmul operands cycled through by matmul_floor_ms(cold=True): several times a
+#: core's L2 cache, as an update round's working set is.
+COLD_BYTES = 64 << 20
 
 
 def synthetic_batch(obs_dims: Sequence[int], act_dim: int, batch_size: int, gen: torch.Generator) -> Batch:
@@ -147,6 +171,7 @@ def bench_update(repeats: int = 21, obs_dims: Sequence[int] = DEFAULT_OBS_DIMS, 
         "speedup": ms_r / ms_b,
         "batched_fresh_ms": ms_f,
         "matmul_floor_ms": matmul_floor_ms(obs_dims, act_dim, batch_size, cfg.hidden),
+        "matmul_floor_cold_ms": matmul_floor_ms(obs_dims, act_dim, batch_size, cfg.hidden, cold=True),
         "update_gflop": flops / 1e9,
         "batched_gflops": flops / (ms_b * 1e-3) / 1e9,
         "matmul_2048_gflops": matmul_gflops(),

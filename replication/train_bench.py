@@ -3,9 +3,9 @@
 Prints the per-update time of the per-agent reference loop (written like openai/maddpg's) and of
 the batched update for the main setting (8 agents, batch 1024), their ratio, the batched update's
 achieved GFLOP/s against a 2048^3 matmul on the same core, the update on fresh minibatches (as in
-training) with its time shares by kind of operator and the time of its matmuls alone, the peak
-memory of a process holding a full 1e6-transition buffer, and end-to-end training throughput in
-episodes per second.
+training) with its time shares by kind of operator and the time of its matmuls alone (operands
+in cache and out of it), the peak memory of a process holding a full 1e6-transition buffer, and
+end-to-end training throughput in episodes per second.
 """
 
 from __future__ import annotations
@@ -66,6 +66,7 @@ def print_train(res: dict) -> None:
     print(f"  time shares (profiler)     matmuls {sh['matmul']:.0%}, random draws {sh['random']:.0%}, "
           f"other ops {sh['other']:.0%} (bias adds, ReLUs, softmax, clipping, Adam)")
     print(f"  its matmuls alone          {u['matmul_floor_ms']:8.1f} ms   (each timed by itself at its shape, summed)")
+    print(f"    with operands out of cache {u['matmul_floor_cold_ms']:6.1f} ms   (as a round's tens of MB of minibatch and activations are)")
     print(f"  work per update            {u['update_gflop']:8.2f} GFLOP -> {u['batched_gflops']:.0f} GFLOP/s "
           f"(2048^3 matmul on this core: {u['matmul_2048_gflops']:.0f} GFLOP/s)")
     print(f"end to end (main setting, learning throughout): {e['episodes_per_s']:.1f} episodes/s, "

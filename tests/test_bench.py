@@ -13,7 +13,8 @@ from replication.maddpg_bench import bench_update, synthetic_batch, update_matmu
 
 def test_update_benchmark_reports_all_figures_on_a_small_problem():
     res = bench_update(repeats=3, obs_dims=(6, 5, 4), batch_size=32, retain_memory=False)
-    for key in ("batched_ms", "reference_ms", "batched_fresh_ms", "speedup", "matmul_floor_ms", "update_gflop",
+    for key in ("batched_ms", "reference_ms", "batched_fresh_ms", "speedup", "matmul_floor_ms", "matmul_floor_cold_ms",
+                "update_gflop",
                 "matmul_2048_gflops"):
         assert res[key] > 0, key
     shares = res["op_shares"]
