@@ -1,15 +1,28 @@
-# The archive in a container, installed by the same `make venv` that `make test` uses.
+# The archive in a container (image zuo-replication), installed by the same
+# `make venv` that `make test` uses. WORKDIR is /replication; mount data/ and
+# results/ to keep what a run writes:
 #
-#   docker build -t maddpg-deception .
-#   docker run --rm --network none maddpg-deception                 # make replicate
-#   docker run --rm --network none maddpg-deception make test
-#   docker run --rm --network none -v "$PWD/runs:/replication/runs" maddpg-deception make replicate QUICK=1
+#   docker build -t zuo-replication .
+#   docker run --rm --network none -v "$PWD/data:/replication/data" \
+#       -v "$PWD/results:/replication/results" zuo-replication          # make replicate
+#   docker run --rm --network none zuo-replication make test
+#   mkdir -p scratch/quick && docker run --rm --network none \
+#       -v "$PWD/scratch/quick:/replication/scratch/quick" zuo-replication make replicate QUICK=1
+#
+# linux/amd64 only: environment.lock holds one torch wheel, the CPU build for
+# cp311 manylinux x86_64. On arm64 hosts build and run with --platform linux/amd64
+# (under emulation, slower).
 #
 # Debian bookworm's python3 is 3.11.2, the version environment.lock is compiled for.
-# Without a registry, scripts/docker-test.sh builds it with podman on a
-# debootstrapped base (--build-arg BASE_IMAGE=localhost/bookworm-min).
-ARG BASE_IMAGE=debian:bookworm-slim
+# The base is pinned by the digest of its multi-platform index (debian:bookworm-slim
+# of 2026-08-03). Without a registry, scripts/docker-test.sh builds it with podman
+# on a debootstrapped base (--build-arg BASE_IMAGE=localhost/bookworm-min).
+ARG BASE_IMAGE=debian:bookworm-slim@sha256:abd67ffcfa541b485a3dff59865ab629aa048a6c613e639d36e7456b0b229241
 FROM ${BASE_IMAGE}
+
+LABEL org.opencontainers.image.title="zuo-replication" \
+      org.opencontainers.image.description="Replication archive: deception tactics with MADDPG (Zuo)" \
+      org.opencontainers.image.licenses="MIT"
 
 # Where pip finds the CPU build of torch (torch==2.13.0+cpu in the lock): by default
 # the PyTorch CPU index; or a folder holding the wheel (PIP_FIND_LINKS, mounted with

@@ -8,14 +8,14 @@
 #   4. builds with the host CA bundle and, where present, the local torch wheel
 #      folder mounted read-only into the build;
 #   5. podman run --rm --network none IMAGE make test.
-# Environment: IMAGE (default localhost/maddpg-deception:test), BASE_IMAGE
+# Environment: IMAGE (default localhost/zuo-replication:test), BASE_IMAGE
 # (default localhost/bookworm-min, built here when missing), WHEELS (default
 # /opt/wheels), CA_BUNDLE (default /etc/ssl/certs/ca-certificates.crt),
 # RUN_CMD (default "make test").
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-IMAGE=${IMAGE:-localhost/maddpg-deception:test}
+IMAGE=${IMAGE:-localhost/zuo-replication:test}
 BASE_IMAGE=${BASE_IMAGE:-localhost/bookworm-min}
 WHEELS=${WHEELS:-/opt/wheels}
 CA_BUNDLE=${CA_BUNDLE:-/etc/ssl/certs/ca-certificates.crt}
