@@ -2,6 +2,7 @@
 #
 #   make test                 install the locked environment into .venv, run the tests
 #   make replicate            all experiments, then the figures (JOBS=N; QUICK=1: reduced, into scratch/quick)
+#   make sensitivity          the pre-registered sensitivity study (paper/sensitivity.md; JOBS=N), resumable
 #   make figures              rebuild the figures from the saved runs
 #   make verify               check data/ against its recorded checksums and manifests
 #   make bench                environment and training throughput
@@ -45,7 +46,7 @@ TORCH_FIND_LINKS ?= $(if $(wildcard /opt/wheels/torch-*.whl),/opt/wheels,https:/
 UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2 \
 	--find-links $(TORCH_FIND_LINKS) --custom-compile-command "make lock" $(LOCK_FLAGS) $(REQS)
 
-.PHONY: help venv deps test replicate figures verify bench lock lock-check \
+.PHONY: help venv deps test replicate sensitivity figures verify bench lock lock-check \
 	lint-docker docker-test clean distclean
 
 help:
@@ -77,6 +78,9 @@ RESULTS ?= $(if $(QUICK),scratch/quick/results,results)
 replicate: venv
 	$(VPY) -m replication replicate $(if $(JOBS),--jobs $(JOBS)) $(if $(QUICK),--quick)
 	$(MAKE) figures DATA=$(DATA) RESULTS=$(RESULTS)
+
+sensitivity: venv
+	$(VPY) -m replication replicate --plan sensitivity $(if $(JOBS),--jobs $(JOBS))
 
 figures: venv
 	$(VPY) -m replication.figures --data $(DATA) --results $(RESULTS)

@@ -33,7 +33,8 @@ from matplotlib.patches import Patch
 
 from replication import plotting as P
 from replication.env.render import COLOURS, FRAME_SECONDS
-from replication.evaluate import load_run, play, render_run
+from replication.env.render import save_animation
+from replication.evaluate import record_episodes
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
@@ -46,13 +47,10 @@ LEGEND = [Patch(color=COLOURS[k], label=label) for k, label in (
 
 def episode(exp):
     """Animations of the episode, its frames and its one-row log."""
-    run_dir = Path(DATA_DIR) / exp
-    paths = render_run(run_dir, out=Path(RESULTS_DIR) / "episodes", worlds=1, episode_seed=EPISODE_SEED)
-    cfg, policy = load_run(run_dir)
-    # the start state stream of render_run, so the stills show the animated episode
-    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 7, EPISODE_SEED]))
-    log, frames = play(cfg, policy, 1, rng, n_worlds=1, frames_of=1)
-    return paths, [step[0] for step in frames], log.iloc[0], cfg
+    cfg, log, frames = record_episodes(Path(DATA_DIR) / exp, worlds=1, episode_seed=EPISODE_SEED)
+    out = Path(RESULTS_DIR) / "episodes"
+    paths = [save_animation(frames[0], out / f"{cfg.experiment}_episode{EPISODE_SEED}.{ext}") for ext in ("gif", "mp4")]
+    return paths, frames[0], log.iloc[0], cfg
 
 
 def strip(exp, fig_no, what):

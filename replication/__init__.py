@@ -5,7 +5,8 @@ __version__ = "1.0.0"
 
 def load_policy(run_dir):
     """The final noise-free policies of a run: a callable from a PettingZoo observation dict to an
-    action dict (see ``replication.policy``)."""
-    from replication.policy import load_policy as _load
+    action dict (see ``replication.policy``). Raises ``replication.rundir.RunFileError`` naming the
+    file when the run is incomplete or its files disagree with its manifest."""
+    from replication.rundir import load_policy as _load
 
     return _load(run_dir)

@@ -1,4 +1,4 @@
-"""Command line: ``python -m replication {train,test,render,replicate,verify,list}``.
+"""Command line: ``python -m replication {train,test,render,replicate,verify,certify,list}``.
 
 Bad input (unknown experiment, bad ``--set``, a corrupt or foreign checkpoint, a folder holding a
 finished run) prints one clear line and exits with status 2; nothing is overwritten.
@@ -30,6 +30,8 @@ def cmd_train(args) -> int:
     from replication.experiments import resolve
     from replication.train import prepare_run_dir
 
+    if args.test_episodes < 0:
+        raise ConfigError(f"--test-episodes must be >= 0, got {args.test_episodes}")
     cfg = resolve(args.experiment, args.seed, args.episodes, _parse_sets(args.set))
     out = Path(args.out) if args.out else Path("runs") / f"{args.experiment}-seed{args.seed}"
     trainer = prepare_run_dir(cfg, out, args.resume)
@@ -53,7 +55,7 @@ def _format_test(stats: dict) -> str:
 def cmd_test(args) -> int:
     from replication.evaluate import test_run
 
-    print(_format_test(test_run(Path(args.run_dir), args.episodes)))
+    print(_format_test(test_run(Path(args.run_dir), args.episodes, Path(args.out) if args.out else None)))
     return 0
 
 
@@ -66,9 +68,10 @@ def cmd_render(args) -> int:
 
 
 def cmd_replicate(args) -> int:
-    from replication.replicate import replicate
+    from replication.replicate import DEFAULT_PLANS, replicate
 
-    return replicate(jobs=args.jobs, quick=args.quick, data_dir=Path(args.data), only=args.only, dry_run=args.dry_run)
+    return replicate(jobs=args.jobs, quick=args.quick, data_dir=Path(args.data), only=args.only, dry_run=args.dry_run,
+                     plans=tuple(args.plan) if args.plan else DEFAULT_PLANS)
 
 
 def cmd_verify(args) -> int:
@@ -77,12 +80,23 @@ def cmd_verify(args) -> int:
     return verify(Path(args.data))
 
 
+def cmd_certify(args) -> int:
+    from replication.fingerprint import certify
+
+    return certify(reset=args.reset, baseline_commit=args.baseline_commit)
+
+
 def cmd_list(args) -> int:
-    from replication.experiments import EXPERIMENTS
+    from replication.experiments import EXPERIMENTS, PLANS, plan
 
     for e in EXPERIMENTS.values():
+        if args.family and e.family != args.family:
+            continue
         alias = f" (same as {e.same_as})" if e.same_as else ""
-        print(f"{e.name:<10} {e.episodes:>8,} episodes  {e.description}{alias}  [{e.paper}]")
+        seeds = ",".join(map(str, e.seeds))
+        print(f"{e.name:<20} {e.episodes:>8,} episodes  seeds {seeds:<5} {e.description}{alias}  [{e.paper}]")
+    for name in PLANS:
+        print(f"plan {name}: {len(plan(name))} runs")
     return 0
 
 
@@ -104,11 +118,12 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("test", help="play a finished run's policies without learning (Table 2 protocol)")
     s.add_argument("run_dir")
     s.add_argument("--episodes", type=int, default=1000)
+    s.add_argument("--out", default=None, help="write the test log and statistics here (required for a run already tested)")
     s.set_defaults(func=cmd_test)
 
     r = sub.add_parser("render", help="GIF and MP4 of test episodes of a finished run (Figs 2 and 7)")
     r.add_argument("run_dir")
-    r.add_argument("--out", default=None, help="folder for the animations (default RUN_DIR/episodes)")
+    r.add_argument("--out", default=None, help="folder for the animations (default scratch/render/RUN)")
     r.add_argument("--episodes", type=int, default=1, help="how many episodes")
     r.add_argument("--first", type=int, default=0, help="index of the first episode (selects start states)")
     r.set_defaults(func=cmd_render)
@@ -117,25 +132,36 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--jobs", type=int, default=1, help="experiments run at once (one core each)")
     rep.add_argument("--quick", action="store_true", help="reduced length, into scratch/quick (a few minutes)")
     rep.add_argument("--data", default="data", help="where finished runs are kept (default data/)")
-    rep.add_argument("--only", nargs="*", default=None, help="restrict to these experiments")
+    rep.add_argument("--plan", action="append", default=None, help="paper, pilot or sensitivity (repeatable; default paper and pilot)")
+    rep.add_argument("--only", nargs="*", default=None, help="restrict to these experiments or run ids")
     rep.add_argument("--dry-run", action="store_true", help="only say what would run")
     rep.set_defaults(func=cmd_replicate)
 
-    v = sub.add_parser("verify", help="check every file in data/ against its manifest's sha256")
+    v = sub.add_parser("verify", help="check data/ (or one run folder) against the manifests' sha256")
     v.add_argument("data", nargs="?", default="data")
     v.set_defaults(func=cmd_verify)
 
-    ls = sub.add_parser("list", help="the experiment registry")
+    c = sub.add_parser("certify", help="fingerprint this code; if it reproduces the certified runs, certify it")
+    c.add_argument("--reset", action="store_true", help="start a new certificate when fingerprints changed (data/ goes stale)")
+    c.add_argument("--baseline-commit", default=None, help="also certify this commit's code version, if its recipes agree")
+    c.set_defaults(func=cmd_certify)
+
+    ls = sub.add_parser("list", help="the experiment registry and its plans")
+    ls.add_argument("--family", default=None, help="only this family (paper, sensitivity)")
     ls.set_defaults(func=cmd_list)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    from replication.train import Interrupted, RunError
+    from replication.rundir import RunError
+    from replication.train import Interrupted
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except (ConfigError, RunError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

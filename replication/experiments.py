@@ -1,28 +1,30 @@
-"""The experiment registry: the paper's runs as data, and the full configuration of a run.
+"""The experiment registry: the one list of runs. Every plan, figure, report and test is derived
+from it.
 
-A run is fully described by (experiment, seed, overrides). ``RunConfig`` gathers the scene
-(``ScenarioConfig``), the algorithm (``MADDPGConfig``) and the run's own settings; ``--set
-key=value`` overrides any field of the three by name (the names do not overlap).
+An ``Experiment`` is a named setting (scene overrides, episodes); a ``Run`` is an experiment at a
+seed, published in data/<run id>/. A run is fully described by (experiment, seed, episodes,
+overrides); ``--set key=value`` overrides any field of the scene, algorithm or run settings by name
+(replication.runconfig; the names do not overlap).
 
-| id | N_d | deceiver reward | episodes | paper |
-|---|---|---|---|---|
-| main | 3 | deception | 81,000 | Figs 2-6, Tables 1-2 row N_d = 3 |
-| control | 3 | evade only | 81,000 | Figs 7-11 |
-| long | 3 | deception | 121,000 | Figs 12-15 |
-| sweep-nd0 ... sweep-nd4 | 0..4 | deception | 81,000 | Tables 1-2 (sweep-nd3 is the main run) |
+Families:
+| family | experiments | seeds | paper |
+|---|---|---|---|
+| paper | main, control, long, sweep-nd0 ... sweep-nd4 | 0 | Figs 2-15, Tables 1-2 (sweep-nd3 is main) |
+| pilot | main and control at 20,000 episodes | 1000 | none (paper/pilot.md) |
+| sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity | paper/sensitivity.md |
 """
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from replication.env.config import ConfigError, ScenarioConfig, make_config
+from replication import sensitivity as S
+from replication.env.config import ConfigError, make_config
 from replication.maddpg import MADDPGConfig
+from replication.runconfig import GROUPS, RunConfig, RunSettings, field_owners, make_maddpg, parse_value
+
+__all__ = ["EXPERIMENTS", "Experiment", "PLANS", "Run", "RunConfig", "RunSettings", "plan", "resolve"]
 
 
 @dataclass(frozen=True)
@@ -32,13 +34,61 @@ class Experiment:
     episodes: int
     scenario: dict = field(default_factory=dict)
     paper: str = ""
+    """Where the paper shows this setting."""
     same_as: str | None = None
-    """Another experiment this one is identical to (sweep-nd3 is the main run)."""
+    """Another experiment this one is identical to (sweep-nd3 is the main run); never run itself."""
+    family: str = "paper"
+    seeds: tuple[int, ...] = (0,)
+    """Seeds the family's plan runs this experiment at."""
+    log: str = "full"
+    """How the published run keeps its training log: "full" (episodes.csv.gz) or "blocks"
+    (blocks.csv.gz, 100-episode summaries; replication.rundir)."""
+
+    @property
+    def n_deceivers(self) -> int:
+        return make_config(**self.scenario).n_deceivers
+
+    def runs(self) -> list["Run"]:
+        return [Run(self.name, s) for s in self.seeds]
 
 
-EXPERIMENTS: dict[str, Experiment] = {
-    e.name: e
-    for e in [
+@dataclass(frozen=True)
+class Run:
+    """One experiment at one seed (and, for the pilot, a shorter length)."""
+
+    experiment: str
+    seed: int
+    episodes: int | None = None
+
+    @property
+    def exp(self) -> Experiment:
+        return EXPERIMENTS[self.experiment]
+
+    @property
+    def id(self) -> str:
+        """The run's folder under data/: the experiment's name for the paper family's seed-0 runs,
+        else <family>/<experiment>-s<seed> (pilot: pilot-<experiment>-s<seed>-<k>k)."""
+        e = self.exp
+        if self.episodes is not None:
+            return f"pilot-{e.name}-s{self.seed}-{self.episodes // 1000}k"
+        if e.family == "paper" and self.seed == 0:
+            return e.name
+        return f"{e.family}/{e.name}-s{self.seed}"
+
+    @property
+    def n_episodes(self) -> int:
+        return self.episodes or self.exp.episodes
+
+    def config(self, overrides: dict[str, Any] | None = None, episodes: int | None = None) -> RunConfig:
+        return resolve(self.experiment, self.seed, episodes or self.episodes, overrides)
+
+    def cost(self) -> float:
+        """Relative compute: episodes x agents^2 (an update's work grows with the square)."""
+        return self.n_episodes * make_config(**self.exp.scenario).n_agents ** 2
+
+
+def _paper() -> list[Experiment]:
+    return [
         Experiment("main", "N_d = 3 deceivers with the deception reward (eq. 7)", 81_000, {}, "Figs 2-6; Tables 1-2, N_d = 3"),
         Experiment("control", "N_d = 3 deceivers that only evade (controlled experiment)", 81_000,
                    {"deceiver_reward": "evade"}, "Figs 7-11"),
@@ -49,71 +99,75 @@ EXPERIMENTS: dict[str, Experiment] = {
             for k in range(5)
         ],
     ]
+
+
+def _sensitivity() -> list[Experiment]:
+    out = []
+    for p in S.POINTS:
+        for nd in (0, 3):
+            out.append(Experiment(S.screen_name(p.id, nd), f"screen, {p.label}, N_d = {nd}", S.SCREEN_EPISODES,
+                                  {**p.scenario, "n_deceivers": nd}, "paper/sensitivity.md, stage 1",
+                                  family="sensitivity", seeds=S.SCREEN_SEEDS, log="blocks"))
+        for nd in (0, 3):
+            out.append(Experiment(S.full_name(p.id, nd), f"full length, {p.label}, N_d = {nd}", S.FULL_EPISODES,
+                                  {**p.scenario, "n_deceivers": nd}, "paper/sensitivity.md, stage 2",
+                                  family="sensitivity", seeds=S.FULL_SEEDS, log="blocks"))
+        for reward in ("none", "evade"):
+            out.append(Experiment(S.ablation_name(p.id, reward), f"ablation, {p.label}, N_d = 3, deceiver reward {reward}",
+                                  S.FULL_EPISODES, {**p.scenario, "n_deceivers": 3, "deceiver_reward": reward},
+                                  "paper/sensitivity.md, ablation", family="sensitivity", seeds=S.ABLATION_SEEDS, log="blocks"))
+    return out
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity()]}
+
+
+def _sensitivity_plan() -> list[Run]:
+    """Stage 1 and the ablation at p12 always; stage 2 and the best point's ablation once paper/sensitivity-selection.json
+    names the points. At p12 the seed-0 full runs are the paper family's main and sweep-nd0, and
+    its evade ablation is control."""
+    # seed by seed, point by point: every finished pair of runs completes a point at one seed
+    runs = [Run(S.screen_name(p.id, nd), s) for s in S.SCREEN_SEEDS for p in S.POINTS for nd in (3, 0)]
+    runs.append(Run(S.ablation_name(S.ARCHIVE_POINT, "none"), 0))
+    sel = S.read_selection()
+    if sel.get("stage2"):
+        for pid in [S.ARCHIVE_POINT, *sel["stage2"]]:
+            for nd in (0, 3):
+                for s in S.FULL_SEEDS:
+                    if not (pid == S.ARCHIVE_POINT and s == 0):
+                        runs.append(Run(S.full_name(pid, nd), s))
+        best = sel["stage2"][0]
+        runs += [Run(S.ablation_name(best, r), s) for r in ("none", "evade") for s in S.ABLATION_SEEDS]
+    return runs
+
+
+def plan(name: str) -> list[Run]:
+    """The runs of a plan in the order they start (see PLANS)."""
+    if name not in PLANS:
+        raise ConfigError(f"unknown plan {name!r}; known: {', '.join(PLANS)}")
+    return PLANS[name]()
+
+
+def _paper_plan() -> list[Run]:
+    """Most expensive first, so that parallel jobs finish close together."""
+    runs = [r for e in EXPERIMENTS.values() if e.family == "paper" and not e.same_as for r in e.runs()]
+    return sorted(runs, key=lambda r: -r.cost())
+
+
+PLANS = {
+    "paper": _paper_plan,
+    "pilot": lambda: [Run("main", 1000, 20_000), Run("control", 1000, 20_000)],
+    "sensitivity": _sensitivity_plan,
 }
 
 
-@dataclass(frozen=True)
-class RunSettings:
-    """Settings of a training run that are neither scene nor algorithm."""
-
-    n_worlds: int = 100
-    """Parallel worlds stepped together (episodes of one batch start together). Our choice: 100
-    makes one update round per vector step at update_every = 100."""
-    checkpoint_every: int = 10_000
-    """Episodes between checkpoints (rounded to whole batches of n_worlds)."""
-    test_episodes: int = 1_000
-    """Noise-free test episodes after training (paper Table 2)."""
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    experiment: str
-    seed: int
-    episodes: int
-    scenario: ScenarioConfig
-    maddpg: MADDPGConfig
-    run: RunSettings
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "experiment": self.experiment,
-            "seed": self.seed,
-            "episodes": self.episodes,
-            "scenario": dataclasses.asdict(self.scenario),
-            "maddpg": dataclasses.asdict(self.maddpg),
-            "run": dataclasses.asdict(self.run),
-        }
-
-    def digest(self) -> str:
-        """sha256 of the canonical JSON of the whole configuration."""
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
-
-    @staticmethod
-    def from_dict(d: dict[str, Any]) -> "RunConfig":
-        return RunConfig(
-            d["experiment"], int(d["seed"]), int(d["episodes"]), make_config(**d["scenario"]),
-            MADDPGConfig(**d["maddpg"]), RunSettings(**d["run"]),
-        )
-
-
-def _fields(cls) -> dict[str, dataclasses.Field]:
-    return {f.name: f for f in dataclasses.fields(cls)}
-
-
-def parse_value(key: str, text: str, current: Any) -> Any:
-    """Parse ``--set key=text`` into the type of the field's current value."""
-    try:
-        if isinstance(current, bool):
-            if text.lower() not in ("true", "false", "1", "0"):
-                raise ValueError
-            return text.lower() in ("true", "1")
-        if isinstance(current, int):
-            return int(text.replace("_", ""))
-        if isinstance(current, float):
-            return float(text)
-    except ValueError:
-        raise ConfigError(f"--set {key}={text}: expected a {type(current).__name__}") from None
-    return text
+def sweep_runs() -> dict[int, str]:
+    """N_d -> the paper family's experiment with that many deceivers and the deception reward."""
+    out = {}
+    for e in EXPERIMENTS.values():
+        if e.family == "paper" and e.name.startswith("sweep-nd"):
+            out[e.n_deceivers] = e.same_as or e.name
+    return out
 
 
 def resolve(name: str, seed: int = 0, episodes: int | None = None, overrides: dict[str, Any] | None = None) -> RunConfig:
@@ -122,20 +176,13 @@ def resolve(name: str, seed: int = 0, episodes: int | None = None, overrides: di
     Override values may be strings (as from the command line); they are parsed to the field's type.
     """
     if name not in EXPERIMENTS:
-        raise ConfigError(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
+        raise ConfigError(f"unknown experiment {name!r}; see `python -m replication list`")
     exp = EXPERIMENTS[name]
-    if episodes is not None and episodes < 1:
+    if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
         raise ConfigError(f"--episodes must be >= 1, got {episodes}")
-    groups = {"scenario": dict(exp.scenario), "maddpg": {}, "run": {}}
-    defaults = {
-        "scenario": make_config(**exp.scenario),
-        "maddpg": MADDPGConfig(),
-        "run": RunSettings(),
-    }
-    owners = {}
-    for group, obj in defaults.items():
-        for key in _fields(type(obj)):
-            owners[key] = group
+    groups: dict[str, dict] = {"scenario": dict(exp.scenario), "maddpg": {}, "run": {}}
+    defaults = {"scenario": make_config(**exp.scenario), "maddpg": MADDPGConfig(), "run": RunSettings()}
+    owners = field_owners()
     for key, value in (overrides or {}).items():
         if key not in owners:
             raise ConfigError(f"unknown --set key {key!r}; allowed keys: {', '.join(sorted(owners))}")
@@ -144,17 +191,19 @@ def resolve(name: str, seed: int = 0, episodes: int | None = None, overrides: di
             value = parse_value(key, value, getattr(defaults[group], key))
         groups[group][key] = value
     try:
-        maddpg = MADDPGConfig(**groups["maddpg"])
-    except ValueError as err:
+        run = RunSettings(**groups["run"])
+    except TypeError as err:
         raise ConfigError(str(err)) from None
-    run = RunSettings(**groups["run"])
-    if run.n_worlds < 1 or run.checkpoint_every < 1 or run.test_episodes < 0:
-        raise ConfigError("n_worlds and checkpoint_every must be >= 1, test_episodes >= 0")
-    for f in dataclasses.fields(maddpg):
-        value = getattr(maddpg, f.name)
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ConfigError(f"{f.name} must be a finite number, got {value}")
-    for key in ("lr", "gamma", "tau", "batch_size", "buffer_size", "hidden", "update_every"):
-        if not getattr(maddpg, key) > 0:
-            raise ConfigError(f"{key} must be > 0, got {getattr(maddpg, key)}")
-    return RunConfig(name, int(seed), int(episodes or exp.episodes), make_config(**groups["scenario"]), maddpg, run)
+    assert set(groups) == set(GROUPS)
+    return RunConfig(name, seed, int(episodes or exp.episodes), make_config(**groups["scenario"]),
+                     make_maddpg(**groups["maddpg"]), run)
+
+
+def _check_registry() -> None:
+    for e in EXPERIMENTS.values():
+        make_config(**e.scenario)  # every experiment's scene is valid
+        if e.same_as and e.same_as not in EXPERIMENTS:
+            raise AssertionError(f"{e.name}: same_as {e.same_as!r} is not an experiment")
+
+
+_check_registry()

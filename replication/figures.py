@@ -23,10 +23,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from replication.experiments import plan
+from replication.rundir import LOG
+
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = REPO / "notebooks"
 BUILD = REPO / "build" / "figures"
-RUNS = ("main", "control", "long", "sweep-nd0", "sweep-nd1", "sweep-nd2", "sweep-nd4")
+RUNS = tuple(r.id for r in plan("paper"))
 """The runs the notebooks read (sweep-nd3 is the main run)."""
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
 TIMEOUT = 600
@@ -119,7 +122,7 @@ def build(data_dir: str | Path = "data", results_dir: str | Path = "results", on
           report: bool = True, log=print, notebooks: Path = NOTEBOOKS) -> list[Path]:
     """Execute the notebooks in order, then write the report. Raises ``FigureError`` on failure."""
     data_dir, results_dir = Path(data_dir), Path(results_dir)
-    missing = [e for e in RUNS if not (data_dir / e / "episodes.csv.gz").exists()]
+    missing = [e for e in RUNS if not (data_dir / e / LOG).exists()]
     if missing and not only and Path(notebooks) == NOTEBOOKS:  # a partial build may need fewer runs
         raise FigureError(f"{data_dir}/ lacks the run(s) {', '.join(missing)}; run `python -m replication replicate` "
                           "first, or build from the reduced-length runs: "

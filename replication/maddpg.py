@@ -501,7 +501,7 @@ class ReferenceMADDPG:
             p.grad.mul_(self.cfg.grad_clip / torch.clamp(norm, min=self.cfg.grad_clip))
 
     def update(self, batch: Batch, noise_u: torch.Tensor | None) -> dict[str, float]:
-        cfg, n, a = self.cfg, self.n, self.act_dim
+        cfg, n = self.cfg, self.n
         out: dict[str, float] = {}
         for i in range(n):
             obs_n = [batch.obs[i, :, j, : self.obs_dims[j]] for j in range(n)]

@@ -18,11 +18,13 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
+from replication import rundir as R
+from replication.experiments import EXPERIMENTS
 from replication.env.render import COLOURS
 
 PAPER_BLOCK = 1000
 """Episodes per block in the paper's figures and Table 1."""
-PAPER_EPISODES = {"main": 81_000, "control": 81_000, "long": 121_000, **{f"sweep-nd{k}": 81_000 for k in range(5)}}
+PAPER_EPISODES = {e.name: e.episodes for e in EXPERIMENTS.values() if e.family == "paper"}
 """Training length of each experiment in the paper."""
 ROLES = ("commander", "guardians", "attackers", "deceivers")
 ROLE_PREFIX = {"commander": "commander_", "guardians": "guardian_", "attackers": "attacker_", "deceivers": "deceiver_"}
@@ -81,17 +83,17 @@ def load_run(data_dir: str | Path, exp: str) -> tuple[pd.DataFrame, dict, dict]:
 
     The log has one row per training episode, sorted by episode number."""
     d = Path(data_dir) / exp
-    if not (d / "episodes.csv.gz").exists():
-        raise FileNotFoundError(f"{d} holds no run (no episodes.csv.gz); run `python -m replication replicate`")
-    log = pd.read_csv(d / "episodes.csv.gz").sort_values("episode", ignore_index=True)
-    test = json.loads((d / "test_stats.json").read_text())
-    cfg = json.loads((d / "config.json").read_text())
+    if not (d / R.LOG).exists():
+        raise FileNotFoundError(f"{d} holds no run (no {R.LOG}); run `python -m replication replicate`")
+    log = pd.read_csv(d / R.LOG).sort_values("episode", ignore_index=True)
+    test = json.loads((d / R.TEST_STATS).read_text())
+    cfg = json.loads((d / R.CONFIG).read_text())
     return log, test, cfg
 
 
 def load_test_log(data_dir: str | Path, exp: str) -> pd.DataFrame:
     """The per-episode log of the noise-free test episodes of ``data_dir/exp``."""
-    return pd.read_csv(Path(data_dir) / exp / "test_episodes.csv.gz")
+    return pd.read_csv(Path(data_dir) / exp / R.TEST_LOG)
 
 
 def block_size_for(n_episodes: int, block: int = PAPER_BLOCK) -> int:

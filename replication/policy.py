@@ -1,6 +1,6 @@
 """Final policies: load a run's actors and play them (noise-free), from PettingZoo or in batch.
 
->>> policy = replication.load_policy("data/main")
+>>> policy = replication.load_policy("data/main")   # checks the run's files first (replication.rundir)
 >>> env = replication.env.parallel_env(**policy.scenario)
 >>> obs, _ = env.reset(seed=0)
 >>> actions = policy(obs)          # {agent: action (5,) float32}, softmax of the actor's logits
@@ -9,12 +9,13 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 import torch
 from safetensors import safe_open
-from safetensors.torch import load_file
+from safetensors.torch import load_file, save_file
 
 from replication.maddpg import LAYER_NAMES, actor_forward, softmax_last
 
@@ -24,9 +25,7 @@ class Policy:
 
     def __init__(self, path: str | Path):
         path = Path(path)
-        if path.is_dir():
-            path = path / "policy.safetensors"
-        if not path.exists():
+        if not path.is_file():
             raise FileNotFoundError(f"no policy file at {path}")
         with safe_open(str(path), framework="pt") as f:
             meta = json.loads((f.metadata() or {}).get("policy", "{}"))
@@ -59,6 +58,12 @@ class Policy:
         return {name: act[i] for i, name in enumerate(self.agents) if name in observations}
 
 
-def load_policy(run_dir: str | Path) -> Policy:
-    """The final (noise-free) policies of the run in ``run_dir``."""
-    return Policy(run_dir)
+def save_policy(path: Path, actor_tensors: dict[str, torch.Tensor], info: dict) -> None:
+    """Write a policy file: the actors' tensors and ``info`` (agents, obs_dims, action_type,
+    experiment, seed, scenario) as one JSON metadata key (safetensors does not keep the order of
+    several). Written beside ``path`` and renamed over it."""
+    meta = {"policy": json.dumps(info, sort_keys=True)}
+    tensors = {k: v.contiguous() for k, v in actor_tensors.items()}
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(tensors, tmp, metadata=meta)
+    os.replace(tmp, path)

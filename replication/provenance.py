@@ -15,12 +15,11 @@ from typing import Any
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_DIR = PACKAGE_DIR.parent
-# The modules whose code decides what a run computes (training and its test episodes). A run's
-# checkpoint and manifest carry their hash; a change to any of them makes earlier runs stale.
-RESULT_MODULES = (
-    "env/config.py", "env/world.py", "env/rewards.py", "maddpg.py", "buffer.py", "train.py",
-    "experiments.py", "evaluate.py", "policy.py",
-)
+# The modules from which the code that decides a run's bytes is found: the training step and the
+# test episodes. The code version covers these and every module of the package they import, at any
+# depth (``result_modules``); I/O, messages, the CLI and progress bars live outside that set.
+RESULT_ROOTS = ("replication.learner", "replication.rollout")
+CERTIFICATES = "data/certified.json"
 PACKAGES = ("numpy", "torch", "pandas", "safetensors", "pettingzoo", "gymnasium", "matplotlib")
 
 
@@ -36,13 +35,68 @@ def _code_of(source: str) -> str:
     return ast.dump(tree, include_attributes=False)
 
 
-def code_version() -> str:
-    """sha256 over the code (docstrings and comments excluded) of RESULT_MODULES."""
+def _module_file(package_dir: Path, module: str) -> Path | None:
+    """The source file of module ``replication.x.y`` under ``package_dir`` (None if not one of ours)."""
+    parts = module.split(".")
+    if parts[0] != "replication":
+        return None
+    base = package_dir.joinpath(*parts[1:])
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _imports(path: Path, package_dir: Path) -> set[str]:
+    """Modules of the package (not packages) that ``path`` imports anywhere in its code."""
+    package = ["replication", *path.relative_to(package_dir).parent.parts]  # the package holding path
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = package[: len(package) - node.level + 1] if node.level else []
+            mod = ".".join(base + ([node.module] if node.module else []))
+            found.add(mod)
+            found.update(f"{mod}.{a.name}" for a in node.names)  # `from pkg import module`
+    return {m for m in found if (f := _module_file(package_dir, m)) is not None and f.name != "__init__.py"}
+
+
+def result_modules(package_dir: Path = PACKAGE_DIR) -> tuple[str, ...]:
+    """Paths (relative to the package) of RESULT_ROOTS and every package module they import."""
+    seen, todo = set(), list(RESULT_ROOTS)
+    while todo:
+        mod = todo.pop()
+        if mod not in seen:
+            seen.add(mod)
+            todo.extend(_imports(_module_file(package_dir, mod), package_dir) - seen)
+    return tuple(sorted(str(_module_file(package_dir, m).relative_to(package_dir)) for m in seen))
+
+
+def code_version(package_dir: Path = PACKAGE_DIR) -> str:
+    """sha256 over the code (docstrings and comments excluded) of ``result_modules``."""
     h = hashlib.sha256()
-    for rel in RESULT_MODULES:
+    for rel in result_modules(package_dir):
         h.update(rel.encode())
-        h.update(_code_of((PACKAGE_DIR / rel).read_text()).encode())
+        h.update(_code_of((package_dir / rel).read_text()).encode())
     return h.hexdigest()
+
+
+def certificates(repo_dir: Path = REPO_DIR) -> dict[str, Any]:
+    """data/certified.json: behavioural fingerprints and the code versions certified to give them
+    (see replication.fingerprint); empty if absent or unreadable."""
+    try:
+        return json.loads((repo_dir / CERTIFICATES).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def equivalent_versions(current: str | None = None, repo_dir: Path = REPO_DIR) -> set[str]:
+    """Code versions whose runs the code at ``current`` (default: this checkout's) reproduces byte
+    for byte: itself, and every certified version when ``current`` is certified too."""
+    current = current or code_version()
+    certified = set(certificates(repo_dir).get("code_versions", {}))
+    return certified if current in certified else {current}
 
 
 def git_state() -> dict[str, Any]:

@@ -1,19 +1,22 @@
-"""``make replicate``: run every experiment that data/ lacks or holds stale, then check data/.
+"""``make replicate``: run every run of a plan that data/ lacks or holds stale, then check data/.
 
-Each experiment of ``PLAN`` trains (seed 0) in its own working folder under runs/ (checkpoints
-live there, never in git), then plays its test episodes, and its outputs are copied into
-data/<experiment>/ with the manifest. A run is current when its manifest's configuration digest
-and code version equal what the code in this checkout would produce. Stopping (Ctrl-C) sends
-SIGTERM to the running jobs, which checkpoint and exit; the next call resumes them.
+Each run trains in its own work folder under runs/<run id>/ (checkpoints live there, never in
+git), plays its test episodes, and its outputs are published into data/<run id>/ with the
+manifest (replication.rundir.publish). A run is current when its manifest's configuration digest
+equals what this checkout's registry gives, and its code version is one this checkout reproduces
+(the same, or certified by the behavioural fingerprints: replication.fingerprint).
 
-``--quick`` runs the same plan at reduced length (``QUICK``) into scratch/quick/, to see the whole
-pipeline work in a few minutes.
+A run whose training finished but whose test episodes did not only plays its test episodes next
+time: finished training is never thrown away. Stopping (Ctrl-C or SIGTERM) tells the running jobs
+to checkpoint, waits for them, and exits 130; the next call resumes them.
+
+``--quick`` runs the paper plan at reduced length (``QUICK``) into scratch/quick/, to see the
+whole pipeline work in about a minute.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -21,14 +24,11 @@ import sys
 import time
 from pathlib import Path
 
-from replication.experiments import EXPERIMENTS, resolve
-from replication.provenance import code_version, sha256_file
-from replication.train import CONFIG, CKPT, CKPT_OLD, LOG, MANIFEST, POLICY
+from replication import rundir as R
+from replication.env.config import ConfigError
+from replication.experiments import EXPERIMENTS, Run, plan as plan_runs
+from replication.provenance import atomic_write_json, equivalent_versions, sha256_file
 
-# longest first, so that two jobs finish close together
-PLAN = ("long", "main", "control", "sweep-nd4", "sweep-nd2", "sweep-nd1", "sweep-nd0")
-SEED = 0
-DATA_FILES = (CONFIG, LOG, POLICY, "test_episodes.csv.gz", "test_stats.json", MANIFEST)
 QUICK_DIR = Path("scratch/quick")
 QUICK = {
     "episodes": 300,
@@ -36,150 +36,210 @@ QUICK = {
     "test_episodes": 100,
     "set": {"learning_starts": 2500, "batch_size": 256, "buffer_size": 100_000, "checkpoint_every": 100, "n_worlds": 50},
 }
+DEFAULT_PLANS = ("paper", "pilot")
+INDEX = "index.json"
+"""data/index.json: run id -> sha256 of its manifest.json (verify checks both)."""
+TOP_FILES = (INDEX, "certified.json")
+"""The files data/ itself holds besides run folders."""
 
 
-def run_config(exp: str, quick: bool):
+def run_config(run: Run, quick: bool):
     if quick:
-        n = QUICK["long_episodes"] if exp == "long" else QUICK["episodes"]
-        return resolve(exp, SEED, n, dict(QUICK["set"]))
-    return resolve(exp, SEED)
+        n = QUICK["long_episodes"] if run.experiment == "long" else QUICK["episodes"]
+        return run.config(dict(QUICK["set"]), episodes=n)
+    return run.config()
 
 
-def status(exp: str, data_dir: Path, quick: bool) -> str:
-    """"current", "missing", or "stale: <why>" for data/<exp>."""
-    d = data_dir / exp
-    if not (d / MANIFEST).exists():
+def test_episodes(run: Run, quick: bool) -> int:
+    return QUICK["test_episodes"] if quick else run_config(run, quick).run.test_episodes
+
+
+def status(run: Run, data_dir: Path, quick: bool) -> str:
+    """"current", "missing", or "stale: <why>" for the run's published folder under ``data_dir``."""
+    d = Path(data_dir) / run.id
+    if not (d / R.MANIFEST).exists():
         return "missing"
-    m = json.loads((d / MANIFEST).read_text())
-    cfg = run_config(exp, quick)
-    if m.get("config_digest") != cfg.digest():
+    try:
+        m = json.loads((d / R.MANIFEST).read_text())
+    except (OSError, ValueError):
+        return "stale: manifest unreadable"
+    if m.get("config_digest") != run_config(run, quick).digest():
         return "stale: configuration changed"
-    if m.get("code_version") != code_version():
+    if m.get("code_version") not in equivalent_versions():
         return "stale: code changed"
-    missing = [f for f in DATA_FILES if not (d / f).exists()]
+    if "test" not in m:
+        return "stale: no test episodes"
+    missing = [f for f in R.published_files(d) if not (d / f).exists()]
     if missing:
         return f"stale: missing {', '.join(missing)}"
     return "current"
 
 
-def _work_dir_usable(work: Path, cfg) -> bool:
-    """Can the working folder be resumed (same configuration, checkpoint of this code)?
-    A finished folder is never resumed: it is either published as it is (see ``replicate``) or
-    trained again."""
-    if not (work / CONFIG).exists() or (work / MANIFEST).exists():
-        return False
-    if json.loads((work / CONFIG).read_text()) != cfg.to_dict():
-        return False
-    for name in (CKPT, CKPT_OLD):
-        meta = work / name / "meta.json"
-        if meta.exists():
-            return json.loads(meta.read_text()).get("code_version") == code_version()
-    return True  # stopped before its first checkpoint: resume starts it over
+def work_state(work: Path, cfg) -> str:
+    """What a work folder holds for ``cfg``: "tested", "trained" (training finished, no test),
+    "resumable", "fresh" (nothing), or "unusable: <why>" (another configuration or code)."""
+    if not work.exists() or not any(p.name != R.LOCK for p in work.iterdir()):
+        return "fresh"
+    try:
+        stored = json.loads((work / R.CONFIG).read_text())
+    except (OSError, ValueError):
+        return "unusable: no readable config.json"
+    if stored != cfg.to_dict():
+        return "unusable: another configuration"
+    if R.is_finished(work):
+        try:
+            m = json.loads((work / R.MANIFEST).read_text())
+        except (OSError, ValueError):
+            return "unusable: manifest unreadable"
+        if m.get("code_version") not in equivalent_versions():
+            return "unusable: trained by other code"
+        return "tested" if "test" in m else "trained"
+    cv = R.checkpoint_code_version(work)
+    if cv is not None and cv not in equivalent_versions():
+        return "unusable: checkpoint of other code"
+    return "resumable"
 
 
-def _command(exp: str, work: Path, cfg, quick: bool) -> list[str]:
-    cmd = [sys.executable, "-m", "replication", "train", exp, "--seed", str(SEED), "--out", str(work),
-           "--no-progress", "--test-episodes", str(QUICK["test_episodes"] if quick else cfg.run.test_episodes)]
+def _command(run: Run, work: Path, cfg, quick: bool, state: str) -> list[str]:
+    py = [sys.executable, "-m", "replication"]
+    if state == "trained":
+        return py + ["test", str(work), "--episodes", str(test_episodes(run, quick))]
+    cmd = py + ["train", run.experiment, "--seed", str(run.seed), "--episodes", str(cfg.episodes), "--out", str(work),
+                "--no-progress", "--test-episodes", str(test_episodes(run, quick))]
     if quick:
-        cmd += ["--episodes", str(cfg.episodes)] + [a for k, v in QUICK["set"].items() for a in ("--set", f"{k}={v}")]
-    if (work / CONFIG).exists():
+        cmd += [a for k, v in QUICK["set"].items() for a in ("--set", f"{k}={v}")]
+    if state == "resumable":
         cmd.append("--resume")
     return cmd
 
 
 def _episodes_done(work: Path) -> int:
     try:
-        return int(json.loads((work / "progress.json").read_text())["episode"])
+        return int(json.loads((work / R.PROGRESS).read_text())["episode"])
     except (OSError, ValueError, KeyError):
         return 0
 
 
-def publish(work: Path, dest: Path) -> None:
-    """Copy a finished run's outputs into data/<exp>/ (replacing an older copy at once)."""
-    tmp = dest.with_name(dest.name + ".tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    for name in DATA_FILES:
-        shutil.copy2(work / name, tmp / name)
-    old = dest.with_name(dest.name + ".old")
-    shutil.rmtree(old, ignore_errors=True)
-    if dest.exists():
-        os.replace(dest, old)
-    os.replace(tmp, dest)
-    shutil.rmtree(old, ignore_errors=True)
+def publish(run: Run, work: Path, data_dir: Path) -> None:
+    manifest = R.publish(work, Path(data_dir) / run.id, run.exp.log)
+    update_index(data_dir, run.id, manifest)
 
 
-def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"), only=None, dry_run: bool = False) -> int:
+def update_index(data_dir: Path, run_id: str, manifest: dict | None = None) -> None:
+    path = Path(data_dir) / INDEX
+    index = json.loads(path.read_text()) if path.exists() else {}
+    index[run_id] = sha256_file(Path(data_dir) / run_id / R.MANIFEST)
+    atomic_write_json(path, dict(sorted(index.items())))
+
+
+def _fmt_eta(seconds: float) -> str:
+    m = int(seconds // 60)
+    return f"{m // 60} h {m % 60:02d} min" if m >= 60 else f"{m} min"
+
+
+def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"), only=None, dry_run: bool = False,
+              plans=DEFAULT_PLANS) -> int:
     from tqdm import tqdm
 
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError(f"--jobs must be at least 1, got {jobs}")
     if quick:
         data_dir = QUICK_DIR / "data"
+        plans = ("paper",)
     runs_dir = (QUICK_DIR if quick else Path(".")) / "runs"
-    plan = list(only) if only else list(PLAN)
-    unknown = [e for e in plan if e not in EXPERIMENTS]
-    if unknown:
-        from replication.env.config import ConfigError
-
-        raise ConfigError(f"unknown experiment(s) {unknown}; known: {', '.join(EXPERIMENTS)}")
+    runs = [r for p in plans for r in plan_runs(p)]
+    if only:
+        unknown = [e for e in only if e not in EXPERIMENTS and e not in {r.id for r in runs}]
+        if unknown:
+            raise ConfigError(f"unknown experiment(s) or run(s) {unknown}; see `python -m replication list`")
+        runs = [r for r in runs if r.experiment in only or r.id in only]
     todo = []
-    for exp in plan:
-        st = status(exp, data_dir, quick)
-        print(f"  {exp:<10} {st}")
+    for run in runs:
+        st = status(run, data_dir, quick)
+        if st != "current" or len(runs) <= 12:
+            print(f"  {run.id:<34} {st}")
         if st != "current":
-            todo.append(exp)
+            todo.append(run)
     if not todo:
-        print(f"every experiment in {data_dir}/ is current")
+        print(f"every run of {', '.join(plans)} in {data_dir}/ is current ({len(runs)} runs)")
         return 0
+    print(f"{len(todo)} of {len(runs)} runs to do")
     if dry_run:
         return 0
-    cfgs = {e: run_config(e, quick) for e in todo}
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    plan_lock = R.lock(runs_dir, "set of work folders (another `replicate` is running)")
+    try:
+        return _run_all(todo, jobs, quick, Path(data_dir), runs_dir, tqdm)
+    finally:
+        plan_lock.release()
+
+
+def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: Path, tqdm) -> int:
+    cfgs = {r.id: run_config(r, quick) for r in todo}
     total = sum(c.episodes for c in cfgs.values())
     pending = list(todo)
-    running: dict[str, tuple[subprocess.Popen, Path, object]] = {}
-    failed = []
+    running: dict[str, tuple[subprocess.Popen, Path, object, Run]] = {}
+    failed: list[str] = []
     stop = {"flag": False}
+    t_start = time.time()
 
     def on_signal(signum, frame):
+        if stop["flag"]:
+            tqdm.write("already stopping; waiting for the running jobs' checkpoints")
+            return
         stop["flag"] = True
-        for proc, _, _ in running.values():
+        names = ", ".join(running) or "nothing running"
+        tqdm.write(f"stopping: saving checkpoints of {names} ...")
+        for proc, *_ in running.values():
             proc.send_signal(signal.SIGTERM)
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    seen = {e: 0 for e in todo}  # episodes done per experiment (never goes back)
+    seen = {r.id: 0 for r in todo}  # episodes done per run (never goes back)
+    base = {}
     bar = tqdm(total=total, unit="ep", desc=f"replicate ({len(todo)} runs, {jobs} at once)", dynamic_ncols=True, smoothing=0.02)
     try:
-        while pending or running:
+        while running or (pending and not stop["flag"]):
             while pending and len(running) < jobs and not stop["flag"]:
-                exp = pending.pop(0)
-                work = runs_dir / exp
-                if status(exp, runs_dir, quick) == "current":  # finished earlier, not yet published
-                    publish(work, data_dir / exp)
-                    seen[exp] = cfgs[exp].episodes
-                    tqdm.write(f"published {exp} from {work}")
+                run = pending.pop(0)
+                work, cfg = runs_dir / run.id, cfgs[run.id]
+                state = work_state(work, cfg)
+                if state == "tested":
+                    publish(run, work, data_dir)
+                    seen[run.id] = cfg.episodes
+                    tqdm.write(f"published {run.id} from {work}")
                     continue
-                if work.exists() and not _work_dir_usable(work, cfgs[exp]):
+                if state.startswith("unusable"):
+                    tqdm.write(f"{work}: {state}; training it again")
                     shutil.rmtree(work)
+                    state = "fresh"
                 work.parent.mkdir(parents=True, exist_ok=True)
-                log = open(runs_dir / f"{exp}.log", "ab")
-                proc = subprocess.Popen(_command(exp, work, cfgs[exp], quick), stdout=log, stderr=subprocess.STDOUT,
+                logpath = runs_dir / f"{run.id}.log"
+                log = open(logpath, "ab")
+                proc = subprocess.Popen(_command(run, work, cfg, quick, state), stdout=log, stderr=subprocess.STDOUT,
                                         start_new_session=True)
-                running[exp] = (proc, work, log)
-                tqdm.write(f"started {exp} ({cfgs[exp].episodes:,} episodes; log {runs_dir / (exp + '.log')})")
+                running[run.id] = (proc, work, log, run)
+                base[run.id] = _episodes_done(work) if state == "resumable" else (cfg.episodes if state == "trained" else 0)
+                what = "test episodes" if state == "trained" else ("resumed" if state == "resumable" else "started")
+                tqdm.write(f"{what} {run.id} ({cfg.episodes:,} episodes; log {logpath})")
             time.sleep(0.5)
-            for e, (_, w, _) in running.items():
-                seen[e] = max(seen[e], _episodes_done(w))
+            for rid, (_, w, _, _) in running.items():
+                seen[rid] = max(seen[rid], base[rid], _episodes_done(w))
             bar.n = min(sum(seen.values()), total)
+            done_runs = len(todo) - len(pending) - len(running)
+            rate = (bar.n - sum(base.values())) / max(time.time() - t_start, 1e-9)
+            eta = _fmt_eta((total - bar.n) / rate) if rate > 0 else "?"
+            bar.set_postfix_str(f"{done_runs} done, {len(running)} running, {len(pending)} queued, ETA {eta}", refresh=False)
             bar.refresh()
-            for exp in [e for e, (p, _, _) in running.items() if p.poll() is not None]:
-                proc, work, log = running.pop(exp)
+            for rid in [r for r, (p, *_) in running.items() if p.poll() is not None]:
+                proc, work, log, run = running.pop(rid)
                 log.close()
-                if proc.returncode == 0:
-                    publish(work, data_dir / exp)
-                    seen[exp] = cfgs[exp].episodes
-                    tqdm.write(f"finished {exp}: {data_dir / exp}")
+                if proc.returncode == 0 and work_state(work, cfgs[rid]) == "tested":
+                    publish(run, work, data_dir)
+                    seen[rid] = cfgs[rid].episodes
+                    tqdm.write(f"finished {rid}: {data_dir / rid}")
                 elif not stop["flag"]:
-                    failed.append(exp)
-                    tqdm.write(f"FAILED {exp} (exit {proc.returncode}); see {runs_dir / (exp + '.log')}")
+                    failed.append(rid)
+                    tqdm.write(f"FAILED {rid} (exit {proc.returncode}); see {runs_dir / (rid + '.log')}")
     finally:
         bar.close()
         for s, h in old.items():
@@ -192,32 +252,69 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
     return verify(data_dir)
 
 
-def manifest_problems(run: Path) -> list[str]:
-    """What in one run folder disagrees with its manifest: missing, changed or unlisted files."""
-    mpath = run / MANIFEST
-    if not mpath.exists():
-        return [f"{run}: no {MANIFEST}"]
-    outputs = json.loads(mpath.read_text()).get("outputs", {})
-    problems = []
-    for name, rec in outputs.items():
-        p = run / name
-        if not p.exists():
-            problems.append(f"{p}: listed in the manifest but missing")
-        elif sha256_file(p) != rec["sha256"]:
-            problems.append(f"{p}: sha256 does not match the manifest")
-    for p in run.iterdir():
-        if p.is_file() and p.name != MANIFEST and p.name not in outputs:
-            problems.append(f"{p}: not listed in the manifest")
-    return problems
+def _run_folders(root: Path) -> tuple[list[Path], list[str]]:
+    """Run folders (those holding a manifest) under ``root``, and stray entries: files other than
+    TOP_FILES at the top, files in folders that are not runs, folders that hold no run."""
+    runs, stray = [], []
+
+    def walk(d: Path, top: bool) -> bool:
+        if (d / R.MANIFEST).exists():
+            runs.append(d)
+            return True
+        has_run = False
+        for p in sorted(d.iterdir()):
+            if p.is_dir():
+                has_run |= walk(p, False)
+            elif not (top and p.name in TOP_FILES):
+                stray.append(f"{p}: stray file (not part of any run)")
+        if not has_run and not top:
+            stray.append(f"{d}: stray folder (holds no run)")
+        return has_run
+
+    walk(root, True)
+    return runs, stray
 
 
-def verify(data_dir: Path = Path("data")) -> int:
-    """Check every file in data/ against its manifest's sha256; 0 if all match."""
-    data_dir = Path(data_dir)
-    runs = sorted(p for p in data_dir.iterdir() if p.is_dir()) if data_dir.exists() else []
-    problems = [line for d in runs for line in manifest_problems(d)]
-    checked = sum(len(json.loads((d / MANIFEST).read_text()).get("outputs", {})) for d in runs if (d / MANIFEST).exists())
+def verify(target: Path = Path("data")) -> int:
+    """Check a data folder (every run, data/index.json, stray entries) or one run folder against
+    the manifests' sha256. Prints one line per problem and a summary; 0 if all is well."""
+    target = Path(target)
+    if not target.is_dir():
+        print(f"verify: {target} is not a folder", file=sys.stderr)
+        return 1
+    if (target / R.MANIFEST).exists():  # one run folder
+        runs, stray, index = [target], [], None
+    else:
+        runs, stray = _run_folders(target)
+        index = target / INDEX
+    problems = list(stray)
+    for d in runs:
+        problems += R.manifest_problems(d)
+    if index is not None and runs:
+        try:
+            recorded = json.loads(index.read_text())
+        except (OSError, ValueError):
+            problems.append(f"{index}: missing or unreadable (it records each run's manifest sha256)")
+            recorded = None
+        if recorded is not None:
+            ids = {str(d.relative_to(target)): d for d in runs}
+            for rid, d in ids.items():
+                if rid not in recorded:
+                    problems.append(f"{d / R.MANIFEST}: run not in {index}")
+                elif sha256_file(d / R.MANIFEST) != recorded[rid]:
+                    problems.append(f"{d / R.MANIFEST}: edited (its sha256 differs from {index})")
+            problems += [f"{index}: lists {rid}, which is not in {target}/" for rid in recorded if rid not in ids]
+    checked = 0
+    for d in runs:
+        try:
+            checked += len(json.loads((d / R.MANIFEST).read_text()).get("outputs", {}))
+        except (OSError, ValueError, AttributeError):
+            pass
     for line in problems:
         print(f"MISMATCH {line}")
-    print(f"verified {checked} files in {len(runs)} runs under {data_dir}/: {'OK' if not problems else f'{len(problems)} problem(s)'}")
-    return 0 if not problems and runs else 1
+    if not runs:
+        print(f"verify: no run folders under {target}/")
+        return 1
+    verdict = "OK" if not problems else f"{len(problems)} problem(s)"
+    print(f"verified {checked} files in {len(runs)} run(s) under {target}/: {verdict}")
+    return 0 if not problems else 1

@@ -37,6 +37,8 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from replication.experiments import sweep_runs
+from replication.rundir import MANIFEST
 from replication.plotting import (
     PAPER_BLOCK, PAPER_EPISODES, PaperScale, as_markdown, block_size_for, block_sums, load_run, load_test_log,
     role_returns,
@@ -44,7 +46,7 @@ from replication.plotting import (
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_DIR = REPO / "paper"
-SWEEP = {0: "sweep-nd0", 1: "sweep-nd1", 2: "sweep-nd2", 3: "main", 4: "sweep-nd4"}
+SWEEP = sweep_runs()  # N_d -> experiment
 """Experiment holding each N_d of the sweep (N_d = 3 is the main run)."""
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0
@@ -664,7 +666,7 @@ def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, 
 def _provenance(data_dir: Path) -> list[str]:
     lines = []
     for exp in ("main", "control", "long", *[SWEEP[k] for k in (0, 1, 2, 4)]):
-        m = data_dir / exp / "manifest.json"
+        m = data_dir / exp / MANIFEST
         if m.exists():
             man = json.loads(m.read_text())
             cfg = man.get("config", {})

@@ -11,9 +11,7 @@ end-to-end training throughput in episodes per second.
 from __future__ import annotations
 
 import statistics
-import tempfile
 import time
-from pathlib import Path
 
 import torch
 
@@ -24,21 +22,20 @@ def bench_end_to_end(episodes: int = 1200, repeats: int = 1) -> dict:
     """Episodes per second of the main setting with learning from the 101st episode on
     (learning_starts = 100 episodes), so the figure is the steady-state rate of a full run."""
     from replication.experiments import resolve
-    from replication.train import prepare_run_dir
+    from replication.learner import Learner
 
     rates = []
     for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            cfg = resolve("main", 0, episodes, {"learning_starts": 2500, "checkpoint_every": 10**9})
-            trainer = prepare_run_dir(cfg, Path(tmp) / "run", resume=False)
-            # time only the batches after learning started
-            trainer.run_batch()
-            t0 = time.perf_counter()
-            n0 = trainer.episode
-            while trainer.episode < episodes:
-                trainer.run_batch()
-            rates.append((trainer.episode - n0) / (time.perf_counter() - t0))
-            updates_per_episode = trainer.updates / max(trainer.episode - n0, 1)
+        cfg = resolve("main", 0, episodes, {"learning_starts": 2500, "checkpoint_every": 10**9})
+        learner = Learner(cfg)
+        # time only the batches after learning started
+        learner.run_batch()
+        t0 = time.perf_counter()
+        n0 = learner.episode
+        while not learner.done:
+            learner.run_batch()
+        rates.append((learner.episode - n0) / (time.perf_counter() - t0))
+        updates_per_episode = learner.updates / max(learner.episode - n0, 1)
     rate = statistics.median(rates)
     # a full run: 1,024 episodes before learning starts (about 8x faster), then learning throughout
     return {"episodes_per_s": rate, "updates_per_episode": updates_per_episode,

@@ -16,7 +16,8 @@ import pandas as pd
 import pytest
 
 from replication.experiments import resolve
-from replication.train import LOG, prepare_run_dir
+from replication.rundir import LOG
+from replication.train import prepare_run_dir
 
 SETTINGS = {"n_worlds": 20, "learning_starts": 1000, "batch_size": 128, "buffer_size": 20_000, "checkpoint_every": 10**6}
 ROLES = ("commander", "guardian", "attacker", "deceiver")
@@ -37,7 +38,7 @@ def test_short_run_curves_are_pinned(experiment, tmp_path, dataframe_regression)
     cfg = resolve(experiment, 0, 400, SETTINGS)
     trainer = prepare_run_dir(cfg, tmp_path / "run", resume=False)
     trainer.train(progress=False)
-    assert trainer.updates == 91  # (10,000 - 1,000) transitions / 100 + 1
+    assert trainer.learner.updates == 91  # (10,000 - 1,000) transitions / 100 + 1
     table = curves(pd.read_csv(tmp_path / "run" / LOG))
     tol = {c: {"rtol": 1e-6, "atol": 1e-6} for c in table.columns if c.startswith("return_")}
     tol.update({c: {"rtol": 0.0, "atol": 0.0} for c in ("block_end", "T", "Ta", "Tr")})

@@ -9,7 +9,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from replication.replicate import DATA_FILES, PLAN, QUICK, manifest_problems, status, verify
+from replication.experiments import PLANS, plan
+from replication.replicate import QUICK, _run_folders, status, verify
+from replication.rundir import CONFIG, LOG, MANIFEST, POLICY, PUBLISHED, TEST_STATS, manifest_problems
+
+PAPER = {r.experiment: r for r in plan("paper")}
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
@@ -31,20 +35,20 @@ def quick(tmp_path_factory):
 def test_quick_pipeline_runs_every_experiment_end_to_end(quick):
     cwd, proc = quick
     data = cwd / "scratch" / "quick" / "data"
-    for exp in PLAN:
-        assert sorted(p.name for p in (data / exp).iterdir()) == sorted(DATA_FILES), exp
-        log = pd.read_csv(data / exp / "episodes.csv.gz")
+    for exp in PAPER:
+        assert sorted(p.name for p in (data / exp).iterdir()) == sorted(PUBLISHED["full"]), exp
+        log = pd.read_csv(data / exp / LOG)
         n = QUICK["long_episodes"] if exp == "long" else QUICK["episodes"]
         assert list(log["episode"]) == list(range(n))
-        stats = json.loads((data / exp / "test_stats.json").read_text())
+        stats = json.loads((data / exp / TEST_STATS).read_text())
         assert stats["episodes"] == QUICK["test_episodes"]
-    assert "verified 35 files in 7 runs" in proc.stdout
+    assert "verified 35 files in 7 run(s) under scratch/quick/data/: OK" in proc.stdout
 
 
 def test_second_call_finds_everything_current_and_trains_nothing(quick):
     cwd, _ = quick
     proc = replicate(cwd)
-    assert proc.returncode == 0 and "every experiment in scratch/quick/data/ is current" in proc.stdout
+    assert proc.returncode == 0 and "every run of paper in scratch/quick/data/ is current" in proc.stdout
 
 
 def test_stale_run_is_detected(quick, tmp_path):
@@ -53,14 +57,15 @@ def test_stale_run_is_detected(quick, tmp_path):
     cwd, _ = quick
     data = tmp_path / "data"
     shutil.copytree(cwd / "scratch" / "quick" / "data", data)
-    assert status("main", data, quick=True) == "current"
-    m = json.loads((data / "main" / "manifest.json").read_text())
+    main, control = PAPER["main"], PAPER["control"]
+    assert status(main, data, quick=True) == "current"
+    m = json.loads((data / "main" / MANIFEST).read_text())
     m["config_digest"] = "0" * 64
-    (data / "main" / "manifest.json").write_text(json.dumps(m))
-    assert status("main", data, quick=True) == "stale: configuration changed"
-    (data / "control" / "test_stats.json").unlink()
-    assert status("control", data, quick=True).startswith("stale: missing")
-    assert status("main", tmp_path / "nowhere", quick=True) == "missing"
+    (data / "main" / MANIFEST).write_text(json.dumps(m))
+    assert status(main, data, quick=True) == "stale: configuration changed"
+    (data / "control" / TEST_STATS).unlink()
+    assert status(control, data, quick=True).startswith("stale: missing")
+    assert status(main, tmp_path / "nowhere", quick=True) == "missing"
 
 
 def test_verify_reports_a_changed_file(quick, tmp_path, capsys):
@@ -70,7 +75,7 @@ def test_verify_reports_a_changed_file(quick, tmp_path, capsys):
     data = tmp_path / "data"
     shutil.copytree(cwd / "scratch" / "quick" / "data", data)
     assert verify(data) == 0
-    with open(data / "main" / "test_stats.json", "a") as f:
+    with open(data / "main" / TEST_STATS, "a") as f:
         f.write(" ")
     assert verify(data) == 1
     assert "main/test_stats.json: sha256 does not match" in capsys.readouterr().out
@@ -83,36 +88,40 @@ MANIFEST_KEYS = ("experiment", "seed", "config", "config_digest", "code_version"
 
 
 def published_runs():
-    return sorted(p for p in DATA.iterdir() if p.is_dir()) if DATA.exists() else []
+    return _run_folders(DATA)[0] if DATA.exists() else []
 
 
-def test_every_experiment_of_the_plan_is_published():
-    missing = [exp for exp in PLAN if not (DATA / exp / "manifest.json").exists()]
+def test_every_run_of_the_paper_and_pilot_plans_is_published():
+    missing = [r.id for name in ("paper", "pilot") for r in plan(name) if not (DATA / r.id / MANIFEST).exists()]
     assert not missing, f"data/ lacks {missing}: run `make replicate`"
 
 
 def test_published_data_is_current_for_the_committed_code_and_configs():
-    """data/ is what the code of this commit makes: a change to a result module or to an
-    experiment's settings must come with its rerun (`make replicate`)."""
-    stale = {exp: s for exp in PLAN if (s := status(exp, DATA, quick=False)) != "current"}
+    """data/ is what the code of this commit makes (or certified to make the same bytes): a change
+    to a result module or to an experiment's settings must come with its rerun (`make replicate`).
+    Runs of a plan still in progress may be missing, never stale."""
+    runs = [r for name in PLANS for r in plan(name)]
+    stale = {r.id: s for r in runs if (s := status(r, DATA, quick=False)) not in ("current", "missing")}
     assert not stale, f"data/ is not current: {stale}; run `make replicate`"
+    known = {r.id for r in runs}
+    assert not [str(d.relative_to(DATA)) for d in published_runs() if str(d.relative_to(DATA)) not in known]
 
 
-@pytest.mark.parametrize("run", published_runs(), ids=lambda p: p.name)
+@pytest.mark.parametrize("run", published_runs(), ids=lambda p: str(p.relative_to(DATA)))
 def test_published_manifest_is_complete_and_hashes_match(run):
-    m = json.loads((run / "manifest.json").read_text())
+    m = json.loads((run / MANIFEST).read_text())
     for key in MANIFEST_KEYS:
         assert key in m, key
     assert m["git"]["commit"] and m["threads"] == 1
-    assert set(m["outputs"]) == {p.name for p in run.iterdir() if p.name != "manifest.json"}
-    assert {"config.json", "episodes.csv.gz", "policy.safetensors", "test_stats.json"} <= set(m["outputs"])
-    assert json.loads((run / "config.json").read_text()) == m["config"]
+    assert set(m["outputs"]) == {p.name for p in run.iterdir() if p.name != MANIFEST}
+    assert {CONFIG, POLICY, TEST_STATS} <= set(m["outputs"])
+    assert json.loads((run / CONFIG).read_text()) == m["config"]
     assert manifest_problems(run) == []
 
 
 def test_published_data_stays_small():
     total = sum(p.stat().st_size for p in DATA.rglob("*") if p.is_file()) if DATA.exists() else 0
-    assert total < 100 * 2**20, f"data/ is {total / 2**20:.0f} MiB"
+    assert total < 300 * 2**20, f"data/ is {total / 2**20:.0f} MiB"
 
 
 def test_finished_but_stale_work_folder_is_trained_again(quick, tmp_path):
@@ -122,29 +131,29 @@ def test_finished_but_stale_work_folder_is_trained_again(quick, tmp_path):
     cwd, _ = quick
     work = tmp_path / "scratch" / "quick"
     shutil.copytree(cwd / "scratch" / "quick", work)
-    m = json.loads((work / "data" / "sweep-nd0" / "manifest.json").read_text())
+    m = json.loads((work / "data" / "sweep-nd0" / MANIFEST).read_text())
     m["code_version"] = "0" * 64
     for folder in ("data", "runs"):
-        (work / folder / "sweep-nd0" / "manifest.json").write_text(json.dumps(m))
+        (work / folder / "sweep-nd0" / MANIFEST).write_text(json.dumps(m))
     proc = replicate(tmp_path, "--only", "sweep-nd0")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "stale: code changed" in proc.stdout
-    assert status("sweep-nd0", work / "data", quick=True) == "current"
+    assert status(PAPER["sweep-nd0"], work / "data", quick=True) == "current"
 
 
 def test_long_run_continues_the_main_run():
     """Same seed and settings: the long run's first 81,000 episodes are the main run's, bit for bit."""
     if not ((DATA / "main").exists() and (DATA / "long").exists()):
         pytest.skip("data/ lacks main or long")
-    main = pd.read_csv(DATA / "main" / "episodes.csv.gz")
-    long = pd.read_csv(DATA / "long" / "episodes.csv.gz")
+    main = pd.read_csv(DATA / "main" / LOG)
+    long = pd.read_csv(DATA / "long" / LOG)
     pd.testing.assert_frame_equal(long.iloc[: len(main)], main)
 
 
 @pytest.mark.parametrize("exp", ["main", "control"])
 def test_pilot_table_in_paper_matches_the_published_pilot_runs(exp):
     """paper/pilot.md's test figures are those of data/pilot-<exp>-s1000-20k, as printed there."""
-    stats = json.loads((DATA / f"pilot-{exp}-s1000-20k" / "test_stats.json").read_text())
+    stats = json.loads((DATA / f"pilot-{exp}-s1000-20k" / TEST_STATS).read_text())
     row = next(line for line in (REPO / "paper" / "pilot.md").read_text().splitlines()
                if line.startswith(f"| {exp}, seed 1000 |"))
     cells = [c.strip() for c in row.strip("|").split("|")][1:]

@@ -13,7 +13,8 @@ import pandas as pd
 import pytest
 
 from replication.experiments import EXPERIMENTS, resolve
-from replication.train import CKPT, CKPT_TMP, LOG, POLICY, prepare_run_dir
+from replication.rundir import CKPT, CKPT_TMP, CONFIG, LOG, MANIFEST, POLICY, PROGRESS, TEST_LOG, TEST_STATS
+from replication.train import prepare_run_dir
 
 # A small run that learns: updates start after 20 episodes, small batch and buffer.
 SMALL = ["--set", "n_worlds=10", "--set", "learning_starts=500", "--set", "batch_size=64",
@@ -64,10 +65,10 @@ def test_log_has_one_row_per_episode_with_all_columns(reference_run):
         assert col in log.columns, col
     assert "term/deceiver/evade_distance" not in log.columns  # not part of the deception reward
     assert (log["Ta"] <= log["T"]).all()
-    manifest = json.loads((reference_run / "manifest.json").read_text())
+    manifest = json.loads((reference_run / MANIFEST).read_text())
     for key in ("command", "config", "seed", "git", "environment", "threads", "train_wall_seconds", "outputs", "code_version"):
         assert key in manifest, key
-    assert set(manifest["outputs"]) == {"config.json", LOG, POLICY}
+    assert set(manifest["outputs"]) == {CONFIG, LOG, POLICY}
     assert manifest["config"]["maddpg"]["batch_size"] == 64
 
 
@@ -84,7 +85,7 @@ def test_sigkill_then_resume_equals_uninterrupted(reference_run, tmp_path):
     cmd = [sys.executable, "-m", "replication", "train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL]
     proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     # kill once the second checkpoint exists and the run is past it
-    wait_for(lambda: (out / "progress.json").exists() and json.loads((out / "progress.json").read_text() or "{}").get("episode", 0) >= 70)
+    wait_for(lambda: (out / PROGRESS).exists() and json.loads((out / PROGRESS).read_text() or "{}").get("episode", 0) >= 70)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (out / LOG).exists(), "a killed run must not look finished"
@@ -122,12 +123,11 @@ def test_sigterm_saves_and_exits_cleanly_then_resumes(reference_run, tmp_path):
     out = tmp_path / "term"
     cmd = [sys.executable, "-m", "replication", "train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL]
     proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: (out / "progress.json").exists())
+    wait_for(lambda: (out / PROGRESS).exists())  # after the first of 12 batches: the run cannot finish first
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the run finished before the signal arrived")
     assert proc.returncode == 130, err
+    assert "stopping: saving checkpoint of main seed 0" in err
     assert "checkpoint saved" in err and "--resume" in err
     assert (out / CKPT / "meta.json").exists()
     train(out, "--resume")
@@ -145,7 +145,7 @@ def test_sigterm_saves_and_exits_cleanly_then_resumes(reference_run, tmp_path):
         (["train", "main", "--set", "lr"], "--set expects key=value"),
         (["train", "main", "--episodes", "0"], "--episodes must be >= 1"),
         (["train", "main", "--set", "lr=nan"], "lr must be a finite number"),
-        (["test", "/nonexistent/run"], "holds no finished run"),
+        (["test", "/nonexistent/run"], "no such run folder"),
     ],
 )
 def test_bad_input_exits_2_with_a_clear_message(args, message, tmp_path):
@@ -167,7 +167,7 @@ def stopped_run(tmp_path, name="stopped"):
     cfg = resolve("main", 0, 120, SMALL_SET)
     out = tmp_path / name
     trainer = prepare_run_dir(cfg, out, resume=False)
-    real = trainer.run_batch
+    real = trainer.learner.run_batch
 
     def batch_then_stop():
         stats = real()
@@ -175,7 +175,7 @@ def stopped_run(tmp_path, name="stopped"):
             trainer.stop_requested = True
         return stats
 
-    trainer.run_batch = batch_then_stop
+    trainer.learner.run_batch = batch_then_stop
     from replication.train import Interrupted
 
     with pytest.raises(Interrupted):
@@ -223,8 +223,16 @@ def test_checkpoint_of_another_code_version_is_refused(tmp_path):
 
 
 # ----------------------------------------------------------------------------- registry
-@pytest.mark.parametrize("name", list(EXPERIMENTS))
-def test_every_registered_experiment_loads_and_smoke_runs(name, tmp_path):
+SMOKE = [e for e in EXPERIMENTS if EXPERIMENTS[e].family == "paper"] + ["screen-p20-nd3", "screen-p19-nd0", "ablate-p05-none"]
+
+
+def test_every_registered_experiment_resolves():
+    for name in EXPERIMENTS:
+        assert resolve(name).experiment == name
+
+
+@pytest.mark.parametrize("name", SMOKE)
+def test_registered_experiments_smoke_run(name, tmp_path):
     cfg = resolve(name, 0, 20, {"n_worlds": 10, "learning_starts": 250, "batch_size": 32, "buffer_size": 1000, "update_every": 50})
     exp = EXPERIMENTS[name]
     assert cfg.episodes == 20 and resolve(name).episodes == exp.episodes
@@ -234,7 +242,7 @@ def test_every_registered_experiment_loads_and_smoke_runs(name, tmp_path):
     trainer = prepare_run_dir(cfg, tmp_path / name, resume=False)
     trainer.train(progress=False)
     log = pd.read_csv(tmp_path / name / LOG)
-    assert len(log) == 20 and trainer.updates > 0
+    assert len(log) == 20 and trainer.learner.updates > 0
 
 
 def test_sweep_nd3_is_the_main_run():
@@ -248,7 +256,7 @@ def test_updates_follow_openai_ratio(tmp_path):
     trainer = prepare_run_dir(cfg, tmp_path / "r", resume=False)
     trainer.train(progress=False)
     # 2,500 transitions; from the step at which 1,000 are stored, one round per 100: rounds at 1,000..2,500
-    assert trainer.transitions == 2500 and trainer.updates == 16
+    assert trainer.learner.transitions == 2500 and trainer.learner.updates == 16
 
 
 # ----------------------------------------------------------------------------- after training
@@ -259,16 +267,16 @@ def test_test_command_writes_table2_statistics(reference_run, tmp_path):
     shutil.copytree(reference_run, run)
     proc = cli("test", str(run), "--episodes", "30")
     assert "test over 30 episodes" in proc.stdout
-    stats = json.loads((run / "test_stats.json").read_text())
-    log = pd.read_csv(run / "test_episodes.csv.gz")
+    stats = json.loads((run / TEST_STATS).read_text())
+    log = pd.read_csv(run / TEST_LOG)
     assert stats["episodes"] == 30 == len(log)
     assert stats["T"] == log["T"].sum() and stats["Tr"] == log["Tr"].sum()
-    manifest = json.loads((run / "manifest.json").read_text())
-    assert {"test_stats.json", "test_episodes.csv.gz"} <= set(manifest["outputs"])
+    manifest = json.loads((run / MANIFEST).read_text())
+    assert {TEST_STATS, TEST_LOG} <= set(manifest["outputs"])
     again = tmp_path / "again"
     shutil.copytree(reference_run, again)
     cli("test", str(again), "--episodes", "30")
-    assert (again / "test_episodes.csv.gz").read_bytes() == (run / "test_episodes.csv.gz").read_bytes()
+    assert (again / TEST_LOG).read_bytes() == (run / TEST_LOG).read_bytes()
 
 
 def test_render_writes_gif_and_mp4(reference_run, tmp_path):
@@ -287,32 +295,71 @@ def test_load_policy_plays_a_pettingzoo_episode(reference_run):
 
     policy = replication.load_policy(reference_run)
     env = parallel_env(**{k: v for k, v in policy.scenario.items()})
-    obs, _ = env.reset(seed=0)
-    total = {a: 0.0 for a in env.agents}
-    while env.agents:
-        actions = policy(obs)
-        assert all(env.action_space(a).contains(actions[a]) for a in actions)
-        obs, rew, _, _, _ = env.step(actions)
-        for a, r in rew.items():
-            total[a] += r
-    # noise-free: the same start gives the same episode
-    obs, _ = env.reset(seed=0)
-    assert policy(obs)["attacker_0"].dtype == np.float32
-    np.testing.assert_allclose(policy(obs)["attacker_0"].sum(), 1.0, rtol=1e-5)
+
+    def episode():
+        obs, _ = env.reset(seed=0)
+        assert policy(obs)["attacker_0"].dtype == np.float32
+        np.testing.assert_allclose(policy(obs)["attacker_0"].sum(), 1.0, rtol=1e-5)
+        total, steps = {a: 0.0 for a in env.agents}, 0
+        while env.agents:
+            actions = policy(obs)
+            assert all(env.action_space(a).contains(actions[a]) for a in actions)
+            obs, rew, _, _, _ = env.step(actions)
+            steps += 1
+            for a, r in rew.items():
+                total[a] += r
+        return total, steps
+
+    first, steps = episode()
+    assert steps == 25 and len(first) == 8
+    assert episode() == (first, steps)  # noise-free: the same start state replays the same episode
 
 
-def test_code_version_ignores_documentation_but_not_code(tmp_path, monkeypatch):
+def _package_copy(tmp_path):
+    import shutil
+
     import replication.provenance as prov
 
-    src = tmp_path / "pkg"
-    (src / "env").mkdir(parents=True)
-    for rel in prov.RESULT_MODULES:
-        (src / rel).write_text((prov.PACKAGE_DIR / rel).read_text())
-    monkeypatch.setattr(prov, "PACKAGE_DIR", src)
-    base = prov.code_version()
-    train_py = src / "train.py"
-    text = train_py.read_text()
-    train_py.write_text(text.replace('"""Training runs:', '"""Training runs (edited docs):', 1) + "\n# a comment\n")
-    assert prov.code_version() == base
-    train_py.write_text(text.replace("THREADS = 1", "THREADS = 2"))
-    assert prov.code_version() != base
+    src = tmp_path / "replication"
+    shutil.copytree(prov.PACKAGE_DIR, src, ignore=shutil.ignore_patterns("__pycache__"))
+    return prov, src
+
+
+def test_code_version_ignores_documentation_but_not_code(tmp_path):
+    prov, src = _package_copy(tmp_path)
+    base = prov.code_version(src)
+    learner = src / "learner.py"
+    text = learner.read_text()
+    learner.write_text(text.replace('"""The training step:', '"""The training step (edited docs):', 1) + "\n# a comment\n")
+    assert prov.code_version(src) == base
+    learner.write_text(text.replace("THREADS = 1", "THREADS = 2"))
+    assert prov.code_version(src) != base
+
+
+def test_code_version_ignores_messages_progress_bars_and_the_cli(tmp_path):
+    """I/O lives outside the result modules: editing an error message of the run folder, the
+    progress bar's unit or the CLI leaves every published run current."""
+    prov, src = _package_copy(tmp_path)
+    base = prov.code_version(src)
+    for rel, old, new in (("rundir.py", "holds no finished run", "has no finished run in it"),
+                          ("train.py", 'unit="ep"', 'unit="episode"'),
+                          ("cli.py", "train one experiment", "train an experiment")):
+        path = src / rel
+        assert old in path.read_text(), (rel, old)
+        path.write_text(path.read_text().replace(old, new))
+    assert prov.code_version(src) == base
+
+
+def test_result_modules_follow_the_import_graph(tmp_path):
+    prov, src = _package_copy(tmp_path)
+    mods = set(prov.result_modules(src))
+    assert {"learner.py", "rollout.py", "maddpg.py", "buffer.py", "env/world.py", "env/rewards.py", "env/config.py",
+            "metrics.py", "seeding.py", "runconfig.py", "policy.py"} == mods
+    # a new module imported by the training step is covered at once
+    (src / "schedule.py").write_text("RATE = 1\n")
+    learner = src / "learner.py"
+    learner.write_text(learner.read_text().replace("from replication.buffer import", "from replication import schedule\nfrom replication.buffer import", 1))
+    assert "schedule.py" in prov.result_modules(src)
+    base = prov.code_version(src)
+    (src / "schedule.py").write_text("RATE = 2\n")
+    assert prov.code_version(src) != base

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 PRESETS = ("paper", "simple_world_comm")
-DECEIVER_REWARDS = ("deception", "evade")
+DECEIVER_REWARDS = ("deception", "evade", "none")
 INTEGRATORS = ("mpe", "mpe2")
+TARGET_CONTACTS = ("attacker", "defender")
+DEFENDER_SPAWNS = ("uniform", "near_targets")
 
 
 class ConfigError(ValueError):
@@ -107,9 +109,21 @@ class ScenarioConfig:
     b_dprime: float = 0.01
     """b'': attacker reward per unit distance to its nearest defender (paper: positive; ours 0.01)."""
 
+    target_contact: str = "attacker"
+    """Radius sum that makes an attacker-target contact (r_j2 of eq. 6, and Tr): "attacker" is
+    l + l'' = attacker_size + target_size (ours, MPE's food rule); "defender" is eq. 6 read literally,
+    l' + l'' = defender_size + target_size."""
+    defender_spawn: str = "uniform"
+    """Defender start states: "uniform" as every agent (MPE); "near_targets": defender i starts in a
+    square of half-width near_target_spread around target i mod n_targets (the paper's "mobile
+    defence units near important targets"; sensitivity study only)."""
+    near_target_spread: float = 0.15
+    """Half-width of the start square around a target when defender_spawn == "near_targets"."""
+
     # --- deceivers, eq. 7 ---
     deceiver_reward: str = "deception"
-    """"deception": eq. 7; "evade": the controlled experiment (contact penalty + evasion only)."""
+    """"deception": eq. 7; "evade": the controlled experiment (contact penalty + evasion only);
+    "none": no reward at all but the boundary term (deceivers as extra bodies; ablation only)."""
     h1: float = 1.0
     """h1: height of the Gaussian bump of eq. 7 (ours)."""
     alpha1: float = 10.0
@@ -159,7 +173,9 @@ class ScenarioConfig:
         return make_config(**{**self.to_dict(), **changes})
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """All fields, except those of ``LATER_FIELDS`` at their default: a scene written before
+        such a field existed keeps its exact serialized form (and configuration digest)."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if not (k in LATER_FIELDS and v == LATER_FIELDS[k])}
 
 
 # Constants of MPE2's simple_world_comm (mpe2 1.1.1, simple_world_comm.py): 4 adversaries of
@@ -179,12 +195,16 @@ _SIMPLE_WORLD_COMM = dict(
     b_dprime=0.0,
 )
 
+# Fields added after the first published runs, with the default that reproduces those runs.
+LATER_FIELDS = {"target_contact": "attacker", "defender_spawn": "uniform", "near_target_spread": 0.15}
+
 _INT_FIELDS = {f.name for f in dataclasses.fields(ScenarioConfig) if f.type in ("int", int)}
-_STR_CHOICES = {"preset": PRESETS, "deceiver_reward": DECEIVER_REWARDS, "integrator": INTEGRATORS}
+_STR_CHOICES = {"preset": PRESETS, "deceiver_reward": DECEIVER_REWARDS, "integrator": INTEGRATORS,
+                "target_contact": TARGET_CONTACTS, "defender_spawn": DEFENDER_SPAWNS}
 _POSITIVE = {
     "dt", "defender_size", "attacker_size", "target_size", "obstacle_size", "forest_size",
     "defender_accel", "attacker_accel", "defender_max_speed", "attacker_max_speed",
-    "contact_force", "contact_margin", "agent_spawn", "landmark_spawn",
+    "contact_force", "contact_margin", "agent_spawn", "landmark_spawn", "near_target_spread",
 }
 
 

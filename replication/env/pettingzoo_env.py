@@ -46,9 +46,9 @@ class BattlefieldParallelEnv(ParallelEnv):
         return {n: obs[0, i, : self.world.obs_dims[i]].astype(np.float32) for i, n in enumerate(self.possible_agents)}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        if seed is not None or self.world.state is None:
-            self.world.rng = np.random.default_rng(seed)
-        obs = self.world.reset()
+        if seed is None and self.world.state is None:
+            seed = np.random.SeedSequence().entropy  # unseeded first reset: fresh entropy
+        obs = self.world.reset(seed=seed)
         self.agents = list(self.possible_agents)
         return self._obs_dict(obs), {n: {} for n in self.agents}
 

@@ -8,7 +8,7 @@ Term names (role/term):
     defender/distance        a * min_j d(i, j) over attacking agents j               eq. 5, r_i1
     defender/contact         c * (number of defender-attacking contact pairs, team)   eq. 5, r_i2
     attacker/target_distance b * min_k d(j, target k)                                 eq. 6, r_j1
-    attacker/target_reached  c' * (number of targets touched)                         eq. 6, r_j2
+    attacker/target_reached  c' * (number of targets touched; radius: target_contact)  eq. 6, r_j2
     attacker/sync_std        b' * std_j(min_k d(j, k))  (population std)              eq. 6, r_j3
     attacker/intercepted     c'' * (number of defenders in contact)                   eq. 6, r_j4
     attacker/defender_distance b'' * min_i d(i, j)                                    eq. 6, r_j5
@@ -16,6 +16,7 @@ Term names (role/term):
     deceiver/intercepted     c''' * (number of defenders in contact)                  eq. 7, r_j'2
     deceiver/attacker_distance b''' * min_j d(j', attacker j)                         eq. 7, r_j'3
     deceiver/evade_distance  b_evade * min_i d(i, j')       (controlled run only)
+    (deceiver_reward "none": no deceiver term at all, only the boundary term)
     attacking/boundary       -boundary_coef * sum_axes bound(|x|)   (MPE; not in the paper)
 """
 
@@ -71,7 +72,7 @@ def evaluate(env: "BattlefieldEnv", geom=None) -> dict:
     d_dt = dist[:, :D, D:N]  # (E, D, A): defenders to attacking agents
     contact_dt = d_dt < c.defender_size + c.attacker_size
     d_at = dist[:, D : D + nA, N + env.sl_target.start : N + env.sl_target.stop]  # (E, nA, K)
-    contact_at = d_at < c.attacker_size + c.target_size
+    contact_at = d_at < (c.attacker_size if c.target_contact == "attacker" else c.defender_size) + c.target_size
 
     term_array = np.zeros((len(TERMS), E, N))
     terms = dict(zip(TERMS, term_array))
@@ -91,12 +92,13 @@ def evaluate(env: "BattlefieldEnv", geom=None) -> dict:
     dec = slice(D + nA, N)
     if nDec:
         d_dd = d_dt[:, :, nA:]  # (E, D, nDec)
-        terms["deceiver/intercepted"][:, dec] = c.c_tprime * contact_dt[:, :, nA:].sum(axis=1)
+        if c.deceiver_reward != "none":
+            terms["deceiver/intercepted"][:, dec] = c.c_tprime * contact_dt[:, :, nA:].sum(axis=1)
         if c.deceiver_reward == "deception":
             gq = c.h1 * np.exp(-c.alpha1 * np.square(d_dd - c.f1)) + c.alpha2 * (c.h2 - np.square(d_dd - c.f2))
             terms["deceiver/gauss_quadratic"][:, dec] = gq.sum(axis=1)
             terms["deceiver/attacker_distance"][:, dec] = c.b_tprime * dist[:, D + nA : N, D : D + nA].min(axis=2)
-        else:
+        elif c.deceiver_reward == "evade":
             terms["deceiver/evade_distance"][:, dec] = c.b_evade * d_dd.min(axis=1)
     terms["attacking/boundary"][:, D:] = -c.boundary_coef * bound(np.abs(team)).sum(axis=-1)
 

@@ -106,7 +106,7 @@ class BattlefieldEnv:
         self.n_def = D = c.n_defenders
         self.n_att = c.n_attackers
         self.n_dec = c.n_deceivers
-        self.n_team = A = c.n_attacking
+        self.n_team = c.n_attacking
         self.obs_dims = [sum(w for _, w in obs_layout(c, r)) for r in self.roles]
         self.obs_pad = max(self.obs_dims)
         self.act_dim = 5
@@ -132,20 +132,28 @@ class BattlefieldEnv:
         self.state: WorldState | None = None
 
     # ------------------------------------------------------------------ reset
-    def reset(self, worlds: np.ndarray | None = None, seed: int | None = None) -> np.ndarray:
+    def reset(self, worlds: np.ndarray | None = None, seed: int | None = None,
+              rng: np.random.Generator | None = None) -> np.ndarray:
         """Draw new start states for all worlds (or only ``worlds``, an index array); returns obs.
 
         Agents uniform in [-agent_spawn, agent_spawn]^2, landmarks in [-landmark_spawn,
-        landmark_spawn]^2, velocities zero (MPE reset_world). ``seed`` reseeds the generator.
+        landmark_spawn]^2, velocities zero (MPE reset_world); with defender_spawn "near_targets" the
+        defenders are then moved near their targets (one more draw). ``seed`` reseeds the env's own generator; ``rng`` draws this reset from the caller's generator
+        instead (a training run's single start-state stream, shared by its batches of any size).
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+        gen = self.rng if rng is None else rng
         c, E = self.cfg, self.n_worlds
         if self.state is None:
             worlds = None
         n = E if worlds is None else len(worlds)
-        ap = self.rng.uniform(-c.agent_spawn, c.agent_spawn, size=(n, self.n_agents, 2))
-        lp = self.rng.uniform(-c.landmark_spawn, c.landmark_spawn, size=(n, c.n_landmarks, 2))
+        ap = gen.uniform(-c.agent_spawn, c.agent_spawn, size=(n, self.n_agents, 2))
+        lp = gen.uniform(-c.landmark_spawn, c.landmark_spawn, size=(n, c.n_landmarks, 2))
+        if c.defender_spawn == "near_targets":
+            k = self.sl_target.start + np.arange(self.n_def) % c.n_targets  # defender i guards target i mod K
+            s = c.near_target_spread
+            ap[:, : self.n_def] = lp[:, k] + gen.uniform(-s, s, size=(n, self.n_def, 2))
         if worlds is None:
             self.state = WorldState(ap, np.zeros_like(ap), lp, np.zeros(E, dtype=np.int64))
         else:

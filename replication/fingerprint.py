@@ -1,0 +1,156 @@
+"""Behavioural fingerprints: short canonical trainings whose output digests stand for the code.
+
+Each recipe trains one experiment family for 60 episodes (past warm-up: about 10 update rounds),
+checkpoints once on the way, and plays 20 test episodes; its fingerprint is the sha256 over the
+sha256 of each output file (config, log, policy, test log, test statistics; for "blocks", the
+compact log too). The same recipes run through the command line give the same digests
+(``recipe_command``), so they can be computed for any earlier commit.
+
+data/certified.json records the fingerprints and every code version certified to produce them.
+A change of code that keeps every fingerprint is certified by ``python -m replication certify``
+and leaves data/ current; a change that alters one makes data/ stale. ``certify --baseline-commit
+C`` runs the recipes with commit C's own code and, when they agree, certifies C's code version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+import tempfile
+from datetime import date
+from pathlib import Path
+
+from replication import rundir as R
+from replication.provenance import CERTIFICATES, REPO_DIR, atomic_write_json, certificates, code_version, git_state, sha256_file
+
+RECIPE_EPISODES = 60
+RECIPE_TEST_EPISODES = 20
+RECIPE_SET = {"n_worlds": 20, "learning_starts": 500, "batch_size": 64, "buffer_size": 5000, "checkpoint_every": 40}
+RECIPES = {
+    # family -> (experiment, extra --set)
+    "main": ("main", {}),
+    "control": ("control", {}),
+    "sweep-nd0": ("sweep-nd0", {}),
+    "deceivers-without-reward": ("main", {"deceiver_reward": "none"}),
+    "target-contact-defender": ("main", {"target_contact": "defender", "c_prime": 2.0, "b": -0.3}),
+    "defenders-near-targets": ("main", {"defender_spawn": "near_targets"}),
+}
+FILES = (R.CONFIG, R.LOG, R.POLICY, R.TEST_LOG, R.TEST_STATS)
+
+
+def recipe_command(family: str, out: Path, python: str = sys.executable) -> list[str]:
+    exp, extra = RECIPES[family]
+    sets = {**RECIPE_SET, **extra}
+    return [python, "-m", "replication", "train", exp, "--seed", "0", "--episodes", str(RECIPE_EPISODES), "--out", str(out),
+            "--no-progress", "--test-episodes", str(RECIPE_TEST_EPISODES), *[a for k, v in sets.items() for a in ("--set", f"{k}={v}")]]
+
+
+def digest_of(run_dir: Path) -> str:
+    lines = "".join(f"{name} {sha256_file(Path(run_dir) / name)}\n" for name in FILES)
+    return hashlib.sha256(lines.encode()).hexdigest()
+
+
+def run_recipe(family: str, out: Path) -> str:
+    """Train the family's recipe in-process into ``out``; its fingerprint."""
+    from replication.evaluate import test_run
+    from replication.experiments import resolve
+    from replication.train import prepare_run_dir
+
+    exp, extra = RECIPES[family]
+    cfg = resolve(exp, 0, RECIPE_EPISODES, {**RECIPE_SET, **extra})
+    trainer = prepare_run_dir(cfg, out, resume=False)
+    trainer.train(progress=False)
+    test_run(out, RECIPE_TEST_EPISODES)
+    if family == "main":  # the compact log of published runs (replication.rundir.publish)
+        R.publish(out, out.with_name(out.name + "-published"), "blocks")
+    return digest_of(out)
+
+
+def fingerprints(families=None) -> dict[str, str]:
+    """Fingerprint of every recipe (or of ``families``), computed with this checkout's code."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for fam in families or RECIPES:
+            out[fam] = run_recipe(fam, Path(tmp) / fam)
+            if fam == "main":
+                out["main-blocks"] = sha256_file(Path(tmp) / "main-published" / R.BLOCKS)
+    return out
+
+
+def fingerprint_id(fps: dict[str, str]) -> str:
+    return hashlib.sha256(json.dumps(fps, sort_keys=True).encode()).hexdigest()
+
+
+def _baseline(commit: str, families) -> tuple[str, dict[str, str]]:
+    """(code version, fingerprints) of commit ``commit``, computed with its own code (a git worktree)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "tree"
+        subprocess.run(["git", "worktree", "add", "--detach", str(tree), commit], cwd=REPO_DIR, check=True, capture_output=True)
+        try:
+            cv = subprocess.run([sys.executable, "-c", "from replication.provenance import code_version; print(code_version())"],
+                                cwd=tree, check=True, capture_output=True, text=True).stdout.strip()
+            fps = {}
+            for fam in families:
+                out = Path(tmp) / fam
+                res = subprocess.run(recipe_command(fam, out), cwd=tree, capture_output=True, text=True)
+                if res.returncode != 0:
+                    continue  # the family (its settings) did not exist at that commit
+                fps[fam] = digest_of(out)
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPO_DIR, capture_output=True)
+    return cv, fps
+
+
+def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: Path = REPO_DIR / "data") -> int:
+    """Compute the fingerprints and certify this checkout's code version (see module docstring)."""
+    now = fingerprints()
+    cert = certificates()
+    old = cert.get("fingerprints", {})
+    changed = sorted(f for f in old if f in now and old[f] != now[f])
+    missing = sorted(f for f in old if f not in now)
+    if (changed or missing) and not reset:
+        print(f"fingerprints changed: {', '.join(changed + missing)}. This code does not reproduce the "
+              f"certified runs; data/ is stale. Use --reset to start a new certificate.", file=sys.stderr)
+        return 1
+    if changed or missing:
+        cert = {}
+    git = git_state()
+    cert["fingerprints"] = now
+    versions = cert.setdefault("code_versions", {})
+    entry = {"date": date.today().isoformat(), "on_commit": git["commit"], "dirty": git["dirty"],
+             "fingerprint": fingerprint_id(now), "how": "fingerprints computed with this code"}
+    versions.setdefault(code_version(), entry)
+    if baseline_commit:
+        cv, fps = _baseline(baseline_commit, list(RECIPES))
+        differ = sorted(f for f in fps if fps[f] != now[f])
+        if not fps or differ:
+            print(f"commit {baseline_commit}: fingerprints {'missing' if not fps else 'differ: ' + ', '.join(differ)}; "
+                  "its runs are not certified", file=sys.stderr)
+            return 1
+        versions[cv] = {"date": date.today().isoformat(), "on_commit": git["commit"], "dirty": git["dirty"],
+                        "fingerprint": fingerprint_id({f: now[f] for f in fps}),
+                        "how": f"fingerprints of {', '.join(sorted(fps))} computed with commit {baseline_commit}'s own "
+                               "code equal this code's"}
+        print(f"certified code version {cv[:12]} of commit {baseline_commit}")
+        stamp_manifests(data_dir, cv, versions[cv])
+    atomic_write_json(REPO_DIR / CERTIFICATES, cert)
+    print(f"certified code version {code_version()[:12]}; fingerprints: " + ", ".join(f"{k} {v[:12]}" for k, v in now.items()))
+    return 0
+
+
+def stamp_manifests(data_dir: Path, cv: str, entry: dict) -> None:
+    """Record in each published manifest made by code version ``cv`` which fingerprint certified it
+    and on which commit; then refresh data/index.json."""
+    from replication.replicate import _run_folders, update_index
+
+    data_dir = Path(data_dir)
+    if not data_dir.is_dir():
+        return
+    for run in _run_folders(data_dir)[0]:
+        m = json.loads((run / R.MANIFEST).read_text())
+        if m.get("code_version") == cv and "certified" not in m:
+            m["certified"] = {k: entry[k] for k in ("fingerprint", "on_commit", "date", "how")}
+            atomic_write_json(run / R.MANIFEST, m)
+        update_index(data_dir, str(run.relative_to(data_dir)))

@@ -1,0 +1,138 @@
+"""What a run measures: per-episode sums (the log's columns), test statistics, and their bytes.
+
+The per-episode log has one row per episode. Columns: episode; return/<agent>; term/<role>/<term>
+(the reward term summed over the episode's steps and over the agents of that role); T, Ta, Tr
+(defender-attacking contacts, those with attackers, attacker-target contacts; per pair per step,
+summed over steps); contacts/<agent>; lured (share of defender-steps whose nearest attacking agent
+is a deceiver); deceiver_distance (mean distance of a deceiver to its nearest defender, over
+deceivers and steps; empty without deceivers).
+
+The byte form of logs is fixed here: floats with 6 significant digits, deterministic gzip.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+
+import numpy as np
+import pandas as pd
+
+from replication.env.rewards import TERMS
+from replication.env.world import BattlefieldEnv
+
+# Which roles each reward term applies to (see replication.env.rewards)
+TERM_ROLES = {
+    "defender": ("commander", "guardian"),
+    "attacker": ("attacker",),
+    "deceiver": ("deceiver",),
+    "attacking": ("attacker", "deceiver"),
+}
+# Reward terms that are identically zero under each deceiver reward (no column in the log)
+INACTIVE_TERMS = {
+    "deception": ("deceiver/evade_distance",),
+    "evade": ("deceiver/gauss_quadratic", "deceiver/attacker_distance"),
+    "none": ("deceiver/gauss_quadratic", "deceiver/attacker_distance", "deceiver/evade_distance", "deceiver/intercepted"),
+}
+BLOCK = 100
+"""Episodes per row of a compact log (``blocks``)."""
+
+
+class EpisodeStats:
+    """Per-episode sums over the steps of a batch of E parallel episodes (columns: module docstring)."""
+
+    def __init__(self, env: BattlefieldEnv, first_episode: int):
+        E, N = env.n_worlds, env.n_agents
+        self.env, self.first = env, first_episode
+        self.returns = np.zeros((E, N))
+        self.terms = np.zeros((len(TERMS), E, N))
+        self.counts = np.zeros((3, E), dtype=np.int64)
+        self.contacts = np.zeros((E, N), dtype=np.int64)
+        self.lured = np.zeros(E)
+        self.dec_dist = np.zeros(E)
+        self.steps = 0
+        roles = np.array(env.roles)
+        inactive = INACTIVE_TERMS[env.cfg.deceiver_reward]
+        self.term_cols = []  # (column, term index, agent mask)
+        for k, term in enumerate(TERMS):
+            if term in inactive:
+                continue
+            for role in TERM_ROLES[term.split("/")[0]]:
+                mask = roles == role
+                if mask.any():
+                    self.term_cols.append((f"term/{role}/{term.split('/')[1]}", k, mask))
+
+    def add(self, reward: np.ndarray, info: dict) -> None:
+        self.returns += reward
+        self.terms += np.stack([info["terms"][t] for t in TERMS])
+        self.counts += np.stack([info["T"], info["Ta"], info["Tr"]])
+        self.contacts += info["contacts"]
+        self.lured += info["lured"].mean(axis=1)
+        if self.env.n_dec:
+            self.dec_dist += info["deceiver_nearest_defender"].mean(axis=1)
+        self.steps += 1
+
+    def columns(self) -> dict[str, np.ndarray]:
+        env, E = self.env, self.env.n_worlds
+        cols: dict[str, np.ndarray] = {"episode": np.arange(self.first, self.first + E)}
+        for i, name in enumerate(env.names):
+            cols[f"return/{name}"] = self.returns[:, i]
+        for col, k, mask in self.term_cols:
+            cols[col] = self.terms[k][:, mask].sum(axis=1)
+        cols["T"], cols["Ta"], cols["Tr"] = self.counts
+        for i, name in enumerate(env.names):
+            cols[f"contacts/{name}"] = self.contacts[:, i]
+        cols["lured"] = self.lured / self.steps
+        cols["deceiver_distance"] = self.dec_dist / self.steps if env.n_dec else np.full(E, np.nan)
+        return cols
+
+    def csv(self, header: bool) -> str:
+        """The batch as CSV text (floats with 6 significant digits)."""
+        cols = self.columns()
+        lines = [",".join(cols)] if header else []
+        fmt = [("{:d}" if np.issubdtype(v.dtype, np.integer) else "{:.6g}") for v in cols.values()]
+        for row in zip(*cols.values()):
+            lines.append(",".join("" if (f != "{:d}" and np.isnan(x)) else f.format(x) for f, x in zip(fmt, row)))
+        return "\n".join(lines) + "\n"
+
+
+def summarize(log: pd.DataFrame) -> dict:
+    """Test statistics: sums of T, Ta, Tr over the episodes, Ta/T, mean return per agent, mean lured
+    share and (with deceivers) mean deceiver-defender distance."""
+    T, Ta, Tr = (int(log[k].sum()) for k in ("T", "Ta", "Tr"))
+    out = {"episodes": len(log), "T": T, "Ta": Ta, "Tr": Tr, "Ta_over_T": (Ta / T) if T else None}
+    out["mean_return"] = {c.split("/", 1)[1]: float(log[c].mean()) for c in log.columns if c.startswith("return/")}
+    out["lured"] = float(log["lured"].mean())
+    if log["deceiver_distance"].notna().any():
+        out["deceiver_distance"] = float(log["deceiver_distance"].mean())
+    return out
+
+
+def blocks(log: pd.DataFrame, size: int = BLOCK) -> pd.DataFrame:
+    """A compact log: one row per ``size`` consecutive episodes (the last block may be shorter).
+
+    Columns: first_episode, episodes, then every count column (T, Ta, Tr, contacts/*) summed and
+    every other column (returns, terms, lured, deceiver_distance) averaged over the block's episodes.
+    """
+    key = log["episode"].to_numpy() // size
+    grouped = log.drop(columns="episode").groupby(key, sort=True)
+    counts = [c for c in log.columns if c in ("T", "Ta", "Tr") or c.startswith("contacts/")]
+    out = pd.DataFrame({"first_episode": grouped.size().index.to_numpy() * size, "episodes": grouped.size().to_numpy()})
+    for c in log.columns:
+        if c == "episode":
+            continue
+        out[c] = (grouped[c].sum() if c in counts else grouped[c].mean()).to_numpy()
+    return out
+
+
+def frame_csv_bytes(df: pd.DataFrame) -> bytes:
+    """A table's CSV bytes (floats with 6 significant digits, LF line ends)."""
+    return df.to_csv(index=False, float_format="%.6g", lineterminator="\n").encode()
+
+
+def gzip_bytes(raw: bytes) -> bytes:
+    """Deterministic gzip (no timestamp or file name in the header)."""
+    buf = io.BytesIO()
+    with gzip.GzipFile(filename="", mode="wb", fileobj=buf, mtime=0, compresslevel=9) as g:
+        g.write(raw)
+    return buf.getvalue()

@@ -1,0 +1,45 @@
+"""Test episodes: the final policies played without learning or exploration noise (Table 2).
+
+Start states come from a generator the caller passes (a run's ``test`` stream); batches of up to
+``n_worlds`` episodes are played in parallel.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from replication.env.world import BattlefieldEnv, relaxed_to_u
+from replication.metrics import EpisodeStats
+from replication.policy import Policy
+from replication.runconfig import RunConfig
+
+
+def play(cfg: RunConfig, policy: Policy, episodes: int, rng: np.random.Generator, n_worlds: int = 100,
+         on_step: Callable[[BattlefieldEnv], None] | None = None) -> pd.DataFrame:
+    """Play ``episodes`` noise-free episodes; returns the per-episode log (replication.metrics).
+
+    ``on_step(env)`` is called after the first batch's reset and after each of its steps (used to
+    record frames)."""
+    parts = []
+    done = 0
+    while done < episodes:
+        E = min(n_worlds, episodes - done)
+        env = BattlefieldEnv(cfg.scenario, n_worlds=E, seed=None)
+        obs = env.reset(rng=rng)
+        stats = EpisodeStats(env, done)
+        watch = on_step if done == 0 else None
+        if watch:
+            watch(env)
+        for _ in range(cfg.scenario.episode_len):
+            act = policy.act_batch(obs).astype(np.float64)
+            u = act if policy.action_type == "gaussian" else relaxed_to_u(act)
+            obs, reward, info = env.step(u)
+            stats.add(reward, info)
+            if watch:
+                watch(env)
+        parts.append(pd.DataFrame(stats.columns()))
+        done += E
+    return pd.concat(parts, ignore_index=True)

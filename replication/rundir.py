@@ -1,0 +1,388 @@
+"""The run folder: its file names, its lock, the manifest, the policy file, checkpoints, and the
+loading of a finished run. No other module names a run file.
+
+A run folder holds, while training:
+    config.json               the full RunConfig
+    episodes.partial.csv      per-episode log, appended after every batch of parallel episodes
+    progress.json             episodes done so far (for `replicate`'s progress bar)
+    checkpoint/               the last checkpoint (model + optimizer, replay buffer, RNG states,
+                              counters, log length); written as checkpoint.tmp/ and renamed
+    .lock                     the pid of the one process writing the folder (an flock is held on it)
+and when finished:
+    episodes.csv.gz           the per-episode log (columns: replication.metrics)
+    policy.safetensors        the final actors (``replication.load_policy``)
+    test_episodes.csv.gz      the test episodes' log, and test_stats.json their statistics
+    manifest.json             provenance and sha256 of every output; written last
+A published run (data/) may hold blocks.csv.gz, the log in blocks of 100 episodes, instead of
+episodes.csv.gz (replication.metrics.blocks); its manifest then records the full log's sha256.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from replication.env.config import ConfigError
+from replication.env.world import BattlefieldEnv
+from replication.learner import THREADS, Learner
+from replication.policy import Policy, save_policy as _save_policy
+from replication.provenance import (atomic_write_json, code_version, environment, equivalent_versions, git_state,
+                                    sha256_file)
+from replication.runconfig import RunConfig
+
+CONFIG, PARTIAL_LOG, LOG, POLICY, MANIFEST = "config.json", "episodes.partial.csv", "episodes.csv.gz", "policy.safetensors", "manifest.json"
+TEST_LOG, TEST_STATS, BLOCKS = "test_episodes.csv.gz", "test_stats.json", "blocks.csv.gz"
+CKPT, CKPT_TMP, CKPT_OLD = "checkpoint", "checkpoint.tmp", "checkpoint.old"
+PROGRESS, LOCK = "progress.json", ".lock"
+CKPT_FORMAT = 1
+WORK_FILES = (PARTIAL_LOG, PROGRESS, LOCK)
+"""Files of an unfinished run that are never outputs."""
+PUBLISHED = {"full": (CONFIG, LOG, POLICY, TEST_LOG, TEST_STATS, MANIFEST),
+             "blocks": (CONFIG, BLOCKS, POLICY, TEST_LOG, TEST_STATS, MANIFEST)}
+"""The files of a published run, by how its training log is kept."""
+
+
+class RunError(Exception):
+    """A run cannot start or continue (bad folder, busy folder, incompatible checkpoint)."""
+
+
+class RunFileError(RunError):
+    """A run's file is missing, corrupt, or disagrees with its manifest or configuration. The
+    message names the file and what is wrong."""
+
+
+# ----------------------------------------------------------------- lock
+class RunLock:
+    """An exclusive lock on a folder (flock on its .lock file, which holds the holder's pid).
+
+    Released when the holder closes it or exits, however it exits (the kernel drops the flock)."""
+
+    def __init__(self, folder: Path, what: str = "run folder"):
+        self.path = Path(folder) / LOCK
+        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            if err.errno not in (errno.EAGAIN, errno.EACCES):
+                raise
+            holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(self.fd)
+            raise RunError(f"{folder}: another process (pid {holder}) is writing this {what}; wait for it or stop it") from None
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, f"{os.getpid()}\n".encode(), 0)
+
+    def release(self) -> None:
+        if self.fd is not None:
+            try:
+                self.path.unlink(missing_ok=True)
+            finally:
+                os.close(self.fd)
+                self.fd = None
+
+    def __enter__(self) -> "RunLock":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def lock(folder: Path, what: str = "run folder") -> RunLock:
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    return RunLock(folder, what)
+
+
+# ----------------------------------------------------------------- config and manifest
+def read_json(path: Path, what: str) -> Any:
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise RunFileError(f"{path}: missing ({what})") from None
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise RunFileError(f"{path}: corrupt {what} ({type(err).__name__}: {err})") from None
+
+
+def read_config(run_dir: Path) -> RunConfig:
+    path = Path(run_dir) / CONFIG
+    try:
+        return RunConfig.from_dict(read_json(path, "run configuration"))
+    except ConfigError as err:
+        raise RunFileError(f"{path}: not a valid run configuration ({err})") from None
+
+
+def write_config(run_dir: Path, cfg: RunConfig) -> None:
+    atomic_write_json(Path(run_dir) / CONFIG, cfg.to_dict())
+
+
+def is_finished(run_dir: Path) -> bool:
+    """Training finished: the manifest exists and no partial log is left."""
+    d = Path(run_dir)
+    return (d / MANIFEST).exists() and not (d / PARTIAL_LOG).exists()
+
+
+def is_tested(run_dir: Path) -> bool:
+    """Finished with its test episodes played (the manifest records them): such a folder is sealed,
+    and test and render write elsewhere."""
+    d = Path(run_dir)
+    if not is_finished(d):
+        return False
+    try:
+        return "test" in json.loads((d / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return False
+
+
+def write_manifest(run_dir: Path, cfg: RunConfig, extra: dict, command: list[str] | None = None) -> dict:
+    """Manifest of a run folder: how to make it again and the sha256 of every output file."""
+    run_dir = Path(run_dir)
+    old = read_json(run_dir / MANIFEST, "manifest") if (run_dir / MANIFEST).exists() else {}
+    outputs = {}
+    for p in sorted(run_dir.iterdir()):
+        if p.is_file() and p.name not in (MANIFEST, *WORK_FILES) and not p.name.endswith(".tmp"):
+            outputs[p.name] = {"sha256": sha256_file(p), "bytes": p.stat().st_size}
+    manifest = {
+        "experiment": cfg.experiment,
+        "seed": cfg.seed,
+        "config": cfg.to_dict(),
+        "config_digest": cfg.digest(),
+        "code_version": old.get("code_version", code_version()),
+        "git": old.get("git", git_state()),
+        "command": old.get("command", command or [os.path.basename(sys.executable), "-m", "replication", *sys.argv[1:]]),
+        "reproduce": f"python -m replication train {cfg.experiment} --seed {cfg.seed} --episodes {cfg.episodes}"
+        + "".join(f" --set {k}={v}" for k, v in overrides_of(cfg).items()),
+        "threads": THREADS,
+        "environment": environment(),
+        **{k: v for k, v in old.items() if k in ("train_wall_seconds", "updates", "transitions", "test")},
+        **extra,
+        "outputs": outputs,
+    }
+    atomic_write_json(run_dir / MANIFEST, manifest)
+    return manifest
+
+
+def overrides_of(cfg: RunConfig) -> dict[str, object]:
+    """The fields of cfg that differ from its experiment's registry defaults."""
+    from replication.experiments import resolve
+
+    base = resolve(cfg.experiment, cfg.seed, cfg.episodes).to_dict()
+    now = cfg.to_dict()
+    out = {}
+    for group in ("scenario", "maddpg", "run"):
+        for k, v in now[group].items():
+            if base[group].get(k) != v:
+                out[k] = v
+    return out
+
+
+# ----------------------------------------------------------------- policy
+def save_policy(run_dir: Path, learner: Learner) -> None:
+    cfg = learner.cfg
+    info = {"agents": list(learner.names), "obs_dims": list(learner.obs_dims), "action_type": cfg.maddpg.action_type,
+            "experiment": cfg.experiment, "seed": cfg.seed, "scenario": cfg.to_dict()["scenario"]}
+    _save_policy(Path(run_dir) / POLICY, learner.model.actor_state_dict(), info)
+
+
+def load_run(run_dir: Path) -> tuple[RunConfig, Policy]:
+    """A finished run's configuration and policies, after checking every file the manifest lists
+    against its sha256 and the configuration against the policy's shapes (RunFileError otherwise)."""
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise RunFileError(f"{d}: no such run folder")
+    if not is_finished(d):
+        raise RunFileError(f"{d}: holds no finished run (no {MANIFEST}, or training unfinished)")
+    manifest = read_json(d / MANIFEST, "manifest")
+    outputs = manifest.get("outputs") if isinstance(manifest, dict) else None
+    if not isinstance(outputs, dict) or POLICY not in outputs or CONFIG not in outputs:
+        raise RunFileError(f"{d / MANIFEST}: corrupt manifest (no outputs listing {POLICY} and {CONFIG})")
+    for name in (CONFIG, POLICY):
+        path = d / name
+        if not path.exists():
+            raise RunFileError(f"{path}: missing (listed in the manifest)")
+        if sha256_file(path) != outputs[name].get("sha256"):
+            raise RunFileError(f"{path}: sha256 does not match the manifest (file changed or corrupt)")
+    cfg = read_config(d)
+    try:
+        policy = Policy(d / POLICY)
+    except (SafetensorError, ValueError, KeyError, OSError) as err:
+        raise RunFileError(f"{d / POLICY}: not a readable policy file ({type(err).__name__}: {err})") from None
+    probe = BattlefieldEnv(cfg.scenario, n_worlds=1, seed=None)  # the scene's agents and observation widths
+    if policy.agents != list(probe.names) or policy.obs_dims != list(probe.obs_dims) \
+            or policy.action_type != cfg.maddpg.action_type or policy.obs_pad != probe.obs_pad:
+        raise RunFileError(f"{d / POLICY}: its agents or shapes disagree with {d / CONFIG}")
+    return cfg, policy
+
+
+def load_policy(run_dir: str | Path) -> Policy:
+    """The final (noise-free) policies of the finished run in ``run_dir`` (checked, see load_run)."""
+    return load_run(Path(run_dir))[1]
+
+
+# ----------------------------------------------------------------- checkpoints
+def has_checkpoint(run_dir: Path) -> bool:
+    d = Path(run_dir)
+    return (d / CKPT / "meta.json").exists() or (d / CKPT_OLD / "meta.json").exists()
+
+
+def checkpoint_code_version(run_dir: Path) -> str | None:
+    d = Path(run_dir)
+    for name in (CKPT, CKPT_OLD):
+        try:
+            return json.loads((d / name / "meta.json").read_text()).get("code_version")
+        except (OSError, ValueError):
+            continue
+    return None
+
+
+def save_checkpoint(run_dir: Path, learner: Learner, extra: dict) -> None:
+    """Write checkpoint.tmp/ in full, then swap it in for checkpoint/ (never a half state).
+    ``extra``: JSON-able state of the caller (log length, wall time, ...), returned by load."""
+    d = Path(run_dir)
+    tmp = d / CKPT_TMP
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    tensors, arrays, scalars = learner.state()
+    save_file(tensors, tmp / "model.safetensors")
+    files = {"model.safetensors": sha256_file(tmp / "model.safetensors")}
+    for key, arr in arrays.items():
+        name = f"buffer.{key}.npy"
+        np.save(tmp / name, np.ascontiguousarray(arr), allow_pickle=False)
+        files[name] = sha256_file(tmp / name)
+    meta = {"format": CKPT_FORMAT, "code_version": code_version(), "config_digest": learner.cfg.digest(),
+            "experiment": learner.cfg.experiment, **scalars, **extra, "files": files}
+    for f in tmp.iterdir():
+        with open(f, "rb") as fh:
+            os.fsync(fh.fileno())
+    atomic_write_json(tmp / "meta.json", meta)
+    if (d / CKPT).exists():
+        shutil.rmtree(d / CKPT_OLD, ignore_errors=True)
+        os.replace(d / CKPT, d / CKPT_OLD)
+    os.replace(tmp, d / CKPT)
+    shutil.rmtree(d / CKPT_OLD, ignore_errors=True)
+
+
+def load_checkpoint(run_dir: Path, learner: Learner) -> dict:
+    """Restore ``learner`` from the folder's checkpoint; returns the meta (with the caller's extra)."""
+    d = Path(run_dir)
+    src = d / CKPT if (d / CKPT / "meta.json").exists() else d / CKPT_OLD
+    if not (src / "meta.json").exists():
+        raise RunError(f"{d} has no checkpoint to resume from")
+    try:
+        meta = json.loads((src / "meta.json").read_text())
+    except (OSError, ValueError) as err:
+        raise RunFileError(f"checkpoint {src} is corrupt: meta.json unreadable ({err})") from None
+    if meta.get("format") != CKPT_FORMAT:
+        raise RunFileError(f"checkpoint {src} has format {meta.get('format')}, this code reads format {CKPT_FORMAT}")
+    cfg = learner.cfg
+    if meta.get("experiment") != cfg.experiment or meta.get("config_digest") != cfg.digest():
+        raise RunError(
+            f"checkpoint {src} belongs to another run (experiment {meta.get('experiment')!r}, other settings); "
+            f"resume it with the command that started it (see {d / CONFIG})"
+        )
+    if meta.get("code_version") not in equivalent_versions():
+        raise RunError(
+            f"checkpoint {src} was written by another code version ({str(meta.get('code_version'))[:12]}, "
+            f"this is {code_version()[:12]}); it cannot resume to the same result"
+        )
+    for name, digest in meta["files"].items():
+        path = src / name
+        if not path.exists() or sha256_file(path) != digest:
+            raise RunFileError(f"checkpoint {src} is corrupt or truncated: {name} does not match its sha256")
+    try:
+        tensors = load_file(src / "model.safetensors")
+        arrays = {n[len("buffer."):-len(".npy")]: np.load(src / n, mmap_mode="r", allow_pickle=False)
+                  for n in meta["files"] if n.startswith("buffer.")}
+        learner.load_state(tensors, arrays, meta)
+    except Exception as err:  # any decoding failure is a corrupt checkpoint
+        raise RunFileError(f"checkpoint {src} could not be loaded: {err}") from None
+    return meta
+
+
+def remove_checkpoints(run_dir: Path) -> None:
+    for name in (CKPT, CKPT_OLD, CKPT_TMP):
+        shutil.rmtree(Path(run_dir) / name, ignore_errors=True)
+
+
+# ----------------------------------------------------------------- publishing
+def published_files(run_dir: Path) -> tuple[str, ...]:
+    """The files a published run holds (by the training log it keeps)."""
+    return PUBLISHED["blocks" if (Path(run_dir) / BLOCKS).exists() else "full"]
+
+
+def publish(work: Path, dest: Path, log: str = "full") -> dict:
+    """Copy a finished, tested run from its work folder into ``dest`` (replacing an older copy at
+    once: the new copy is built beside it and renamed). With ``log="blocks"`` the training log is
+    kept as 100-episode blocks and the manifest records the full log's sha256. Returns the manifest."""
+    import pandas as pd
+
+    from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
+
+    work, dest = Path(work), Path(dest)
+    manifest = read_json(work / MANIFEST, "manifest")
+    tmp = dest.with_name(dest.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    names = PUBLISHED[log]
+    for name in names:
+        if name == BLOCKS:
+            full = pd.read_csv(work / LOG)
+            (tmp / BLOCKS).write_bytes(gzip_bytes(frame_csv_bytes(blocks(full))))
+        elif name != MANIFEST:
+            shutil.copy2(work / name, tmp / name)
+    if log == "blocks":
+        manifest["log"] = {"kept": BLOCKS, "block_episodes": 100, "full": {LOG: manifest["outputs"][LOG]}}
+    manifest["outputs"] = {n: {"sha256": sha256_file(tmp / n), "bytes": (tmp / n).stat().st_size}
+                           for n in sorted(names) if n != MANIFEST}
+    atomic_write_json(tmp / MANIFEST, manifest)
+    old = dest.with_name(dest.name + ".old")
+    shutil.rmtree(old, ignore_errors=True)
+    if dest.exists():
+        os.replace(dest, old)
+    os.replace(tmp, dest)
+    shutil.rmtree(old, ignore_errors=True)
+    return manifest
+
+
+def manifest_problems(run: Path) -> list[str]:
+    """What in one run folder disagrees with its manifest: missing, changed or unlisted files, and
+    a manifest that does not describe its own configuration."""
+    run = Path(run)
+    mpath = run / MANIFEST
+    if not mpath.exists():
+        return [f"{run}: no {MANIFEST}"]
+    try:
+        manifest = read_json(mpath, "manifest")
+        outputs = manifest["outputs"]
+        assert isinstance(outputs, dict)
+    except (RunFileError, KeyError, TypeError, AssertionError) as err:
+        return [f"{mpath}: unreadable or corrupt manifest ({err})"]
+    problems = []
+    for name, rec in outputs.items():
+        p = run / name
+        if not p.exists():
+            problems.append(f"{p}: listed in the manifest but missing")
+        elif sha256_file(p) != rec.get("sha256"):
+            problems.append(f"{p}: sha256 does not match the manifest")
+    for p in run.iterdir():
+        if p.name != MANIFEST and p.name not in outputs:
+            problems.append(f"{p}: not listed in the manifest")
+    if CONFIG in outputs and (run / CONFIG).exists() and not problems:
+        try:
+            cfg = read_config(run)
+        except RunFileError as err:
+            problems.append(str(err))
+        else:
+            for key, want in (("config_digest", cfg.digest()), ("experiment", cfg.experiment), ("seed", cfg.seed)):
+                if manifest.get(key) != want:
+                    problems.append(f"{mpath}: {key} {manifest.get(key)!r} disagrees with {CONFIG} ({want!r})")
+            if manifest.get("config") != cfg.to_dict():
+                problems.append(f"{mpath}: its config disagrees with {CONFIG}")
+    return problems

@@ -1,0 +1,294 @@
+"""The pre-registered sensitivity study (paper/sensitivity.md) as code: its design, its responses,
+the stage-1 selection, the stage-2 criterion and the distance to the paper's tables.
+
+Design points (``POINTS``): a full factorial over (c', c'') x b, plus three factors varied one at a
+time from the base point p05 (c' = 2, c'' = -5, b = -0.3). p12 holds the archive's constants.
+Every point runs at N_d = 0 and N_d = 3. Stage 1 (the screen): 25,000 episodes, seeds 0 and 1.
+Stage 2: 81,000 episodes, seeds 0 and 1, at the selected points and at p12. The ablation: N_d = 3
+with deceivers that have no reward, or that only evade, at p12 and at the screen's best point.
+
+All counts are per 1,000 episodes; Ta/T is the share of defender-attacking contacts made on
+attackers.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+SCREEN_EPISODES = 25_000
+FULL_EPISODES = 81_000
+SCREEN_SEEDS = (0, 1)
+FULL_SEEDS = (0, 1)
+ABLATION_SEEDS = (0,)
+SCREEN_WINDOW = 2_000
+"""Training episodes at the end of a screen run over which its responses are taken."""
+FULL_WINDOW = 1_000
+"""Training episodes at the end of a full-length run over which the criterion is judged (Table 1)."""
+TR0_SCREEN_MAX = 4_500
+"""Screen filter (i): mean Tr at N_d = 0 per 1,000 episodes at most this (about 3x the paper's 1,446)."""
+TA_T_MAX = 0.6
+"""Screen filter (ii) and stage-2 criterion: Ta/T at N_d = 3 at most this."""
+TR_RATIO_MIN = 2.0
+"""Stage-2 criterion: Tr(N_d = 3) >= 2 x Tr(N_d = 0), every seed, training window and test."""
+N_SELECT = 4
+ARCHIVE_POINT = "p12"
+BASE_POINT = "p05"
+
+
+@dataclass(frozen=True)
+class Point:
+    id: str
+    scenario: dict = field(default_factory=dict)
+    """Scenario fields that differ from the archive's constants (replication.env.config)."""
+    label: str = ""
+
+
+def _design() -> tuple[Point, ...]:
+    points = []
+    for cp, cdp in ((1.0, -5.0), (2.0, -5.0), (5.0, -5.0), (10.0, -5.0), (10.0, -10.0), (10.0, -20.0)):
+        for b in (-0.05, -0.3, -1.0):
+            pid = f"p{len(points) + 1:02d}"
+            scen = {k: v for k, v in (("c_prime", cp), ("c_dprime", cdp), ("b", b)) if v != {"c_prime": 10.0, "c_dprime": -5.0, "b": -1.0}[k]}
+            points.append(Point(pid, scen, f"c'={cp:g} c''={cdp:g} b={b:g}"))
+    base = dict(points[4].scenario)
+    assert points[4].id == BASE_POINT and base == {"c_prime": 2.0, "b": -0.3}
+    for variant, label in (({"target_contact": "defender"}, "target contact l'+l''=0.105"),
+                           ({"defender_spawn": "near_targets"}, "defenders start near targets"),
+                           ({"defender_accel": 4.0, "defender_max_speed": 1.3}, "defenders as fast as attackers")):
+        points.append(Point(f"p{len(points) + 1:02d}", {**base, **variant}, f"{points[4].label}, {label}"))
+    return tuple(points)
+
+
+POINTS: tuple[Point, ...] = _design()
+POINT = {p.id: p for p in POINTS}
+assert POINT[ARCHIVE_POINT].scenario == {}
+
+
+def screen_name(pid: str, nd: int) -> str:
+    return f"screen-{pid}-nd{nd}"
+
+
+def full_name(pid: str, nd: int) -> str:
+    return f"full-{pid}-nd{nd}"
+
+
+def ablation_name(pid: str, reward: str) -> str:
+    return f"ablate-{pid}-{reward}"
+
+
+# ----------------------------------------------------------------- responses
+@dataclass(frozen=True)
+class Counts:
+    """T, Ta, Tr per 1,000 episodes over some episodes of one run."""
+
+    T: float
+    Ta: float
+    Tr: float
+    lured: float | None = None
+
+    @property
+    def ta_over_t(self) -> float:
+        return self.Ta / self.T if self.T else math.nan
+
+
+def window_counts(blocks, window: int, episodes: int) -> Counts:
+    """Counts per 1,000 episodes over the last ``window`` training episodes, from a compact log
+    (replication.metrics.blocks: first_episode, episodes, T, Ta, Tr, lured)."""
+    last = blocks[blocks["first_episode"] >= episodes - window]
+    n = int(last["episodes"].sum())
+    if n != window:
+        raise ValueError(f"the log covers {n} of the last {window} episodes")
+    per = 1000.0 / n
+    lured = float((last["lured"] * last["episodes"]).sum() / n)
+    return Counts(float(last["T"].sum()) * per, float(last["Ta"].sum()) * per, float(last["Tr"].sum()) * per, lured)
+
+
+def test_counts(stats: dict) -> Counts:
+    per = 1000.0 / stats["episodes"]
+    return Counts(stats["T"] * per, stats["Ta"] * per, stats["Tr"] * per, stats.get("lured"))
+
+
+def tr_ratio(tr3: float, tr0: float) -> float:
+    return tr3 / max(tr0, 1.0)
+
+
+def screen_score(tr3: float, tr0: float) -> float:
+    """Ranking score of the screen: log((Tr3 + 100) / (Tr0 + 100))."""
+    return math.log((tr3 + 100.0) / (tr0 + 100.0))
+
+
+@dataclass(frozen=True)
+class ScreenResult:
+    point: str
+    tr0: float
+    """Mean over seeds of Tr at N_d = 0, last 2,000 training episodes, per 1,000 episodes."""
+    tr3: float
+    ta_t3: float
+    """Mean over seeds of Ta/T at N_d = 3 (same window)."""
+    lured3_test: float
+    score: float
+    """Mean over seeds (paired by seed) of ``screen_score``."""
+
+    @property
+    def low_tr0(self) -> bool:
+        return self.tr0 <= TR0_SCREEN_MAX
+
+    @property
+    def luring(self) -> bool:
+        return self.ta_t3 <= TA_T_MAX
+
+
+def select(results: list[ScreenResult], n: int = N_SELECT) -> list[str]:
+    """The stage-2 points, in rank order (paper/sensitivity.md, "Stage 1 decision"):
+    1. points passing both filters, by score (highest first; ties: lower Ta/T at N_d = 3);
+    2. then points passing filter (i) only, by Ta/T at N_d = 3 (lowest first);
+    3. then the rest, by Tr at N_d = 0 (lowest first).
+    The archive point p12 runs at stage 2 in any case and takes no place here."""
+    pool = [r for r in results if r.point != ARCHIVE_POINT]
+    both = sorted((r for r in pool if r.low_tr0 and r.luring), key=lambda r: (-r.score, r.ta_t3, r.point))
+    low = sorted((r for r in pool if r.low_tr0 and not r.luring), key=lambda r: (r.ta_t3, r.point))
+    rest = sorted((r for r in pool if not r.low_tr0), key=lambda r: (r.tr0, r.point))
+    return [r.point for r in (both + low + rest)[:n]]
+
+
+def meets_criterion(pairs: list[tuple[Counts, Counts, Counts, Counts]]) -> bool:
+    """Stage-2 criterion at a point. ``pairs``: per seed, (train N_d=0, test N_d=0, train N_d=3,
+    test N_d=3). Holds if for every seed, in the training window and in the test episodes,
+    Tr(N_d = 3) >= 2 x Tr(N_d = 0) and Ta/T at N_d = 3 <= 0.6."""
+    if not pairs:
+        return False
+    for train0, test0, train3, test3 in pairs:
+        for zero, three in ((train0, train3), (test0, test3)):
+            if not three.Tr >= TR_RATIO_MIN * zero.Tr:
+                return False
+            if not three.ta_over_t <= TA_T_MAX:
+                return False
+    return True
+
+
+def paper_distance(ours: dict[tuple[str, int], Counts], paper: dict[tuple[str, int], dict[str, float]]) -> float:
+    """Mean of |ln(max(ours, 1) / paper)| over {train window, test} x {N_d = 0, 3} x {T, Ta, Tr};
+    ``ours`` holds seed means, keyed like ``paper`` by (split, N_d) with split "train" or "test"."""
+    terms = []
+    for key, ref in paper.items():
+        c = ours[key]
+        for q in ("T", "Ta", "Tr"):
+            terms.append(abs(math.log(max(getattr(c, q), 1.0) / ref[q])))
+    return sum(terms) / len(terms)
+
+
+SELECTION_FILE = Path("paper/sensitivity-selection.json")
+
+
+def read_selection(repo_dir: Path | None = None) -> dict:
+    """The stage-1 selection (written by ``python -m replication.sensitivity select``), or {}."""
+    path = (repo_dir or Path(__file__).resolve().parent.parent) / SELECTION_FILE
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+# ----------------------------------------------------------------- reading the study's runs
+def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
+    from replication.experiments import EXPERIMENTS, Run
+
+    e = EXPERIMENTS[experiment]
+    if e.name.startswith("full-" + ARCHIVE_POINT) and seed == 0:  # the archive's own runs
+        return Path(data_dir) / ("main" if e.n_deceivers == 3 else "sweep-nd0")
+    if e.name == ablation_name(ARCHIVE_POINT, "evade") and seed == 0:
+        return Path(data_dir) / "control"
+    return Path(data_dir) / Run(experiment, seed).id
+
+
+def run_counts(data_dir: Path, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
+    """(training window, test) counts of a published run, or None if it is not in data/."""
+    import pandas as pd
+
+    from replication import rundir as R
+    from replication.metrics import blocks
+
+    d = _run_folder(data_dir, experiment, seed)
+    if not (d / R.MANIFEST).exists() or not (d / R.TEST_STATS).exists():
+        return None
+    log = pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else blocks(pd.read_csv(d / R.LOG))
+    episodes = json.loads((d / R.CONFIG).read_text())["episodes"]
+    return window_counts(log, window, episodes), test_counts(json.loads((d / R.TEST_STATS).read_text()))
+
+
+def screen_table(data_dir: Path = Path("data")):
+    """One row per point and seed with both screen runs published: the responses of the screen."""
+    import pandas as pd
+
+    rows = []
+    for p in POINTS:
+        for s in SCREEN_SEEDS:
+            zero = run_counts(data_dir, screen_name(p.id, 0), s, SCREEN_WINDOW)
+            three = run_counts(data_dir, screen_name(p.id, 3), s, SCREEN_WINDOW)
+            if zero is None or three is None:
+                continue
+            (tr0, te0), (tr3, te3) = zero, three
+            rows.append({"point": p.id, "label": p.label, "seed": s, "Tr0": tr0.Tr, "Tr3": tr3.Tr,
+                         "ratio": tr_ratio(tr3.Tr, tr0.Tr), "score": screen_score(tr3.Tr, tr0.Tr),
+                         "TaT3": tr3.ta_over_t, "T3": tr3.T, "Ta3": tr3.Ta, "lured3_test": te3.lured,
+                         "Tr0_test": te0.Tr, "Tr3_test": te3.Tr, "TaT3_test": te3.ta_over_t})
+    return pd.DataFrame(rows)
+
+
+def screen_results(table) -> list[ScreenResult]:
+    """Seed means of the points whose every screen run is published."""
+    out = []
+    for pid, g in table.groupby("point", sort=True):
+        if len(g) < len(SCREEN_SEEDS):
+            continue
+        out.append(ScreenResult(pid, float(g["Tr0"].mean()), float(g["Tr3"].mean()), float(g["TaT3"].mean()),
+                                float(g["lured3_test"].mean()), float(g["score"].mean())))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import hashlib
+    import sys
+    from datetime import date
+
+    from replication.provenance import atomic_write_json
+
+    ap = argparse.ArgumentParser(prog="python -m replication.sensitivity",
+                                 description="The sensitivity study's stage-1 responses and selection (paper/sensitivity.md).")
+    ap.add_argument("command", choices=("screen", "select"), help="screen: print the responses; select: record the stage-2 points")
+    ap.add_argument("--data", default="data")
+    args = ap.parse_args(argv)
+    data = Path(args.data)
+    table = screen_table(data)
+    results = screen_results(table) if len(table) else []
+    for r in results:
+        print(f"{r.point}  Tr0 {r.tr0:8.0f}  Tr3 {r.tr3:8.0f}  Ta/T3 {r.ta_t3:5.2f}  lured3 {r.lured3_test:5.2f}  "
+              f"score {r.score:+.2f}  {'(i)' if r.low_tr0 else '   '} {'(ii)' if r.luring else ''}")
+    print(f"{len(results)} of {len(POINTS)} points complete")
+    if args.command == "screen":
+        return 0
+    if len(results) < len(POINTS):
+        print("select: the screen is not complete; run `make sensitivity` first", file=sys.stderr)
+        return 2
+    chosen = select(results)
+    from replication import rundir as R
+
+    used = {}
+    for p in POINTS:
+        for nd in (0, 3):
+            for s in SCREEN_SEEDS:
+                m = _run_folder(data, screen_name(p.id, nd), s) / R.MANIFEST
+                used[str(m.parent.relative_to(data))] = hashlib.sha256(m.read_bytes()).hexdigest()
+    atomic_write_json(SELECTION_FILE, {"stage2": chosen, "best": chosen[0], "date": date.today().isoformat(),
+                                       "rule": "paper/sensitivity.md, Stage 1 decision",
+                                       "screen_manifests_sha256": used})
+    print(f"stage 2: {', '.join(chosen)} (and {ARCHIVE_POINT}); best point {chosen[0]}; written to {SELECTION_FILE}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,51 @@
+"""The code identity: this checkout's code is certified to reproduce data/, by its fingerprints."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from replication import fingerprint as F
+from replication import provenance as P
+
+REPO = Path(__file__).resolve().parents[1]
+CERT = json.loads((REPO / P.CERTIFICATES).read_text()) if (REPO / P.CERTIFICATES).exists() else {}
+
+
+@pytest.fixture(scope="module")
+def now():
+    return F.fingerprints()
+
+
+def test_this_code_is_certified():
+    """A change to the result modules must be certified (`python -m replication certify`) or come
+    with a rerun of data/."""
+    assert P.code_version() in CERT.get("code_versions", {}), "this code version is not in data/certified.json"
+
+
+def test_fingerprints_equal_the_certified_ones(now):
+    assert now == CERT["fingerprints"], "the code no longer reproduces the certified runs"
+
+
+def test_every_published_run_was_made_by_a_certified_code_version():
+    for manifest in (REPO / "data").rglob("manifest.json"):
+        assert json.loads(manifest.read_text())["code_version"] in CERT["code_versions"], manifest
+
+
+def test_recipes_are_deterministic_and_tell_families_apart(now):
+    again = F.fingerprints(["main"])
+    assert again["main"] == now["main"]
+    assert len(set(now.values())) == len(now)
+
+
+def test_certify_refuses_when_a_fingerprint_changes(monkeypatch, tmp_path, now):
+    (tmp_path / "data").mkdir()
+    (tmp_path / P.CERTIFICATES).write_text(json.dumps({"fingerprints": {**now, "main": "0" * 64}, "code_versions": {"x": {}}}))
+    monkeypatch.setattr(F, "REPO_DIR", tmp_path)
+    monkeypatch.setattr(F, "certificates", lambda: P.certificates(tmp_path))
+    monkeypatch.setattr(F, "fingerprints", lambda families=None: dict(now))
+    assert F.certify() == 1
+    assert "x" in json.loads((tmp_path / P.CERTIFICATES).read_text())["code_versions"]
+    assert F.certify(reset=True) == 0
+    versions = json.loads((tmp_path / P.CERTIFICATES).read_text())["code_versions"]
+    assert list(versions) == [P.code_version()]

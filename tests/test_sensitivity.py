@@ -1,0 +1,87 @@
+"""The sensitivity study: its pre-registered design as code, and its rules on series with known answers."""
+
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from replication import sensitivity as S
+from replication.experiments import EXPERIMENTS, plan, resolve
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_preregistered_design_table_is_the_code():
+    text = (REPO / "paper" / "sensitivity.md").read_text()
+    rows = re.findall(r"^\| (p\d\d) \| ([-\d.]+) \| ([-\d.]+) \| ([-\d.]+) \|", text, flags=re.M)
+    assert [r[0] for r in rows] == [p.id for p in S.POINTS]
+    for pid, cp, cdp, b in rows:
+        cfg = resolve(S.screen_name(pid, 3)).scenario
+        assert (cfg.c_prime, cfg.c_dprime, cfg.b) == (float(cp), float(cdp), float(b)), pid
+
+
+def test_design_varies_the_named_factors_and_p12_is_the_archive():
+    assert resolve(S.full_name("p12", 3)).scenario == resolve("main").scenario
+    assert resolve(S.full_name("p12", 0)).scenario == resolve("sweep-nd0").scenario
+    assert resolve(S.screen_name("p19", 0)).scenario.target_contact == "defender"
+    assert resolve(S.screen_name("p20", 3)).scenario.defender_spawn == "near_targets"
+    fast = resolve(S.screen_name("p21", 3)).scenario
+    assert (fast.defender_accel, fast.defender_max_speed) == (fast.attacker_accel, fast.attacker_max_speed)
+    assert resolve(S.ablation_name("p05", "none")).scenario.deceiver_reward == "none"
+
+
+def test_screen_plan_runs_every_point_at_both_deceiver_counts_and_seeds():
+    runs = plan("sensitivity")
+    screen = [r for r in runs if r.experiment.startswith("screen-")]
+    assert len(screen) == len(S.POINTS) * 2 * len(S.SCREEN_SEEDS)
+    assert all(EXPERIMENTS[r.experiment].episodes == 25_000 for r in screen)
+    assert screen[0].seed == 0 and screen[-1].seed == 1  # seed 0 of every point first
+    assert {r.id.split("/")[0] for r in runs} == {"sensitivity"}
+
+
+def counts(T, Ta, Tr):
+    return S.Counts(T, Ta, Tr)
+
+
+def test_window_counts_scale_to_1000_episodes():
+    blocks = pd.DataFrame({"first_episode": [0, 100, 200, 300], "episodes": [100] * 4, "T": [1, 2, 3, 4],
+                           "Ta": [0, 1, 1, 2], "Tr": [5, 5, 5, 5], "lured": [0.1, 0.2, 0.3, 0.5]})
+    c = S.window_counts(blocks, 200, 400)
+    assert (c.T, c.Ta, c.Tr) == (35.0, 15.0, 50.0) and c.lured == pytest.approx(0.4)
+    with pytest.raises(ValueError):
+        S.window_counts(blocks, 500, 400)
+
+
+def result(pid, tr0, tr3, ta_t3, score=None):
+    return S.ScreenResult(pid, tr0, tr3, ta_t3, 0.5, S.screen_score(tr3, tr0) if score is None else score)
+
+
+def test_selection_ranks_both_filters_then_filter_i_then_the_rest():
+    results = [
+        result("p01", 1000, 1000, 0.3),    # both filters, score 0
+        result("p02", 1000, 5000, 0.5),    # both, high score
+        result("p03", 1000, 9000, 0.9),    # (i) only
+        result("p04", 9000, 20000, 0.2),   # (ii) only: counts as "the rest"
+        result("p05", 8000, 8000, 0.9),    # neither, lowest Tr0 of the rest
+        result("p12", 100, 9000, 0.1),     # the archive point never takes a place
+    ]
+    assert S.select(results) == ["p02", "p01", "p03", "p05"]
+
+
+def test_criterion_needs_every_seed_both_splits_and_luring():
+    ok = (counts(10, 10, 1000), counts(10, 10, 900), counts(100, 30, 2500), counts(100, 30, 1800))
+    assert S.meets_criterion([ok, ok])
+    low_test = (ok[0], ok[1], ok[2], counts(100, 30, 1700))  # test ratio 1.89
+    assert not S.meets_criterion([ok, low_test])
+    no_lure = (ok[0], ok[1], counts(100, 61, 2500), ok[3])   # Ta/T 0.61 in training
+    assert not S.meets_criterion([ok, no_lure])
+    assert not S.meets_criterion([])
+
+
+def test_paper_distance_is_zero_at_the_paper_and_grows_with_a_factor():
+    paper = {("train", 0): {"T": 9666, "Ta": 9666, "Tr": 1446}, ("test", 3): {"T": 10365, "Ta": 4254, "Tr": 10810}}
+    same = {k: S.Counts(**v) for k, v in paper.items()}
+    assert S.paper_distance(same, paper) == 0
+    double = {k: S.Counts(2 * v["T"], 2 * v["Ta"], 2 * v["Tr"]) for k, v in paper.items()}
+    assert S.paper_distance(double, paper) == pytest.approx(0.6931, abs=1e-4)
