@@ -3,6 +3,7 @@ depend on the machine)."""
 
 import json
 
+import pytest
 import torch
 from torch.profiler import ProfilerActivity, profile
 
@@ -13,10 +14,12 @@ from replication.maddpg_bench import bench_update, synthetic_batch, update_matmu
 
 def test_update_benchmark_reports_all_figures_on_a_small_problem():
     res = bench_update(repeats=3, obs_dims=(6, 5, 4), batch_size=32, retain_memory=False)
-    for key in ("batched_ms", "reference_ms", "batched_fresh_ms", "speedup", "matmul_floor_ms", "matmul_floor_cold_ms",
-                "update_gflop",
+    for key in ("batched_ms", "reference_ms", "batched_fresh_ms", "matmul_floor_ms", "matmul_floor_cold_ms",
                 "matmul_2048_gflops"):
-        assert res[key] > 0, key
+        assert 0 < res[key] < 1e5, key  # a time in ms (or a rate) that was measured, not a placeholder
+    assert res["speedup"] == pytest.approx(res["reference_ms"] / res["batched_ms"])
+    flops = sum(2 * n * r * k * o for n, r, k, o in update_matmuls((6, 5, 4), 5, 32))
+    assert res["update_gflop"] == pytest.approx(flops / 1e9)
     shares = res["op_shares"]
     assert set(shares) == {"matmul", "random", "other"}
     assert abs(sum(shares.values()) - 1.0) < 1e-9 and shares["matmul"] > 0
@@ -28,7 +31,10 @@ def test_env_benchmark_cli_writes_its_table_as_json(tmp_path, capsys):
     rows = json.loads(out.read_text())["rows"]
     assert {r["impl"] for r in rows} == {"ours", "mpe2"}
     assert {r["worlds"] for r in rows if r["impl"] == "ours"} == {1, 64, 1024}
-    assert all(r["agent_steps_per_s"] > 0 for r in rows)
+    mpe2 = next(r["agent_steps_per_s"] for r in rows if r["impl"] == "mpe2")
+    for r in rows:  # each rate is measured, and the ratio column is computed from the rates
+        assert 0 < r["agent_steps_per_s"] < 1e9
+        assert r["vs_mpe2"] == pytest.approx(r["agent_steps_per_s"] / mpe2), r
     assert "x mpe2" in capsys.readouterr().out
 
 

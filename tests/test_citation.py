@@ -25,7 +25,8 @@ def test_citation_cff_validates():
     proc = subprocess.run([cffconvert(), "--validate", "-i", str(REPO / "CITATION.cff")], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "valid" in (proc.stdout + proc.stderr).lower()
+    out = (proc.stdout + proc.stderr).lower()
+    assert "are valid according to schema" in out and "invalid" not in out, out
 
 
 def test_citation_cff_names_the_archive_and_the_paper():

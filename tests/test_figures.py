@@ -1,7 +1,7 @@
 """Figures and report: block sums, verdict rules, and the whole build on tiny trainings.
 
-The end-to-end test trains every experiment the notebooks read for a few dozen episodes through
-the CLI, runs ``python -m replication.figures`` on them, and checks that every figure, table and
+The end-to-end test runs ``python -m replication.figures`` on the quick plan's runs (every
+experiment at reduced length, trained once per test session: tests/conftest.py), and checks that every figure, table and
 notebook appears, that the report covers every claim, and that its numbers are the data's.
 """
 
@@ -20,9 +20,6 @@ from replication import report as R
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
-TINY = ["--no-progress", "--test-episodes", "20", "--set", "n_worlds=10", "--set", "learning_starts=250",
-        "--set", "batch_size=32", "--set", "buffer_size=2000"]
-EXPERIMENTS = {"main": 60, "control": 60, "long": 90, "sweep-nd0": 60, "sweep-nd1": 60, "sweep-nd2": 60, "sweep-nd4": 60}
 FIGURES = ["fig02_main_episode", "fig03_main_rewards", "fig04_main_T", "fig05_main_Ta", "fig06_main_Tr",
            "fig07_control_episode", "fig08_control_rewards", "fig09_control_T", "fig10_control_Ta", "fig11_control_Tr",
            "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd"]
@@ -112,12 +109,9 @@ def test_reported_data_match_the_shared_paper_numbers():
 # --- the whole build on tiny trainings -----------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def tiny_data(tmp_path_factory):
-    data = tmp_path_factory.mktemp("data")
-    for exp, episodes in EXPERIMENTS.items():
-        proc = run("-m", "replication", "train", exp, "--episodes", str(episodes), "--out", str(data / exp), *TINY)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-    return data
+def tiny_data(quick_data):
+    """The quick plan's runs (tests/conftest.py), shared with the replicate tests."""
+    return quick_data
 
 
 @pytest.fixture(scope="module")
@@ -169,10 +163,12 @@ def test_report_tables_hold_the_data_numbers(built, tiny_data):
         assert t2.loc[k, "paper Tr"] == pd.read_csv(REPO / "paper" / "reported_tables.csv").query(
             "split == 'test_1000' and n_deceivers == @k")["Tr"].iloc[0]
     log, _, _ = P.load_run(tiny_data, "main")
-    last = log[log["episode"] >= 54]  # 60 episodes, blocks of 6
+    n = len(log)
+    block = P.block_size_for(n)
+    last = log[log["episode"] >= n - block]
     t1 = pd.read_csv(built / "tables" / "table1_train_last_block.csv").set_index("N_d")
-    assert t1.loc[3, "episodes"] == "55-60"
-    assert t1.loc[3, "Tr"] == round(last["Tr"].sum() * 1000 / 6)
+    assert t1.loc[3, "episodes"] == f"{n - block + 1}-{n}"
+    assert t1.loc[3, "Tr"] == round(last["Tr"].sum() * 1000 / block)
 
 
 def test_failing_notebook_fails_the_build_by_name(tiny_data, tmp_path):

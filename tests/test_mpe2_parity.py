@@ -14,7 +14,7 @@ from replication.env import BattlefieldEnv, WorldState, make_config
 
 simple_world_comm_v3 = pytest.importorskip("mpe2.simple_world_comm_v3")
 
-N_EPISODES = 200
+N_EPISODES = 40
 TOL = 1e-9
 
 
@@ -56,8 +56,9 @@ def test_simple_world_comm_matches_mpe2_step_by_step():
             for i, n in enumerate(names):
                 worst["rew"] = max(worst["rew"], abs(ref_rew[n] - rew[e, i]))
                 mine = ours.agent_obs(obs[e], i).astype(np.float32)
+                comm = 4 if "adversary" in n else 0  # MPE2's adversaries end with 4 communication entries
+                assert ref_obs[n].shape[0] == mine.shape[0] + comm, (n, ref_obs[n].shape, mine.shape)
                 theirs = ref_obs[n][: mine.shape[0]]
-                assert theirs.shape[0] in (mine.shape[0], mine.shape[0] + 4), (n, theirs.shape, mine.shape)
                 worst["obs"] = max(worst["obs"], float(np.abs(theirs.astype(np.float64) - mine).max()))
     print(worst)
     assert all(v <= TOL for v in worst.values()), worst

@@ -2,12 +2,11 @@
 
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import replicate_quick
 
 from replication.experiments import PLANS, plan
 from replication.replicate import QUICK, _run_folders, status, verify
@@ -20,16 +19,12 @@ ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_N
 
 
 def replicate(cwd, *args):
-    return subprocess.run([sys.executable, "-m", "replication", "replicate", "--quick", *args], cwd=cwd, env=ENV,
-                          capture_output=True, text=True, timeout=900)
+    return replicate_quick(cwd, *args)
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    cwd = tmp_path_factory.mktemp("quick")
-    proc = replicate(cwd, "--jobs", "2")
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return cwd, proc
+def quick(quick_plan):
+    return quick_plan
 
 
 def test_quick_pipeline_runs_every_experiment_end_to_end(quick):

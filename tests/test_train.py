@@ -135,6 +135,19 @@ def test_sigterm_saves_and_exits_cleanly_then_resumes(reference_run, tmp_path):
 
 
 # ----------------------------------------------------------------------------- bad input
+def main_cli(*args):
+    """The command line in this process: (exit status, stderr)."""
+    import contextlib
+    import io
+
+    from replication.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return code, err.getvalue()
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -145,14 +158,26 @@ def test_sigterm_saves_and_exits_cleanly_then_resumes(reference_run, tmp_path):
         (["train", "main", "--set", "lr"], "--set expects key=value"),
         (["train", "main", "--episodes", "0"], "--episodes must be >= 1"),
         (["train", "main", "--set", "lr=nan"], "lr must be a finite number"),
+        (["train", "main", "--seed", "-1"], "--seed must be a non-negative integer"),
+        (["train", "main", "--set", "buffer_size=100"], "buffer_size (100) must be at least batch_size"),
+        (["train", "main", "--set", "buffer_size=2000", "--set", "batch_size=64"], "and learning_starts (25600)"),
+        (["train", "main", "--set", "gamma=1.5"], "gamma must be in (0, 1]"),
+        (["train", "main", "--set", "tau=2"], "tau must be in (0, 1]"),
+        (["train", "main", "--test-episodes", "-5"], "--test-episodes must be >= 0"),
         (["test", "/nonexistent/run"], "no such run folder"),
+        (["replicate", "--jobs", "0"], "--jobs must be at least 1"),
     ],
 )
-def test_bad_input_exits_2_with_a_clear_message(args, message, tmp_path):
-    proc = cli(*args, "--out", str(tmp_path / "x"), check=False) if args[0] == "train" else cli(*args, check=False)
-    assert proc.returncode == 2, proc.stderr
-    assert message in proc.stderr
+def test_bad_input_exits_2_with_a_clear_message_and_writes_nothing(args, message, tmp_path):
+    code, err = main_cli(*args, "--out", tmp_path / "x") if args[0] == "train" else main_cli(*args)
+    assert code == 2, err
+    assert message in err and err.count("\n") == 1, err  # one line
     assert not (tmp_path / "x").exists()
+
+
+def test_bad_input_from_the_shell_exits_2():
+    proc = cli("train", "mian", check=False)
+    assert proc.returncode == 2 and proc.stderr.strip() == "error: unknown experiment 'mian'; see `python -m replication list`"
 
 
 def test_finished_run_folder_is_never_overwritten(reference_run):
