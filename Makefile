@@ -1,6 +1,7 @@
 # Build, test and replication entry points.
 #
-#   make test                 install the locked environment into .venv, run the tests
+#   make test                 install the locked environment into .venv, run the tests (fast tier, ~3 min)
+#   make test-slow / test-all the slow tier (signals, cross-process determinism, figure rebuilds) / both
 #   make replicate            all experiments, then the figures (JOBS=N; QUICK=1: reduced, into scratch/quick)
 #   make sensitivity          the pre-registered sensitivity study (paper/sensitivity.md; JOBS=N), resumable
 #   make figures              rebuild the figures from the saved runs
@@ -46,7 +47,7 @@ TORCH_FIND_LINKS ?= $(if $(wildcard /opt/wheels/torch-*.whl),/opt/wheels,https:/
 UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2 \
 	--find-links $(TORCH_FIND_LINKS) --custom-compile-command "make lock" $(LOCK_FLAGS) $(REQS)
 
-.PHONY: help venv deps test replicate sensitivity figures verify bench lock lock-check \
+.PHONY: help venv deps test test-slow test-all replicate sensitivity figures verify bench lock lock-check \
 	lint-docker docker-test clean distclean
 
 help:
@@ -69,6 +70,12 @@ $(VENV)/.installed: $(VENV)/.deps-installed pyproject.toml
 
 # --- tests and runs ----------------------------------------------------------
 test: venv
+	$(VPY) -m pytest -q -m "not slow" tests
+
+test-slow: venv
+	$(VPY) -m pytest -q -m slow tests
+
+test-all: venv
 	$(VPY) -m pytest -q tests
 
 # QUICK=1: every experiment at reduced length into scratch/quick/{data,results}

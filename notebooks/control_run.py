@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from replication import paper as PP
 from replication import plotting as P
 
 P.style()
@@ -48,6 +49,13 @@ if main["B"] != B:
     raise ValueError(f"control and main runs have different block sizes ({B} vs {main['B']}); compare like with like")
 MAIN = dict(ls="--", alpha=0.55, lw=1.2)
 print(f"control: {ctl['n']:,} episodes, main: {main['n']:,} episodes, blocks of {B:,}")
+END = P.PAPER_EPISODES["control"]
+RISE_FROM = PP.value("C1", "defenders' reward rises fast from (episode)")
+TA_OVER = PP.value("C2", "Ta per 1000 episodes exceeds")
+TA_NEAR = PP.near("C2", "Ta per 1000 episodes exceeds")
+TR_CTL, TR_CTL_AT = PP.value("C3", "Tr per 1000 episodes"), PP.episodes("C3", "Tr per 1000 episodes")[1]
+TR_MAIN = PP.table("train", 3, "Tr")
+k = lambda v: f"{v / 1000:g}k"
 
 # %% [markdown]
 # ## Fig 8: reward per role (claim C1)
@@ -63,7 +71,7 @@ for i, a in enumerate(c for c in ctl["rewards"].columns if c.startswith("return/
     axes[1].plot(ctl["rewards"].index, ctl["rewards"][a], color=P.ROLE_COLOURS["attackers"], lw=0.8,
                  ls=(0, (1, 1)) if i else (0, (3, 1)), label=f"{a.split('/')[1]} (control)")
 for ax in axes:
-    P.mark_episode(ax, S.x(65_000), "paper: defenders rise,\nan attacker falls\nafter 65k" if ax is axes[0] else "",
+    P.mark_episode(ax, S.x(RISE_FROM), f"paper: defenders rise,\nan attacker falls\nafter {k(RISE_FROM)}" if ax is axes[0] else "",
                    side="left")
     ax.legend(loc="best", ncol=2, fontsize=8)
 P.title(axes[0], "Fig 8, control run (solid) vs main run (dashed): reward of each role", S)
@@ -88,14 +96,14 @@ P.savefig(fig, RESULTS_DIR, "fig09_control_T")
 fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
 P.plot_counts(ax, ctl["counts"], ["Ta"], " (control)", B, lw=1.8)
 P.plot_counts(ax, main["counts"], ["Ta"], " (main)", B, **MAIN)
-P.mark_level(ax, S.x(65_000), S.x(75_000), S.y(10_000), "paper: > 10,000\nnear 70k")
+P.mark_level(ax, S.x(TA_NEAR - 5_000), S.x(TA_NEAR + 5_000), S.y(TA_OVER), f"paper: > {PP.fmt(TA_OVER)}\nnear {k(TA_NEAR)}")
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best")
 ax.set_xlabel("")
 P.floor(ax)
 for run, kw, name in ((ctl, dict(lw=1.8), "control"), (main, MAIN, "main")):
     share = run["counts"]["Ta"] / run["counts"]["T"]
     ax2.plot(share.index, share, color=P.COUNT_COLOURS["Ta"], label=f"Ta/T ({name})", **kw)
-P.mark_level(ax2, S.x(70_000), S.x(81_000), 1.0, "paper: almost all")
+P.mark_level(ax2, S.x(TA_NEAR), S.x(END), 1.0, "paper: almost all")
 ax2.set_ylim(0, 1.1)
 ax2.set_ylabel("Ta/T per block")
 ax2.set_xlabel(P.X_LABEL)
@@ -119,8 +127,8 @@ x = tr.index.to_numpy(float)
 k, c0 = np.polyfit(x, tr.to_numpy(float), 1)
 r = np.corrcoef(x, tr)[0, 1] if tr.std() > 0 else np.nan
 ax.plot(x, k * x + c0, color=P.COUNT_COLOURS["Tr"], lw=0.8, ls="-.", label=f"linear fit, control (r = {r:.2f})")
-P.mark_value(ax, S.x(80_000), S.y(5_946), "paper control: 5,946", xytext=(-120, 6))
-P.mark_value(ax, S.x(81_000), S.y(16_040), "paper main: 16,040", xytext=(-110, 4), marker="s")
+P.mark_value(ax, S.x(TR_CTL_AT), S.y(TR_CTL), f"paper control: {PP.fmt(TR_CTL)}", xytext=(-120, 6))
+P.mark_value(ax, S.x(END), S.y(TR_MAIN), f"paper main: {PP.fmt(TR_MAIN)}", xytext=(-110, 4), marker="s")
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best", fontsize=8)
 P.floor(ax)
 P.title(ax, "Fig 11, control run vs main run: Tr", S)
@@ -135,8 +143,8 @@ for name, run in (("control", ctl), ("main", main)):
     last = run["counts"].iloc[-1] * P.PAPER_BLOCK / B
     t = run["test"]
     rows[name] = {"last block T": last["T"], "last block Ta": last["Ta"], "last block Tr": last["Tr"],
-                  "test T": t["T"] * 1000 / t["episodes"], "test Ta": t["Ta"] * 1000 / t["episodes"],
-                  "test Tr": t["Tr"] * 1000 / t["episodes"], "test lured share": t["lured"],
+                  "test T": t["T"] * P.PAPER_BLOCK / t["episodes"], "test Ta": t["Ta"] * P.PAPER_BLOCK / t["episodes"],
+                  "test Tr": t["Tr"] * P.PAPER_BLOCK / t["episodes"], "test lured share": t["lured"],
                   "test deceiver-defender distance": t.get("deceiver_distance", np.nan)}
 print("per 1,000 episodes (shares and distances as they are)")
 print(pd.DataFrame(rows).round(3).to_string())

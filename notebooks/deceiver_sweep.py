@@ -24,6 +24,7 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
+from replication import paper as PP
 from replication import plotting as P
 from replication.report import SWEEP, sweep_markdown, sweep_table
 
@@ -32,7 +33,8 @@ DATA_DIR, RESULTS_DIR = P.params()
 tables = {split: sweep_table(DATA_DIR, split) for split in ("train", "test")}
 blocks = {k: P.block_size_for(int(P.load_run(DATA_DIR, e)[0]["episode"].max() + 1)) for k, e in SWEEP.items()}
 tests = {k: P.load_run(DATA_DIR, e)[1]["episodes"] for k, e in SWEEP.items()}
-reduced = any(b != P.PAPER_BLOCK for b in blocks.values()) or any(t != 1000 for t in tests.values())
+TEST_EPISODES = PP.value("S4", "test episodes")
+reduced = any(b != P.PAPER_BLOCK for b in blocks.values()) or any(t != TEST_EPISODES for t in tests.values())
 span = lambda v: f"{min(v):,}" if min(v) == max(v) else f"{min(v):,}-{max(v):,}"
 note = (f"\n(reduced-length runs: last block of {span(blocks.values())} episodes, {span(tests.values())} test episodes; "
         "counts rescaled to 1,000 episodes)") if reduced else ""

@@ -26,7 +26,9 @@
 import matplotlib.pyplot as plt
 import pandas as pd
 
+from replication import paper as PP
 from replication import plotting as P
+from replication.report import TEN_BLOCKS
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
@@ -52,11 +54,16 @@ mrewards.index = mrewards.index * stretch
 mcounts.index = mcounts.index * stretch
 MAIN = dict(ls="--", alpha=0.5, lw=1.2)
 print(f"long: {n:,} episodes, main: {m_n:,} episodes, blocks of {B:,}")
+MAIN_END, END = P.PAPER_EPISODES["main"], P.PAPER_EPISODES["long"]
+FALL_FROM = PP.value("L2", "Tr falls from (episode)")
+BEST = PP.value("L3", "best training length for the attacking team (episodes)")
+TR_MAIN = PP.table("train", 3, "Tr")
+k = lambda v: f"{v / 1000:g}k"
 
 
 def marks(ax, labels=True):
-    P.mark_episode(ax, S.x(81_000), "main run\nends (81k)" if labels else "", side="left", at=0.6)
-    P.mark_episode(ax, S.x(90_000), "paper: attackers turn\nconservative (~90k)" if labels else "")
+    P.mark_episode(ax, S.x(MAIN_END), f"main run\nends ({k(MAIN_END)})" if labels else "", side="left", at=0.6)
+    P.mark_episode(ax, S.x(FALL_FROM), f"paper: attackers turn\nconservative (~{k(FALL_FROM)})" if labels else "")
 
 
 # %% [markdown]
@@ -81,7 +88,7 @@ for col, fig_no in (("T", 13), ("Ta", 14)):
     P.plot_counts(ax, counts, [col], " (long)", B, lw=1.6)
     P.plot_counts(ax, mcounts, [col], " (main)", B, **MAIN)
     marks(ax)
-    ax.axvspan(S.x(81_000), S.x(121_000), color="0.9", zorder=0, label="beyond the main run's length")
+    ax.axvspan(S.x(MAIN_END), S.x(END), color="0.9", zorder=0, label="beyond the main run's length")
     ax.legend(loc="best")
     P.floor(ax)
     P.title(ax, f"Fig {fig_no}, long run (main run dashed): {col}", S)
@@ -101,8 +108,9 @@ ax.plot(smooth.index, smooth, color=P.COUNT_COLOURS["Tr"], lw=2.6, label=f"Tr (l
 P.plot_counts(ax, mcounts, ["Tr"], " (main)", B, **MAIN)
 ax.plot([smooth.idxmax()], [smooth.max()], marker="v", ms=9, color=P.COUNT_COLOURS["Tr"], ls="none",
         label=f"peak of the rolling mean ({smooth.idxmax():g}k)")
-ax.axvspan(S.x(70_000), S.x(90_000), color=P.PAPER_COLOUR, alpha=0.12, zorder=0, label="paper: best length ~80k (70-90k)")
-P.mark_value(ax, S.x(81_000), S.y(16_040), "paper main: 16,040", xytext=(-100, -14))
+ax.axvspan(S.x(BEST - TEN_BLOCKS), S.x(BEST + TEN_BLOCKS), color=P.PAPER_COLOUR, alpha=0.12, zorder=0,
+           label=f"paper: best length ~{k(BEST)} ({k(BEST - TEN_BLOCKS)[:-1]}-{k(BEST + TEN_BLOCKS)})")
+P.mark_value(ax, S.x(MAIN_END), S.y(TR_MAIN), f"paper main: {PP.fmt(TR_MAIN)}", xytext=(-100, -14))
 marks(ax)
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best", fontsize=8)
 P.floor(ax)
@@ -113,7 +121,7 @@ P.savefig(fig, RESULTS_DIR, "fig15_long_Tr")
 # ## Long-run numbers by stretch of training (per 1,000 episodes)
 
 # %%
-edges = [0, 41_000, 81_000, 90_000, 111_000, 121_000]
+edges = [0, 2 * MAIN_END - END, MAIN_END, FALL_FROM, END - TEN_BLOCKS, END]  # as the rules of claims L1 and L2
 rows = {}
 for a, b in zip(edges[:-1], edges[1:]):
     w = counts[(counts.index > S.x(a)) & (counts.index <= S.x(b))] * P.PAPER_BLOCK / B

@@ -26,6 +26,7 @@
 import matplotlib.pyplot as plt
 import pandas as pd
 
+from replication import paper as PP
 from replication import plotting as P
 
 P.style()
@@ -40,6 +41,18 @@ roles = P.role_returns(log)
 rewards = P.block_sums(roles, [c for c in roles.columns if c != "episode"], B)
 counts = P.block_sums(log, ["T", "Ta", "Tr"], B)
 print(f"{EXP}: {n:,} training episodes, blocks of {B:,}, {len(counts)} blocks")
+END = P.PAPER_EPISODES[EXP]
+RISE_END = PP.value("M1", "end of the early reward rise (episode)")
+GAIN_FROM = PP.value("M1", "attacking team gains and defenders lose from (episode)")
+T_PEAK, T_LO, T_HI = (PP.value("M2", q) for q in ("T early maximum per 1000 episodes", "T lower end of range per 1000 episodes",
+                                                  "T upper end of range per 1000 episodes"))
+TA_T = PP.value("M3", "Ta/T (about one tenth)")
+MID = PP.episodes("M3", "Ta/T (about one tenth)")
+TR_MID = PP.value("M4", "Tr per 1000 episodes (about once per episode)")
+TR_OVER_TA = PP.value("M5", "Tr exceeds Ta from (episode)")
+LAST = {k: PP.table("train", 3, k) for k in ("T", "Ta", "Tr")}  # Table 1 = Fig 4-6's last block
+TEST = {k: PP.table("test", 3, k) for k in ("T", "Ta", "Tr")}
+k = lambda v: f"{v / 1000:g}k"
 
 # %% [markdown]
 # ## Fig 3: reward per role (claim M1)
@@ -48,8 +61,8 @@ print(f"{EXP}: {n:,} training episodes, blocks of {B:,}, {len(counts)} blocks")
 fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
 P.plot_reward_panels(axes, rewards, B)
 for ax in axes:
-    P.mark_episode(ax, S.x(10_000), "paper: fast rise\nends ~10k" if ax is axes[0] else "")
-    P.mark_episode(ax, S.x(70_000), "paper: attackers gain,\ndefenders lose\nafter 70k" if ax is axes[0] else "",
+    P.mark_episode(ax, S.x(RISE_END), f"paper: fast rise\nends ~{k(RISE_END)}" if ax is axes[0] else "")
+    P.mark_episode(ax, S.x(GAIN_FROM), f"paper: attackers gain,\ndefenders lose\nafter {k(GAIN_FROM)}" if ax is axes[0] else "",
                    side="left")
     ax.legend(loc="best")
 P.title(axes[0], "Fig 3, main run: reward of each role", S)
@@ -61,9 +74,10 @@ P.savefig(fig, RESULTS_DIR, "fig03_main_rewards")
 # %%
 fig, ax = plt.subplots(figsize=(8, 4.5))
 P.plot_counts(ax, counts, ["T"], block=B)
-P.mark_level(ax, 0, S.x(30_000), S.y(14_724), "paper: early maximum 14,724")
-P.mark_band(ax, S.x(30_000), S.x(81_000), S.y(12_000), S.y(22_500), "paper: 12,000-22,500 after 30k")
-P.mark_value(ax, S.x(81_000), S.y(13_512), "paper: 13,512", xytext=(-70, -16))
+BAND_FROM = PP.episodes("M2", "T lower end of range per 1000 episodes")[0]
+P.mark_level(ax, 0, S.x(BAND_FROM), S.y(T_PEAK), f"paper: early maximum {PP.fmt(T_PEAK)}")
+P.mark_band(ax, S.x(BAND_FROM), S.x(END), S.y(T_LO), S.y(T_HI), f"paper: {PP.fmt(T_LO)}-{PP.fmt(T_HI)} after {k(BAND_FROM)}")
+P.mark_value(ax, S.x(END), S.y(LAST["T"]), f"paper: {PP.fmt(LAST['T'])}", xytext=(-70, -16))
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best")
 P.floor(ax)
 P.title(ax, "Fig 4, main run: T", S)
@@ -78,12 +92,12 @@ P.savefig(fig, RESULTS_DIR, "fig04_main_T")
 # %%
 fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
 P.plot_counts(ax, counts, ["Ta"], block=B)
-P.mark_value(ax, S.x(81_000), S.y(5_271), "paper: 5,271", xytext=(-65, 8))
+P.mark_value(ax, S.x(END), S.y(LAST["Ta"]), f"paper: {PP.fmt(LAST['Ta'])}", xytext=(-65, 8))
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best")
 ax.set_xlabel("")
 share = counts["Ta"] / counts["T"]
 ax2.plot(share.index, share, color=P.COUNT_COLOURS["Ta"], label="Ta/T")
-P.mark_level(ax2, S.x(29_000), S.x(35_000), 0.1, "paper: ~0.1")
+P.mark_level(ax2, S.x(MID[0]), S.x(MID[1]), TA_T, f"paper: ~{PP.fmt(TA_T)}")
 P.floor(ax)
 ax2.set_ylim(0, 1.05)
 ax2.set_ylabel("Ta/T per block")
@@ -101,9 +115,9 @@ P.savefig(fig, RESULTS_DIR, "fig05_main_Ta")
 fig, ax = plt.subplots(figsize=(8, 4.5))
 P.plot_counts(ax, counts, ["Tr"], block=B, lw=2)
 P.plot_counts(ax, counts, ["Ta"], block=B, lw=1, alpha=0.6)
-P.mark_level(ax, S.x(29_000), S.x(35_000), S.y(1_000), "paper: ~1,000")
-P.mark_value(ax, S.x(81_000), S.y(16_040), "paper: 16,040 (maximum)", xytext=(-140, 4))
-P.mark_episode(ax, S.x(70_000), "paper: Tr > Ta\nafter 70k", side="left", at=0.35)
+P.mark_level(ax, S.x(MID[0]), S.x(MID[1]), S.y(TR_MID), f"paper: ~{PP.fmt(TR_MID)}")
+P.mark_value(ax, S.x(END), S.y(LAST["Tr"]), f"paper: {PP.fmt(LAST['Tr'])} (maximum)", xytext=(-140, 4))
+P.mark_episode(ax, S.x(TR_OVER_TA), f"paper: Tr > Ta\nafter {k(TR_OVER_TA)}", side="left", at=0.35)
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best")
 P.floor(ax)
 P.title(ax, "Fig 6, main run: Tr", S)
@@ -116,8 +130,8 @@ P.savefig(fig, RESULTS_DIR, "fig06_main_Tr")
 last = counts.iloc[-1] * P.PAPER_BLOCK / B
 summary = pd.DataFrame({
     "ours, last block (per 1,000 episodes)": [last["T"], last["Ta"], last["Tr"]],
-    "paper, 80,001-81,000": [13_512, 5_271, 16_040],
-    f"ours, test (per 1,000 of {test['episodes']:,} episodes)": [test[k] * 1000 / test["episodes"] for k in ("T", "Ta", "Tr")],
-    "paper, test": [10_365, 4_254, 10_810],
+    f"paper, {END - P.PAPER_BLOCK + 1:,.0f}-{END:,.0f}": [LAST[c] for c in ("T", "Ta", "Tr")],
+    f"ours, test (per 1,000 of {test['episodes']:,} episodes)": [test[c] * P.PAPER_BLOCK / test["episodes"] for c in ("T", "Ta", "Tr")],
+    "paper, test": [TEST[c] for c in ("T", "Ta", "Tr")],
 }, index=["T", "Ta", "Tr"]).round(0)
 print(summary.to_string())

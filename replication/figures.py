@@ -54,6 +54,7 @@ def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path) ->
     """Convert, execute and keep one notebook; return (executed notebook, seconds)."""
     import jupytext
     import nbformat
+    from traitlets.config import Config
     from nbconvert.preprocessors import CellExecutionError, ExecutePreprocessor
 
     build_dir.mkdir(parents=True, exist_ok=True)
@@ -76,7 +77,10 @@ def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path) ->
     failed = out_dir / f"{source.stem}.failed.ipynb"
     failed.unlink(missing_ok=True)
     try:
-        ep = ExecutePreprocessor(timeout=TIMEOUT, kernel_name="python3")
+        # IPC sockets in the build folder: the kernel's channels never open a TCP port (so ipykernel
+        # has no unencrypted TCP to warn about)
+        ipc = Config({"KernelManager": {"transport": "ipc", "ip": str(build_dir / f"{source.stem}-kernel")}})
+        ep = ExecutePreprocessor(timeout=TIMEOUT, kernel_name="python3", config=ipc)
         try:
             ep.preprocess(nb, {"metadata": {"path": str(REPO)}})
         except CellExecutionError as err:

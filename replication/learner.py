@@ -16,7 +16,8 @@ import numpy as np
 import torch
 
 from replication.buffer import EpisodeReplayBuffer
-from replication.env.world import BattlefieldEnv, relaxed_to_u
+from replication.actions import action_type
+from replication.env.world import BattlefieldEnv
 from replication.maddpg import MADDPG, retain_freed_memory
 from replication.metrics import EpisodeStats
 from replication.runconfig import RunConfig
@@ -39,8 +40,8 @@ class Learner:
         self.noise_gen = torch.Generator().manual_seed(int_seed(streams["noise"]))
         probe = BattlefieldEnv(cfg.scenario, n_worlds=1, seed=None)
         self.names, self.obs_dims, self.obs_pad = probe.names, probe.obs_dims, probe.obs_pad
-        self.gaussian = cfg.maddpg.action_type == "gaussian"
-        self.act_dim = 2 if self.gaussian else 5
+        self.actions = action_type(cfg.maddpg.action_type)
+        self.act_dim = self.actions.dim
         self.model = MADDPG(self.obs_dims, self.act_dim, cfg.maddpg, seed=int_seed(streams["init"]))
         self.buffer = EpisodeReplayBuffer(cfg.maddpg.buffer_size, cfg.scenario.episode_len, probe.n_agents, self.obs_pad, self.act_dim)
         self.envs: dict[int, BattlefieldEnv] = {}
@@ -50,9 +51,6 @@ class Learner:
         if n_worlds not in self.envs:
             self.envs[n_worlds] = BattlefieldEnv(self.cfg.scenario, n_worlds=n_worlds, seed=None)
         return self.envs[n_worlds]
-
-    def to_u(self, act: np.ndarray) -> np.ndarray:
-        return act.astype(np.float64) if self.gaussian else relaxed_to_u(act.astype(np.float64))
 
     def run_batch(self) -> EpisodeStats:
         """Play one batch of parallel episodes with exploration, storing and learning as it goes."""
@@ -68,7 +66,7 @@ class Learner:
             with torch.no_grad():
                 a = self.model.act(torch.from_numpy(obs).transpose(0, 1), explore=True, noise_gen=self.noise_gen)
             act = a.transpose(0, 1).contiguous().numpy()  # (E, N, act_dim)
-            next_obs, reward, info = env.step(self.to_u(act))
+            next_obs, reward, info = env.step(self.actions.command(act))
             obs = next_obs.astype(np.float32)
             self.buffer.add_step(t, act, reward.astype(np.float32), obs, done)
             stats.add(reward, info)

@@ -17,7 +17,8 @@ import torch
 from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 
-from replication.maddpg import LAYER_NAMES, actor_forward, softmax_last
+from replication.actions import action_type
+from replication.maddpg import LAYER_NAMES, actor_forward
 
 
 class Policy:
@@ -34,6 +35,7 @@ class Policy:
         self.agents: list[str] = meta["agents"]
         self.obs_dims: list[int] = meta["obs_dims"]
         self.action_type: str = meta["action_type"]
+        self.actions = action_type(self.action_type)
         self.scenario: dict = meta["scenario"]
         self.experiment, self.seed = meta["experiment"], meta["seed"]
         tensors = load_file(str(path))
@@ -45,8 +47,7 @@ class Policy:
         """Padded observations (E, N, obs_pad) -> noise-free actions (E, N, act_dim) float32."""
         x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).transpose(0, 1).contiguous()
         out = actor_forward(self.params, x)[2]
-        a = torch.tanh(out) if self.action_type == "gaussian" else softmax_last(out)
-        return a.transpose(0, 1).contiguous().numpy()
+        return self.actions.noise_free(out).transpose(0, 1).contiguous().numpy()
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         obs = np.zeros((1, len(self.agents), self.obs_pad), dtype=np.float32)

@@ -37,6 +37,8 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from replication import paper as PP
+from replication import sensitivity
 from replication.experiments import sweep_runs
 from replication.rundir import MANIFEST
 from replication.plotting import (
@@ -48,6 +50,8 @@ REPO = Path(__file__).resolve().parents[1]
 PAPER_DIR = REPO / "paper"
 SWEEP = sweep_runs()  # N_d -> experiment
 """Experiment holding each N_d of the sweep (N_d = 3 is the main run)."""
+TEN_BLOCKS = 10 * PAPER_BLOCK
+"""Our comparison windows: ten blocks of 1,000 episodes."""
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0
 CI_LEVEL = 0.95
@@ -250,13 +254,15 @@ def check_M1(d: Data) -> Outcome:
     roles = [x for x in ("commander", "guardians", "attackers", "deceivers") if x in r.blocks]
     b = r.blocks
     first = b.iloc[0]
-    early = r.window(5_000, 10_000)[roles].mean()
+    rise_end = PP.value("M1", "end of the early reward rise (episode)")
+    gain_lo, gain_hi = PP.episodes("M1", "attacking team gains and defenders lose from (episode)")
+    early = r.window(rise_end / 2, rise_end)[roles].mean()  # the second half of the early rise
     rise = all(early[x] > first[x] for x in roles)
-    mid = r.window(10_000, 70_000)[roles].rolling(ROLLING, min_periods=1).mean()
+    mid = r.window(rise_end, gain_lo)[roles].rolling(ROLLING, min_periods=1).mean()
     dip_min = mid.min()
-    recover = r.window(60_000, 70_000)[roles].mean()
+    recover = r.window(gain_lo - TEN_BLOCKS, gain_lo)[roles].mean()  # the last 10k before the late phase
     dip = all(dip_min[x] < early[x] and recover[x] >= dip_min[x] + 0.5 * (early[x] - dip_min[x]) for x in roles)
-    late = r.window(70_000, 81_000)
+    late = r.window(gain_lo, gain_hi)
     s_att, s_def = slope(late["attacking team"]), slope(late["defenders"])
     diverge = bool(s_att > 0 and s_def < 0)
     measured = ("reward sums per block; first block vs 5k-10k mean: " + ", ".join(f"{x} {fmt(first[x])} -> {fmt(early[x])}" for x in roles)
@@ -272,16 +278,19 @@ def check_M2(d: Data) -> Outcome:
     if r is None:
         return _missing("main")
     holds, peak, at, late = early_peak_then_fall(r, "T")
-    after = r.window(30_000, 81_000)["T"]
-    lo, hi = r.y(12_000), r.y(22_500)
+    q_peak, q_lo, q_hi = ("T early maximum per 1000 episodes", "T lower end of range per 1000 episodes",
+                          "T upper end of range per 1000 episodes")
+    p_peak, p_lo, p_hi = PP.value("M2", q_peak), PP.value("M2", q_lo), PP.value("M2", q_hi)
+    after = r.window(*PP.episodes("M2", q_lo))["T"]
+    lo, hi = r.y(p_lo), r.y(p_hi)
     share = float(((after >= lo) & (after <= hi)).mean()) if len(after) else np.nan
-    measured = (f"early T maximum {fmt(r.per_1000(peak))} per 1,000 episodes in the block ending at {r.when(at)} (paper 14,724), "
-                f"25k-30k mean {fmt(r.per_1000(late))}; after 30k {share:.0%} of blocks within 12,000-22,500 "
-                f"(range {fmt(r.per_1000(after.min()))}-{fmt(r.per_1000(after.max()))})")
-    return Outcome([("early peak, then fall", holds), ("after 30k, >= 90% of blocks in 12,000-22,500", share >= 0.9)],
-                   measured, [("T early maximum per 1000 episodes", 14_724, r.per_1000(peak)),
-                              ("T lower end of range per 1000 episodes", 12_000, r.per_1000(after.min())),
-                              ("T upper end of range per 1000 episodes", 22_500, r.per_1000(after.max()))], [r])
+    band = f"{PP.fmt(p_lo)}-{PP.fmt(p_hi)}"
+    measured = (f"early T maximum {fmt(r.per_1000(peak))} per 1,000 episodes in the block ending at {r.when(at)} "
+                f"(paper {PP.fmt(p_peak)}), 25k-30k mean {fmt(r.per_1000(late))}; after 30k {share:.0%} of blocks within "
+                f"{band} (range {fmt(r.per_1000(after.min()))}-{fmt(r.per_1000(after.max()))})")
+    return Outcome([("early peak, then fall", holds), (f"after 30k, >= 90% of blocks in {band}", share >= 0.9)],
+                   measured, [(q_peak, p_peak, r.per_1000(peak)), (q_lo, p_lo, r.per_1000(after.min())),
+                              (q_hi, p_hi, r.per_1000(after.max()))], [r])
 
 
 def check_M3(d: Data) -> Outcome:
@@ -289,30 +298,35 @@ def check_M3(d: Data) -> Outcome:
     if r is None:
         return _missing("main")
     holds, peak, at, late = early_peak_then_fall(r, "Ta")
-    w = r.window(29_000, 35_000)
+    quantity = "Ta/T (about one tenth)"
+    ref = PP.value("M3", quantity)
+    w = r.window(*PP.episodes("M3", quantity))
     q = float(w["Ta"].sum() / w["T"].sum()) if w["T"].sum() else np.nan
     measured = (f"early Ta maximum {fmt(r.per_1000(peak))} per 1,000 episodes in the block ending at {r.when(at)}, 25k-30k mean {fmt(r.per_1000(late))}; "
-                f"Ta/T over 29k-35k {fmt(q, 3)} (paper about 0.1)")
-    return Outcome([("Ta: early peak, then fall", holds), ("Ta/T over 29k-35k within 0.05-0.2", 0.05 <= q <= 0.2)],
-                   measured, [("Ta/T (about one tenth)", 0.1, q)], [r])
+                f"Ta/T over 29k-35k {fmt(q, 3)} (paper about {PP.fmt(ref)})")
+    return Outcome([("Ta: early peak, then fall", holds),  # within a factor of two of the paper's value
+                    (f"Ta/T over 29k-35k within {PP.fmt(ref / 2)}-{PP.fmt(ref * 2)}", ref / 2 <= q <= ref * 2)],
+                   measured, [(quantity, ref, q)], [r])
 
 
 def check_M4(d: Data) -> Outcome:
     r = d["main"]
     if r is None:
         return _missing("main")
-    w = r.window(29_000, 35_000)
+    quantity = "Tr per 1000 episodes (about once per episode)"
+    ref = PP.value("M4", quantity)
+    w = r.window(*PP.episodes("M4", quantity))
     tr = r.per_1000(float(w["Tr"].mean())) if len(w) else np.nan
-    return Outcome([("Tr over 29k-35k within 500-2,000 per 1,000 episodes", 500 <= tr <= 2000)],
-                   f"mean Tr over 29k-35k {fmt(tr)} per 1,000 episodes (paper about 1,000)",
-                   [("Tr per 1000 episodes (about once per episode)", 1000, tr)], [r])
+    return Outcome([(f"Tr over 29k-35k within {PP.fmt(ref / 2)}-{PP.fmt(ref * 2)} per 1,000 episodes", ref / 2 <= tr <= ref * 2)],
+                   f"mean Tr over 29k-35k {fmt(tr)} per 1,000 episodes (paper about {PP.fmt(ref)})",
+                   [(quantity, ref, tr)], [r])
 
 
 def check_M5(d: Data) -> Outcome:
     r = d["main"]
     if r is None:
         return _missing("main")
-    w = r.window(70_000, 81_000)
+    w = r.window(*PP.episodes("M5", "Tr exceeds Ta from (episode)"))
     share = float((w["Tr"] > w["Ta"]).mean()) if len(w) else np.nan
     return Outcome([("Tr > Ta in >= 80% of blocks after 70k", share >= 0.8)],
                    f"Tr > Ta in {share:.0%} of {len(w)} blocks after 70k; block means Tr {fmt(r.per_1000(w['Tr'].mean()))}, "
@@ -326,14 +340,14 @@ def check_M6(d: Data) -> Outcome:
     tr = r.blocks["Tr"]
     last = r.blocks.iloc[-1]
     rank = int((tr > last["Tr"]).sum()) + 1
-    top = rank <= max(1, int(np.ceil(0.1 * len(tr))))
-    measured = (f"last block: Tr {fmt(r.per_1000(last['Tr']))} (paper 16,040), T {fmt(r.per_1000(last['T']))} "
-                f"(13,512), Ta {fmt(r.per_1000(last['Ta']))} (5,271) per 1,000 episodes; last block ranks {rank} "
+    top = rank <= max(1, int(np.ceil(len(tr) / 10)))
+    qs = {"Tr": "Tr per 1000 episodes (maximum)", "T": "T per 1000 episodes", "Ta": "Ta per 1000 episodes"}
+    ref = {k: PP.value("M6", q) for k, q in qs.items()}
+    measured = (f"last block: Tr {fmt(r.per_1000(last['Tr']))} (paper {PP.fmt(ref['Tr'])}), T {fmt(r.per_1000(last['T']))} "
+                f"({PP.fmt(ref['T'])}), Ta {fmt(r.per_1000(last['Ta']))} ({PP.fmt(ref['Ta'])}) per 1,000 episodes; last block ranks {rank} "
                 f"of {len(tr)} by Tr (maximum {fmt(r.per_1000(tr.max()))} in the block ending at {r.when(tr.idxmax())})")
     return Outcome([("last block in the top 10% of blocks by Tr", top), ("last block is the Tr maximum", rank == 1)],
-                   measured, [("Tr per 1000 episodes (maximum)", 16_040, r.per_1000(last["Tr"])),
-                              ("T per 1000 episodes", 13_512, r.per_1000(last["T"])),
-                              ("Ta per 1000 episodes", 5_271, r.per_1000(last["Ta"]))], [r])
+                   measured, [(qs[k], ref[k], r.per_1000(last[k])) for k in ("Tr", "T", "Ta")], [r])
 
 
 def chance(n_d: int) -> float:
@@ -358,7 +372,8 @@ def check_C1(d: Data) -> Outcome:
     r = d["control"]
     if r is None:
         return _missing("control")
-    late, mid = r.window(65_000, 81_000), r.window(30_000, 65_000)
+    rise_lo, rise_hi = PP.episodes("C1", "defenders' reward rises fast from (episode)")
+    late, mid = r.window(rise_lo, rise_hi), r.window(30_000, rise_lo)
     s_late, s_mid = slope(late["defenders"]), slope(mid["defenders"])
     attackers = [c for c in r.blocks.columns if c.startswith("return/attacker_")]
     s_att = {a.split("/")[1]: slope(late[a]) for a in attackers}
@@ -373,16 +388,19 @@ def check_C2(d: Data) -> Outcome:
     if c is None or m is None:
         return _missing(*[n for n, x in (("control", c), ("main", m)) if x is None])
     qc, qm = ratio(c.log), ratio(m.log)
-    near = c.window(65_000, 75_000)["Ta"]
+    quantity = "Ta per 1000 episodes exceeds"
+    ref = PP.value("C2", quantity)
+    at = PP.near("C2", quantity)
+    near = c.window(at - TEN_BLOCKS / 2, at + TEN_BLOCKS / 2)["Ta"]  # "near 70,000": within 5,000 episodes of it
     ta_max = c.per_1000(float(near.max())) if len(near) else np.nan
-    late = c.window(70_000, 81_000)
+    late = c.window(at, c.scale.paper_episodes)
     ql = float(late["Ta"].sum() / late["T"].sum()) if late["T"].sum() else np.nan
     measured = (f"Ta/T over all training: control {fmt(qc, 3)}, main {fmt(qm, 3)}; control's largest Ta over 65k-75k "
-                f"{fmt(ta_max)} per 1,000 episodes (paper > 10,000); control Ta/T after 70k {fmt(ql, 3)}")
-    return Outcome([("control Ta/T exceeds main's by >= 0.10", qc >= qm + 0.10),
-                    ("control Ta >= 10,000 per 1,000 episodes in a block of 65k-75k", ta_max >= 10_000),
+                f"{fmt(ta_max)} per 1,000 episodes (paper > {PP.fmt(ref)}); control Ta/T after 70k {fmt(ql, 3)}")
+    return Outcome([("control Ta/T exceeds main's by >= 0.10", qc >= qm + 0.10),  # our margin: not a paper number
+                    (f"control Ta >= {PP.fmt(ref)} per 1,000 episodes in a block of 65k-75k", ta_max >= ref),
                     ("control Ta/T after 70k >= 0.8", ql >= 0.8)], measured,
-                   [("Ta per 1000 episodes exceeds", 10_000, ta_max)], [c, m])
+                   [(quantity, ref, ta_max)], [c, m])
 
 
 def check_C3(d: Data) -> Outcome:
@@ -391,17 +409,18 @@ def check_C3(d: Data) -> Outcome:
         return _missing(*[n for n, x in (("control", c), ("main", m)) if x is None])
     tr_c, tr_m = c.blocks["Tr"], m.blocks["Tr"]
     r_lin = float(np.corrcoef(tr_c.index.to_numpy(float), tr_c.to_numpy(float))[0, 1]) if tr_c.std() > 0 else np.nan
-    near80 = c.window(79_000, 80_000)["Tr"]
+    q_tr, q_drop = "Tr per 1000 episodes", "Tr drop against the main run (percent; stated)"
+    p_tr, p_drop = PP.value("C3", q_tr), PP.value("C3", q_drop)
+    near80 = c.window(*PP.episodes("C3", q_tr))["Tr"]
     c80 = c.per_1000(float(near80.iloc[-1])) if len(near80) else np.nan
     m_last = m.per_1000(float(tr_m.iloc[-1]))
     drop = 100 * (1 - c80 / m_last) if m_last else np.nan
     measured = (f"last block Tr: control {fmt(c.per_1000(tr_c.iloc[-1]))}, main {fmt(m_last)} per 1,000 episodes; "
-                f"control at 79k-80k {fmt(c80)} (paper 5,946), {fmt(drop, 1)}% below main's last block (paper 62.5%); "
+                f"control at 79k-80k {fmt(c80)} (paper {PP.fmt(p_tr)}), {fmt(drop, 1)}% below main's last block (paper {PP.fmt(p_drop)}%); "
                 f"correlation of control Tr with training time r = {fmt(r_lin, 2)}")
     return Outcome([("control's last-block Tr below main's", bool(tr_c.iloc[-1] < tr_m.iloc[-1] * c.block / m.block)),
                     ("control Tr grows about linearly (r >= 0.8)", bool(r_lin >= 0.8))], measured,
-                   [("Tr per 1000 episodes", 5_946, c80),
-                    ("Tr drop against the main run (percent; stated)", 62.5, drop)], [c, m])
+                   [(q_tr, p_tr, c80), (q_drop, p_drop, drop)], [c, m])
 
 
 def check_C4(d: Data) -> Outcome:
@@ -432,7 +451,8 @@ def check_L1(d: Data) -> Outcome:
     r = d["long"]
     if r is None:
         return _missing("long")
-    late, mid = r.window(81_000, 121_000), r.window(41_000, 81_000)
+    main_end, end = PP.value("S4", "training episodes before the test"), r.scale.paper_episodes
+    late, mid = r.window(main_end, end), r.window(2 * main_end - end, main_end)  # the main run's last 40k against the 40k after
     parts, text = [], []
     for col in ("T", "Ta"):
         a, b = late[col].mean(), mid[col].mean()
@@ -445,8 +465,10 @@ def check_L2(d: Data) -> Outcome:
     r = d["long"]
     if r is None:
         return _missing("long")
-    s = slope(r.window(90_000, 121_000)["Tr"])
-    a, b = r.window(111_000, 121_000)["Tr"].mean(), r.window(80_000, 90_000)["Tr"].mean()
+    fall_lo, end = PP.episodes("L2", "Tr falls from (episode)")
+    s = slope(r.window(fall_lo, end)["Tr"])
+    # the last 10k of the run against the 10k before the fall
+    a, b = r.window(end - TEN_BLOCKS, end)["Tr"].mean(), r.window(fall_lo - TEN_BLOCKS, fall_lo)["Tr"].mean()
     measured = (f"long run Tr slope after 90k {fmt(s, 1)} per block; mean Tr 80k-90k {fmt(r.per_1000(b))}, "
                 f"111k-121k {fmt(r.per_1000(a))} per 1,000 episodes")
     return Outcome([("Tr slope after 90k negative", bool(s < 0)), ("mean Tr over 111k-121k below 80k-90k", bool(a < b))],
@@ -459,15 +481,18 @@ def check_L3(d: Data) -> Outcome:
         return _missing("long")
     smooth = r.blocks["Tr"].rolling(ROLLING, center=True, min_periods=1).mean()
     at = float(smooth.idxmax())
-    lo, hi = r.scale.x(70_000), r.scale.x(90_000)
-    at81 = r.window(80_000, 81_000)["Tr"]
+    quantity = "best training length for the attacking team (episodes)"
+    best = PP.value("L3", quantity)
+    lo, hi = r.scale.x(best - TEN_BLOCKS), r.scale.x(best + TEN_BLOCKS)
+    main_end = PP.value("S4", "training episodes before the test")
+    at81 = r.window(main_end - PAPER_BLOCK, main_end)["Tr"]
     tr81 = float(at81.iloc[-1]) if len(at81) else np.nan
     last = float(r.blocks["Tr"].iloc[-1])
-    paper_at = at / r.scale.x(1000) * 1000
+    paper_at = at / r.scale.x(PAPER_BLOCK) * PAPER_BLOCK
     measured = (f"long run: {ROLLING}-block rolling mean of Tr peaks at paper-equivalent episode {fmt(paper_at)}; "
                 f"Tr at 81k {fmt(r.per_1000(tr81))}, last block {fmt(r.per_1000(last))} per 1,000 episodes")
     return Outcome([("smoothed Tr peaks within 70k-90k", bool(lo <= at <= hi)), ("last-block Tr below Tr at 81k", bool(last < tr81))],
-                   measured, [("best training length for the attacking team (episodes)", 80_000, paper_at)], [r])
+                   measured, [(quantity, best, paper_at)], [r])
 
 
 def sweep_runs(d: Data) -> dict[int, Run | None]:
@@ -521,12 +546,14 @@ def check_S4(d: Data) -> Outcome:
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
     n_train = sorted({r.n for r in runs.values()})
     n_test = sorted({r.test["episodes"] for r in runs.values()})
-    return Outcome([("every sweep run trained 81,000 episodes", n_train == [81_000]),
-                    ("every sweep run tested on 1,000 noise-free episodes", n_test == [1000])],
+    n_paper, t_paper = PP.value("S4", "training episodes before the test"), PP.value("S4", "test episodes")
+    return Outcome([(f"every sweep run trained {PP.fmt(n_paper)} episodes", n_train == [n_paper]),
+                    (f"every sweep run tested on {PP.fmt(t_paper)} noise-free episodes", n_test == [t_paper])],
                    f"training episodes {', '.join(f'{x:,}' for x in n_train)}; test episodes {', '.join(f'{x:,}' for x in n_test)}",
                    runs=list(runs.values()), protocol=True)
 
 
+_M3, _M4 = PP.value("M3", "Ta/T (about one tenth)"), PP.value("M4", "Tr per 1000 episodes (about once per episode)")
 RULES: dict[str, tuple[str, Callable[[Data], Outcome]]] = {
     "M1": ("Main run, role returns per block (commander, guardians, attackers, deceivers). (1) Each role's mean over "
            "5k-10k is above its first block. (2) Each role's 5-block rolling mean dips over 10k-70k below its 5k-10k "
@@ -534,11 +561,12 @@ RULES: dict[str, tuple[str, Callable[[Data], Outcome]]] = {
            "the attacking team's reward is positive and the defenders' negative.", check_M1),
     "M2": ("Main run T. (1) Its maximum over the first 30k lies after the first block and no later than 25k, and its "
            "mean over 25k-30k is at least 10% lower. (2) At least 90% of the blocks after 30k lie within "
-           "12,000-22,500 per 1,000 episodes.", check_M2),
+           f"{PP.fmt(PP.value('M2', 'T lower end of range per 1000 episodes'))}-"
+           f"{PP.fmt(PP.value('M2', 'T upper end of range per 1000 episodes'))} per 1,000 episodes.", check_M2),
     "M3": ("Main run Ta. (1) Same early peak-then-fall test as M2 (1), on Ta. (2) Summed Ta over summed T in the "
-           "blocks of 29k-35k lies within 0.05-0.2.", check_M3),
-    "M4": ("Main run: the mean Tr per block over 29k-35k lies within 500-2,000 per 1,000 episodes (about once per "
-           "episode, within a factor of two).", check_M4),
+           f"blocks of 29k-35k lies within {PP.fmt(_M3 / 2)}-{PP.fmt(_M3 * 2)}.", check_M3),
+    "M4": (f"Main run: the mean Tr per block over 29k-35k lies within {PP.fmt(_M4 / 2)}-{PP.fmt(_M4 * 2)} per 1,000 "
+           "episodes (about once per episode, within a factor of two).", check_M4),
     "M5": ("Main run: Tr > Ta in at least 80% of the blocks after 70k.", check_M5),
     "M6": ("Main run Tr. (1) The last block is among the top 10% of blocks by Tr. (2) It is the maximum. The paper's "
            "magnitudes are listed beside ours but do not enter the verdict (its reward constants are unknown).", check_M6),
@@ -548,11 +576,11 @@ RULES: dict[str, tuple[str, Callable[[Data], Outcome]]] = {
     "C1": ("Control run. (1) The defenders' reward slope over 65k-81k is positive and steeper than over 30k-65k. "
            "(2) At least one attacker's reward slope over 65k-81k is negative.", check_C1),
     "C2": ("(1) Control's Ta/T over all training exceeds the main run's by at least 0.10. (2) Control's Ta reaches "
-           "10,000 per 1,000 episodes in some block of 65k-75k. (3) Control's Ta/T over the blocks after 70k is at "
-           "least 0.8.", check_C2),
+           f"{PP.fmt(PP.value('C2', 'Ta per 1000 episodes exceeds'))} per 1,000 episodes in some block of 65k-75k. "
+           "(3) Control's Ta/T over the blocks after 70k is at least 0.8.", check_C2),
     "C3": ("(1) Control's last-block Tr is below the main run's last-block Tr. (2) Control's block Tr correlates "
            "with training time at r >= 0.8 (about linear growth). The drop at 79k-80k against main's last block is "
-           "listed beside the paper's 62.5%.", check_C3),
+           f"listed beside the paper's {PP.fmt(PP.value('C3', 'Tr drop against the main run (percent; stated)'))}%.", check_C3),
     "C4": ("Control run: (1) Ta > Tr in the last training block; (2) Ta > Tr over the test episodes.", check_C4),
     "C5": ("Judged by luring measures over the control run's test episodes, not by pictures. (1) The share of "
            "defender-steps whose nearest attacking agent is a deceiver is at or below chance, N_d/(N_d+2). "
@@ -568,7 +596,8 @@ RULES: dict[str, tuple[str, Callable[[Data], Outcome]]] = {
            "(2) Ta falls at every step. Both: reproduced; (1) only: partly.", check_S2),
     "S3": ("Sweep: Tr rises at every step from N_d = 0 to 3 (1) in the last training block and (2) over the test "
            "episodes. Whether N_d = 4 falls below N_d = 3 (as in both of the paper's tables) is listed.", check_S3),
-    "S4": ("Protocol: every sweep run trained 81,000 episodes and was tested on 1,000 noise-free episodes. "
+    "S4": (f"Protocol: every sweep run trained {PP.fmt(PP.value('S4', 'training episodes before the test'))} episodes and "
+           f"was tested on {PP.fmt(PP.value('S4', 'test episodes'))} noise-free episodes. "
            "Otherwise not testable on these data.", check_S4),
 }
 
@@ -735,6 +764,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
             "**Table 1: last training block**", "", t1, "**Table 2: test episodes**", "", t2]
     if not readings.empty:
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
+    out += sensitivity.report_section(data_dir)
     figs = sorted((results_dir / "figures").glob("*.png")) if (results_dir / "figures").exists() else []
     if figs:
         out += ["## Figures", ""] + [f"- [{p.stem}](figures/{p.name})" for p in figs] + [""]

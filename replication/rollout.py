@@ -11,7 +11,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from replication.env.world import BattlefieldEnv, relaxed_to_u
+from replication.env.world import BattlefieldEnv
 from replication.metrics import EpisodeStats
 from replication.policy import Policy
 from replication.runconfig import RunConfig
@@ -34,9 +34,7 @@ def play(cfg: RunConfig, policy: Policy, episodes: int, rng: np.random.Generator
         if watch:
             watch(env)
         for _ in range(cfg.scenario.episode_len):
-            act = policy.act_batch(obs).astype(np.float64)
-            u = act if policy.action_type == "gaussian" else relaxed_to_u(act)
-            obs, reward, info = env.step(u)
+            obs, reward, info = env.step(policy.actions.command(policy.act_batch(obs)))
             stats.add(reward, info)
             if watch:
                 watch(env)

@@ -205,7 +205,8 @@ def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
 
 
 def run_counts(data_dir: Path, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
-    """(training window, test) counts of a published run, or None if it is not in data/."""
+    """(training window, test) counts of a published run, or None if it is not in data/ at the
+    experiment's full length."""
     import pandas as pd
 
     from replication import rundir as R
@@ -214,8 +215,12 @@ def run_counts(data_dir: Path, experiment: str, seed: int, window: int) -> tuple
     d = _run_folder(data_dir, experiment, seed)
     if not (d / R.MANIFEST).exists() or not (d / R.TEST_STATS).exists():
         return None
-    log = pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else blocks(pd.read_csv(d / R.LOG))
+    from replication.experiments import EXPERIMENTS
+
     episodes = json.loads((d / R.CONFIG).read_text())["episodes"]
+    if episodes != EXPERIMENTS[experiment].episodes:  # a reduced-length run is not part of the study
+        return None
+    log = pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else blocks(pd.read_csv(d / R.LOG))
     return window_counts(log, window, episodes), test_counts(json.loads((d / R.TEST_STATS).read_text()))
 
 
@@ -246,6 +251,95 @@ def screen_results(table) -> list[ScreenResult]:
             continue
         out.append(ScreenResult(pid, float(g["Tr0"].mean()), float(g["Tr3"].mean()), float(g["TaT3"].mean()),
                                 float(g["lured3_test"].mean()), float(g["score"].mean())))
+    return out
+
+
+def paper_reference(repo_dir: Path | None = None) -> dict[tuple[str, int], dict[str, float]]:
+    """The paper's Tables 1-2 at N_d = 0 and 3, keyed by (split, N_d): split "train" is Table 1
+    (last 1,000 training episodes), "test" Table 2."""
+    import pandas as pd
+
+    path = (repo_dir or Path(__file__).resolve().parent.parent) / "paper" / "reported_tables.csv"
+    t = pd.read_csv(path)
+    out = {}
+    for split, key in (("train_last_1000", "train"), ("test_1000", "test")):
+        for nd in (0, 3):
+            row = t[(t["split"] == split) & (t["n_deceivers"] == nd)].iloc[0]
+            out[(key, nd)] = {q: float(row[q]) for q in ("T", "Ta", "Tr")}
+    return out
+
+
+def stage2_table(data_dir: Path = Path("data"), points=None):
+    """One row per stage-2 point and seed with all four of its runs published (train window and test)."""
+    import pandas as pd
+
+    rows = []
+    for pid in points or [ARCHIVE_POINT, *read_selection().get("stage2", [])]:
+        for s in FULL_SEEDS:
+            zero = run_counts(data_dir, full_name(pid, 0), s, FULL_WINDOW)
+            three = run_counts(data_dir, full_name(pid, 3), s, FULL_WINDOW)
+            if zero is None or three is None:
+                continue
+            row = {"point": pid, "seed": s}
+            for (split, nd), c in ((("train", 0), zero[0]), (("test", 0), zero[1]), (("train", 3), three[0]), (("test", 3), three[1])):
+                row.update({f"{q}{nd}_{split}": getattr(c, q) for q in ("T", "Ta", "Tr")})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _fmt(v: float, digits: int = 0) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:,.{digits}f}"
+
+
+def report_section(data_dir: Path = Path("data")) -> list[str]:
+    """The REPORT.md section "Which constants decide the headline claims" (markdown lines)."""
+    table = screen_table(data_dir)
+    results = {r.point: r for r in (screen_results(table) if len(table) else [])}
+    done = {(r.point, r.seed) for r in table.itertuples()} if len(table) else set()
+    paper = paper_reference()
+    out = ["## Which constants decide the headline claims", "",
+           "The pre-registered sensitivity study (`paper/sensitivity.md`, committed before its first run) varies "
+           "the unstated constants that set the attackers' trade-off between reaching a target and being "
+           "intercepted. Counts per 1,000 episodes; the screen's responses are taken over the last "
+           f"{SCREEN_WINDOW:,} of {SCREEN_EPISODES:,} training episodes, the lured share over 1,000 test episodes. "
+           f"The paper: Tr {_fmt(paper[('train', 0)]['Tr'])} at N_d = 0 and {_fmt(paper[('train', 3)]['Tr'])} at "
+           "N_d = 3 (Table 1). Figure: [sensitivity_screen](figures/sensitivity_screen.png).", ""]
+    out += [f"**Stage 1 (screen): {len(results)} of {len(POINTS)} points complete at both seeds; "
+            f"{len(done)} of {len(POINTS) * len(SCREEN_SEEDS)} point-seeds.**", ""]
+    if len(table):
+        out += ["| point | constants | seeds | Tr (N_d=0) | Tr (N_d=3) | Tr ratio | Ta/T (N_d=3) | lured (N_d=3, test) | (i) Tr0 <= "
+                f"{TR0_SCREEN_MAX:,} | (ii) Ta/T <= {TA_T_MAX} |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for pid, g in table.groupby("point", sort=True):
+            r = results.get(pid)
+            spread = lambda col, d=0: _fmt(g[col].mean(), d) + (f" ({_fmt(g[col].min(), d)}-{_fmt(g[col].max(), d)})" if len(g) > 1 else "")
+            flag = lambda ok: "n/a" if r is None else ("yes" if ok else "no")
+            out.append(f"| {pid} | {POINT[pid].label} | {len(g)} | {spread('Tr0')} | {spread('Tr3')} | {spread('ratio', 2)} | "
+                       f"{spread('TaT3', 2)} | {spread('lured3_test', 2)} | {flag(r and r.low_tr0)} | {flag(r and r.luring)} |")
+        out += ["", "Values: mean over the seeds done (range in brackets). Filters and ranking: paper/sensitivity.md, "
+                "\"Stage 1 decision\"; they are applied only once all points are complete.", ""]
+    sel = read_selection()
+    if sel.get("stage2"):
+        out += [f"**Selected for stage 2** (by the pre-registered rule): {', '.join(sel['stage2'])}, and {ARCHIVE_POINT}; "
+                f"the screen's best point is {sel['best']}.", ""]
+    else:
+        out += ["**Stage 2 (full length) has not started:** it begins once the screen is complete and "
+                "`python -m replication.sensitivity select` has recorded the points.", ""]
+    t2 = stage2_table(data_dir)
+    if len(t2):
+        out += ["| point | seeds | Tr0 train / test | Tr3 train / test | Ta/T3 train / test | criterion | distance D |",
+                "|---|---|---|---|---|---|---|"]
+        for pid, g in t2.groupby("point", sort=False):
+            pairs = [(Counts(r.T0_train, r.Ta0_train, r.Tr0_train), Counts(r.T0_test, r.Ta0_test, r.Tr0_test),
+                      Counts(r.T3_train, r.Ta3_train, r.Tr3_train), Counts(r.T3_test, r.Ta3_test, r.Tr3_test)) for r in g.itertuples()]
+            complete = len(g) == len(FULL_SEEDS)
+            verdict = ("holds" if meets_criterion(pairs) else "fails") if complete else f"{len(g)} of {len(FULL_SEEDS)} seeds"
+            means = {(sp, nd): Counts(g[f"T{nd}_{sp}"].mean(), g[f"Ta{nd}_{sp}"].mean(), g[f"Tr{nd}_{sp}"].mean())
+                     for sp in ("train", "test") for nd in (0, 3)}
+            out.append(f"| {pid} | {len(g)} | {_fmt(means[('train', 0)].Tr)} / {_fmt(means[('test', 0)].Tr)} | "
+                       f"{_fmt(means[('train', 3)].Tr)} / {_fmt(means[('test', 3)].Tr)} | "
+                       f"{_fmt(means[('train', 3)].ta_over_t, 2)} / {_fmt(means[('test', 3)].ta_over_t, 2)} | {verdict} | "
+                       f"{_fmt(paper_distance(means, paper), 2)} |")
+        out += [""]
     return out
 
 

@@ -22,9 +22,9 @@ REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
 FIGURES = ["fig02_main_episode", "fig03_main_rewards", "fig04_main_T", "fig05_main_Ta", "fig06_main_Tr",
            "fig07_control_episode", "fig08_control_rewards", "fig09_control_T", "fig10_control_Ta", "fig11_control_Tr",
-           "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd"]
+           "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd", "sensitivity_screen"]
 TABLES = ["claims", "readings", "table1_train_last_block", "table2_test"]
-NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes"]
+NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "sensitivity"]
 
 
 def run(*args, timeout=600):
@@ -151,6 +151,7 @@ def test_report_covers_every_claim_with_rule_and_verdict(built):
     assert "Reduced-length data" in text
     assert text.count("**Rule.**") == len(R.RULES)
     assert "Where our setup differs from the paper" in text
+    assert "## Which constants decide the headline claims" in text and "Stage 1 (screen)" in text
 
 
 def test_report_tables_hold_the_data_numbers(built, tiny_data):

@@ -12,7 +12,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.skipif(not (REPO / "data" / "main" / "manifest.json").exists(), reason="needs the published data/")
+@pytest.mark.slow
 def test_two_builds_of_the_sweep_notebook_are_byte_identical(tmp_path):
     env = {**os.environ, "MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1"}
     out, first = tmp_path / "results", tmp_path / "first"

@@ -119,6 +119,7 @@ def test_published_data_stays_small():
     assert total < 300 * 2**20, f"data/ is {total / 2**20:.0f} MiB"
 
 
+@pytest.mark.slow
 def test_finished_but_stale_work_folder_is_trained_again(quick, tmp_path):
     """A working folder that finished under other settings is not resumed: it is trained anew."""
     import shutil

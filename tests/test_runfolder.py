@@ -186,6 +186,7 @@ def test_verify_reports_strays_at_every_level_and_an_edited_manifest(tested_run,
 QUICK_PAIR = ["--only", "sweep-nd0", "sweep-nd1", "--jobs", "1"]
 
 
+@pytest.mark.slow
 def test_replicate_stops_with_queued_work_and_resumes_to_the_same_bytes(quick_data, tmp_path):
     """Ctrl-C while one run trains and another waits: replicate says what it does, exits 130
     within seconds, and the next call finishes both runs byte-identical to an uninterrupted plan."""
@@ -209,6 +210,7 @@ def test_replicate_stops_with_queued_work_and_resumes_to_the_same_bytes(quick_da
                 assert (tmp_path / "scratch" / "quick" / "data" / rid / name).read_bytes() == (quick_data / rid / name).read_bytes()
 
 
+@pytest.mark.slow
 def test_replicate_plays_only_the_test_episodes_of_a_run_whose_training_finished(quick_plan, tmp_path):
     """A stop during the test phase never throws away the training."""
     cwd, _ = quick_plan

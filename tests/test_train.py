@@ -48,6 +48,7 @@ def reference_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_same_seed_two_processes_identical_and_other_seed_differs(reference_run, tmp_path):
     train(tmp_path / "again")
     assert outputs(tmp_path / "again") == outputs(reference_run)
@@ -119,6 +120,7 @@ def test_crash_during_checkpoint_write_then_resume_equals_uninterrupted(referenc
     assert outputs(out) == outputs(reference_run)
 
 
+@pytest.mark.slow
 def test_sigterm_saves_and_exits_cleanly_then_resumes(reference_run, tmp_path):
     out = tmp_path / "term"
     cmd = [sys.executable, "-m", "replication", "train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL]
@@ -182,8 +184,8 @@ def test_bad_input_from_the_shell_exits_2():
 
 def test_finished_run_folder_is_never_overwritten(reference_run):
     before = outputs(reference_run)
-    proc = cli("train", "main", "--episodes", "120", "--out", str(reference_run), "--no-progress", *SMALL, check=False)
-    assert proc.returncode == 2 and "holds a finished run" in proc.stderr
+    code, err = main_cli("train", "main", "--episodes", "120", "--out", reference_run, "--no-progress", *SMALL)
+    assert code == 2 and "holds a finished run" in err
     assert outputs(reference_run) == before
 
 
@@ -210,13 +212,12 @@ def stopped_run(tmp_path, name="stopped"):
 
 def test_resume_refuses_another_configuration(tmp_path):
     out = stopped_run(tmp_path)
-    proc = cli("train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL,
-               "--set", "lr=0.001", "--resume", check=False)
-    assert proc.returncode == 2 and "another configuration" in proc.stderr
-    proc = cli("train", "control", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL, "--resume", check=False)
-    assert proc.returncode == 2 and "another configuration" in proc.stderr
-    proc = cli("train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL, check=False)
-    assert proc.returncode == 2 and "add --resume" in proc.stderr
+    code, err = main_cli("train", "main", "--episodes", "120", "--out", out, "--no-progress", *SMALL, "--set", "lr=0.001", "--resume")
+    assert code == 2 and "another configuration" in err
+    code, err = main_cli("train", "control", "--episodes", "120", "--out", out, "--no-progress", *SMALL, "--resume")
+    assert code == 2 and "another configuration" in err
+    code, err = main_cli("train", "main", "--episodes", "120", "--out", out, "--no-progress", *SMALL)
+    assert code == 2 and "add --resume" in err
 
 
 @pytest.mark.parametrize("damage", ["truncate", "flip", "meta"])
@@ -233,8 +234,8 @@ def test_corrupt_checkpoint_is_refused_and_left_in_place(tmp_path, damage):
         data = data[:10]
     target.write_bytes(bytes(data))
     snapshot = {p.name: p.read_bytes() for p in ckpt.iterdir()}
-    proc = cli("train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL, "--resume", check=False)
-    assert proc.returncode == 2 and "corrupt" in proc.stderr, proc.stderr
+    code, err = main_cli("train", "main", "--episodes", "120", "--out", out, "--no-progress", *SMALL, "--resume")
+    assert code == 2 and "corrupt" in err, err
     assert {p.name: p.read_bytes() for p in ckpt.iterdir()} == snapshot
 
 
@@ -243,8 +244,8 @@ def test_checkpoint_of_another_code_version_is_refused(tmp_path):
     meta = json.loads((out / CKPT / "meta.json").read_text())
     meta["code_version"] = "0" * 64
     (out / CKPT / "meta.json").write_text(json.dumps(meta))
-    proc = cli("train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL, "--resume", check=False)
-    assert proc.returncode == 2 and "another code version" in proc.stderr
+    code, err = main_cli("train", "main", "--episodes", "120", "--out", out, "--no-progress", *SMALL, "--resume")
+    assert code == 2 and "another code version" in err
 
 
 # ----------------------------------------------------------------------------- registry
@@ -290,7 +291,7 @@ def test_test_command_writes_table2_statistics(reference_run, tmp_path):
 
     run = tmp_path / "run"
     shutil.copytree(reference_run, run)
-    proc = cli("test", str(run), "--episodes", "30")
+    proc = cli("test", str(run), "--episodes", "30")  # through the shell once
     assert "test over 30 episodes" in proc.stdout
     stats = json.loads((run / TEST_STATS).read_text())
     log = pd.read_csv(run / TEST_LOG)
@@ -300,13 +301,14 @@ def test_test_command_writes_table2_statistics(reference_run, tmp_path):
     assert {TEST_STATS, TEST_LOG} <= set(manifest["outputs"])
     again = tmp_path / "again"
     shutil.copytree(reference_run, again)
-    cli("test", str(again), "--episodes", "30")
+    assert main_cli("test", again, "--episodes", "30")[0] == 0
     assert (again / TEST_LOG).read_bytes() == (run / TEST_LOG).read_bytes()
 
 
 def test_render_writes_gif_and_mp4(reference_run, tmp_path):
-    proc = cli("render", str(reference_run), "--out", str(tmp_path))
-    paths = [Path(p) for p in proc.stdout.split()]
+    from replication.evaluate import render_run
+
+    paths = render_run(reference_run, tmp_path)
     assert {p.suffix for p in paths} == {".gif", ".mp4"} and all(p.stat().st_size > 1000 for p in paths)
     import imageio.v3 as iio
 
@@ -378,7 +380,7 @@ def test_code_version_ignores_messages_progress_bars_and_the_cli(tmp_path):
 def test_result_modules_follow_the_import_graph(tmp_path):
     prov, src = _package_copy(tmp_path)
     mods = set(prov.result_modules(src))
-    assert {"learner.py", "rollout.py", "maddpg.py", "buffer.py", "env/world.py", "env/rewards.py", "env/config.py",
+    assert {"actions.py", "learner.py", "rollout.py", "maddpg.py", "buffer.py", "env/world.py", "env/rewards.py", "env/config.py",
             "metrics.py", "seeding.py", "runconfig.py", "policy.py"} == mods
     # a new module imported by the training step is covered at once
     (src / "schedule.py").write_text("RATE = 1\n")

@@ -1,0 +1,103 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Sensitivity study: which unstated constants decide the central claim
+#
+# The pre-registered design (`paper/sensitivity.md`): every point at N_d = 0 and N_d = 3, screened
+# at 25,000 episodes with seeds 0 and 1 (`data/sensitivity/screen-*`). Counts per 1,000 episodes
+# over the last 2,000 training episodes. Each cell shows the mean over the seeds done, and the
+# range across seeds; grey cells are not run yet. The paper's values are marked on the colour bars.
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+
+from replication import plotting as P
+from replication import sensitivity as S
+
+P.style()
+DATA_DIR, RESULTS_DIR = P.params()
+table = S.screen_table(DATA_DIR)
+paper = S.paper_reference()
+print(f"{table['point'].nunique() if len(table) else 0} of {len(S.POINTS)} points screened at one seed or more")
+
+# %% [markdown]
+# ## The factorial: (c', c'') against b, and the one-factor variations of p05
+
+# %%
+FACTORIAL = [p for p in S.POINTS[:18]]
+ROWS = sorted({(p.label.split(" b=")[0]) for p in FACTORIAL}, key=lambda r: [p.label.split(" b=")[0] for p in FACTORIAL].index(r))
+COLS = ["b=-0.05", "b=-0.3", "b=-1"]
+OAT = [S.BASE_POINT] + [p.id for p in S.POINTS[18:]]
+PANELS = [("Tr0", "Tr at N_d = 0", paper[("train", 0)]["Tr"], "viridis", 0),
+          ("Tr3", "Tr at N_d = 3", paper[("train", 3)]["Tr"], "viridis", 0),
+          ("ratio", "Tr(N_d=3) / Tr(N_d=0)", paper[("train", 3)]["Tr"] / paper[("train", 0)]["Tr"], "magma", 2),
+          ("TaT3", "Ta/T at N_d = 3", paper[("train", 3)]["Ta"] / paper[("train", 3)]["T"], "cividis", 2)]
+
+
+def cell(pid, col):
+    g = table[table["point"] == pid] if len(table) else table
+    if not len(g):
+        return np.nan, ""
+    v = g[col]
+    rng = f"\n{v.min():,.{2 if col in ('ratio', 'TaT3') else 0}f}-{v.max():,.{2 if col in ('ratio', 'TaT3') else 0}f}" if len(v) > 1 else ""
+    return float(v.mean()), rng
+
+
+fig, axes = plt.subplots(2, 4, figsize=(17, 8.5), gridspec_kw={"height_ratios": [6, 4]})
+for k, (col, title, ref, cmap, digits) in enumerate(PANELS):
+    ax = axes[0, k]
+    grid = np.full((len(ROWS), len(COLS)), np.nan)
+    for p in FACTORIAL:
+        r, c = ROWS.index(p.label.split(" b=")[0]), COLS.index("b=" + p.label.split(" b=")[1])
+        grid[r, c], spread = cell(p.id, col)
+        text = "not run" if np.isnan(grid[r, c]) else f"{p.id}\n{grid[r, c]:,.{digits}f}{spread}"
+        ax.text(c, r, text, ha="center", va="center", fontsize=7.5, color="black" if np.isnan(grid[r, c]) else "white")
+    finite = grid[np.isfinite(grid)]
+    vmax = max(float(finite.max()) if finite.size else 1.0, ref)
+    norm = plt.matplotlib.colors.Normalize(0, 1.0 if col == "TaT3" else vmax)
+    im = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, norm=norm, aspect="auto")
+    ax.set_facecolor("0.85")
+    ax.set_xticks(range(len(COLS)), COLS)
+    ax.set_yticks(range(len(ROWS)), ROWS if k == 0 else [""] * len(ROWS))
+    ax.set_title(title)
+    ax.grid(False)
+    bar = fig.colorbar(im, ax=ax, fraction=0.05)
+    bar.ax.axhline(ref, color="red", lw=2)
+    ax2 = axes[1, k]
+    vals = [cell(pid, col)[0] for pid in OAT]
+    los = [table[table["point"] == pid][col].min() if len(table) and (table["point"] == pid).any() else np.nan for pid in OAT]
+    his = [table[table["point"] == pid][col].max() if len(table) and (table["point"] == pid).any() else np.nan for pid in OAT]
+    x = np.arange(len(OAT))
+    ax2.bar(x, np.nan_to_num(vals), color=P.COUNT_COLOURS["Tr"] if col.startswith("Tr") or col == "ratio" else P.COUNT_COLOURS["Ta"])
+    err = np.vstack([np.nan_to_num(np.array(vals) - np.array(los)), np.nan_to_num(np.array(his) - np.array(vals))])
+    ax2.errorbar(x, np.nan_to_num(vals), yerr=err, fmt="none", color="black", capsize=3)
+    ax2.axhline(ref, color="red", lw=1.5, ls="--", label="paper")
+    for xi, v in zip(x, vals):
+        if np.isnan(v):
+            ax2.text(xi, 0, "not run", ha="center", va="bottom", fontsize=7.5, rotation=90)
+    ax2.set_xticks(x, ["p05 base", "p19 contact\n0.105", "p20 near\ntargets", "p21 fast\ndefenders"], fontsize=8)
+    ax2.set_title(f"{title}: p05 and one factor changed", fontsize=9.5)
+    if k == 0:
+        ax2.legend(fontsize=8)
+fig.suptitle("Sensitivity screen (25,000 episodes, last 2,000; seeds 0 and 1): mean and range across seeds; "
+             "red: the paper (line on the colour bars, dashed in the bars)", y=1.0)
+fig.tight_layout()
+P.savefig(fig, RESULTS_DIR, "sensitivity_screen")
+
+# %% [markdown]
+# ## The screen's responses, point by point
+
+# %%
+print("\n".join(S.report_section(DATA_DIR)))

@@ -1,0 +1,82 @@
+"""The paper's reported numbers, looked up from paper/reported_figures.csv and
+paper/reported_tables.csv (the only place they are written).
+
+``value("M2", "T early maximum per 1000 episodes")`` -> 14724.0;
+``episodes("M2", "T lower end of range per 1000 episodes")`` -> (30000.0, 81000.0), the window the
+paper's statement is about; ``table("train", 3, "Tr")`` -> 16040.0 (Table 1, N_d = 3).
+"""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+from pathlib import Path
+
+import pandas as pd
+
+PAPER_DIR = Path(__file__).resolve().parent.parent / "paper"
+SPLITS = {"train": "train_last_1000", "test": "test_1000"}
+
+
+@lru_cache(maxsize=None)
+def figures() -> pd.DataFrame:
+    return pd.read_csv(PAPER_DIR / "reported_figures.csv", dtype={"episodes": str})
+
+
+@lru_cache(maxsize=None)
+def tables() -> pd.DataFrame:
+    return pd.read_csv(PAPER_DIR / "reported_tables.csv")
+
+
+def _row(claim: str, quantity: str) -> pd.Series:
+    f = figures()
+    rows = f[(f["claim_id"] == claim) & (f["quantity"] == quantity)]
+    if len(rows) != 1:
+        known = "; ".join(f[f["claim_id"] == claim]["quantity"])
+        raise KeyError(f"paper/reported_figures.csv has no single row {claim!r} / {quantity!r} (rows of {claim}: {known})")
+    return rows.iloc[0]
+
+
+def value(claim: str, quantity: str) -> float:
+    """The paper's number for ``quantity`` of claim ``claim``."""
+    return float(_row(claim, quantity)["value"])
+
+
+def episodes(claim: str, quantity: str) -> tuple[float, float]:
+    """The episode window (lo, hi] of a reported number ("30001-81000" -> (30000, 81000))."""
+    text = str(_row(claim, quantity)["episodes"])
+    m = re.fullmatch(r"(\d+)-(\d+)", text)
+    if not m:
+        raise ValueError(f"{claim} / {quantity}: episodes {text!r} is not a window")
+    lo, hi = int(m.group(1)), int(m.group(2))
+    return float(lo - 1 if lo % 1000 == 1 else lo), float(hi)
+
+
+def near(claim: str, quantity: str) -> float:
+    """The episode of a number reported "near" an episode ("near 70000" -> 70000)."""
+    text = str(_row(claim, quantity)["episodes"])
+    m = re.fullmatch(r"near (\d+)", text)
+    if not m:
+        raise ValueError(f"{claim} / {quantity}: episodes {text!r} is not 'near N'")
+    return float(m.group(1))
+
+
+def table(split: str, n_deceivers: int, column: str) -> float:
+    """A cell of Table 1 (``split="train"``: last 1,000 training episodes) or Table 2 ("test")."""
+    t = tables()
+    row = t[(t["split"] == SPLITS[split]) & (t["n_deceivers"] == n_deceivers)]
+    return float(row.iloc[0][column])
+
+
+def numbers() -> set[float]:
+    """Every number the paper reports (figure values and table cells): none may be a literal in
+    report.py or the notebooks (tests/test_paper_numbers.py)."""
+    out = set(figures()["value"].astype(float))
+    for col in ("T", "Ta", "Ta_over_T_percent", "Tr"):
+        out |= set(tables()[col].astype(float))
+    return out
+
+
+def fmt(v: float) -> str:
+    """A paper number as printed in labels: 14,724; 62.5; 0.1."""
+    return f"{v:,.0f}" if float(v).is_integer() else f"{v:g}"
