@@ -98,6 +98,7 @@ verify: venv
 bench: venv
 	$(VPY) -m replication.bench env
 	$(VPY) -m replication.bench train
+	$(VPY) -m replication.bench checkpoint
 
 # --- lock ----------------------------------------------------------------------
 # uv keeps the pins of an existing output file, so both targets compile into a

@@ -1,4 +1,4 @@
-"""Benchmarks: ``python -m replication.bench env`` and ``python -m replication.bench train``.
+"""Benchmarks: ``python -m replication.bench env``, ``... train`` and ``... checkpoint``.
 
 Both run on one thread and print a table; ``--json FILE`` writes the same figures. Timings are
 medians over repeats, and every ratio is against a baseline measured in the same process.
@@ -93,7 +93,7 @@ def print_env(res: dict) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m replication.bench", description=__doc__.splitlines()[0])
-    p.add_argument("what", choices=["env", "train"])
+    p.add_argument("what", choices=["env", "train", "checkpoint"])
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     p.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run, noisier)")
     args = p.parse_args(argv)
@@ -103,6 +103,11 @@ def main(argv=None) -> int:
     if args.what == "env":
         res = bench_env(steps=50 if args.quick else 200, repeats=2 if args.quick else 5)
         print_env(res)
+    elif args.what == "checkpoint":
+        from replication.checkpoint_bench import bench_checkpoint, print_checkpoint
+
+        res = bench_checkpoint(repeats=1 if args.quick else 3, small=args.quick)
+        print_checkpoint(res)
     else:
         from replication.train_bench import bench_train as run, print_train
 

@@ -5,8 +5,10 @@ A run folder holds, while training:
     config.json               the full RunConfig
     episodes.partial.csv      per-episode log, appended after every batch of parallel episodes
     progress.json             episodes done so far (for `replicate`'s progress bar)
-    checkpoint/               the last checkpoint (model + optimizer, replay buffer, RNG states,
-                              counters, log length); written as checkpoint.tmp/ and renamed
+    checkpoint/               the last checkpoint (model + optimizer, RNG states, counters, log
+                              length, the list of replay row files); written as checkpoint.tmp/
+                              and renamed
+    replay/                   the replay buffer's rows, one set of files per checkpoint's new rows
     .lock                     the pid of the one process writing the folder (an flock is held on it)
 and when finished:
     episodes.csv.gz           the per-episode log (columns: replication.metrics)
@@ -20,6 +22,7 @@ episodes.csv.gz (replication.metrics.blocks); its manifest then records the full
 from __future__ import annotations
 
 import errno
+import hashlib
 import fcntl
 import json
 import os
@@ -44,7 +47,10 @@ CONFIG, PARTIAL_LOG, LOG, POLICY, MANIFEST = "config.json", "episodes.partial.cs
 TEST_LOG, TEST_STATS, BLOCKS = "test_episodes.csv.gz", "test_stats.json", "blocks.csv.gz"
 CKPT, CKPT_TMP, CKPT_OLD = "checkpoint", "checkpoint.tmp", "checkpoint.old"
 PROGRESS, LOCK = "progress.json", ".lock"
-CKPT_FORMAT = 1
+REPLAY = "replay"
+"""Folder of the replay buffer's row files, shared by successive checkpoints."""
+BUFFER_ARRAYS = ("obs", "act", "rew", "done")
+CKPT_FORMAT = 2
 WORK_FILES = (PARTIAL_LOG, PROGRESS, LOCK)
 """Files of an unfinished run that are never outputs."""
 PUBLISHED = {"full": (CONFIG, LOG, POLICY, TEST_LOG, TEST_STATS, MANIFEST),
@@ -242,9 +248,54 @@ def checkpoint_code_version(run_dir: Path) -> str | None:
     return None
 
 
+def _rows_digest(arr: np.ndarray) -> str:
+    """sha256 of an array's data (C order), the digest a checkpoint records for its row files."""
+    return hashlib.sha256(memoryview(np.ascontiguousarray(arr)).cast("B")).hexdigest()
+
+
+def _write_rows(folder: Path, name: str, arr: np.ndarray) -> str:
+    """np.save ``arr`` to folder/name, fsynced; returns the digest of its data, computed from
+    memory (nothing is read back)."""
+    arr = np.ascontiguousarray(arr)
+    with open(folder / name, "wb") as f:
+        np.save(f, arr, allow_pickle=False)
+        f.flush()
+        os.fsync(f.fileno())
+    return _rows_digest(arr)
+
+
+def _ring_ranges(first: int, last: int, n_rows: int) -> list[tuple[int, int, int]]:
+    """The buffer rows written by episodes [first, last) (episode e fills row e % n_rows), as
+    (episode of the range's first row, row from, row to) contiguous ranges, oldest first."""
+    first = max(first, last - n_rows)
+    out = []
+    e = first
+    while e < last:
+        r = e % n_rows
+        n = min(last - e, n_rows - r)
+        out.append((e, r, r + n))
+        e += n
+    return out
+
+
+def _checkpoint_meta(run_dir: Path) -> dict | None:
+    d = Path(run_dir)
+    for name in (CKPT, CKPT_OLD):
+        try:
+            return json.loads((d / name / "meta.json").read_text())
+        except (OSError, ValueError):
+            continue
+    return None
+
+
 def save_checkpoint(run_dir: Path, learner: Learner, extra: dict) -> None:
     """Write checkpoint.tmp/ in full, then swap it in for checkpoint/ (never a half state).
-    ``extra``: JSON-able state of the caller (log length, wall time, ...), returned by load."""
+
+    The replay buffer is kept as immutable row files in replay/: each checkpoint writes only the
+    rows filled since the previous one (episode e fills row e mod n_rows) and lists, oldest first,
+    the row files still live with the sha256 of their data (computed from memory); files no
+    checkpoint lists are removed after the swap. ``extra``: JSON-able state of the caller (log length, wall time, ...),
+    returned by load."""
     d = Path(run_dir)
     tmp = d / CKPT_TMP
     shutil.rmtree(tmp, ignore_errors=True)
@@ -252,21 +303,34 @@ def save_checkpoint(run_dir: Path, learner: Learner, extra: dict) -> None:
     tensors, arrays, scalars = learner.state()
     save_file(tensors, tmp / "model.safetensors")
     files = {"model.safetensors": sha256_file(tmp / "model.safetensors")}
-    for key, arr in arrays.items():
-        name = f"buffer.{key}.npy"
-        np.save(tmp / name, np.ascontiguousarray(arr), allow_pickle=False)
-        files[name] = sha256_file(tmp / name)
+    buf, now = learner.buffer, learner.episode
+    prev = _checkpoint_meta(d)
+    if prev is not None and prev.get("format") == CKPT_FORMAT and prev.get("config_digest") == learner.cfg.digest() \
+            and prev.get("episode", now + 1) <= now:
+        since, chunks = prev["episode"], [c for c in prev["replay"] if c["last"] > now - buf.n_rows]
+    else:
+        since, chunks = 0, []
+    rows = d / REPLAY
+    rows.mkdir(exist_ok=True)
+    for first, r0, r1 in _ring_ranges(since, now, buf.n_rows):
+        name = f"rows-{first}-{first + r1 - r0}"
+        digests = {a: _write_rows(rows, f"{name}.{a}.npy", getattr(buf, a)[r0:r1]) for a in BUFFER_ARRAYS}
+        chunks.append({"name": name, "first": first, "last": first + r1 - r0, "row": r0, "sha256": digests})
     meta = {"format": CKPT_FORMAT, "code_version": code_version(), "config_digest": learner.cfg.digest(),
-            "experiment": learner.cfg.experiment, **scalars, **extra, "files": files}
-    for f in tmp.iterdir():
-        with open(f, "rb") as fh:
-            os.fsync(fh.fileno())
+            "experiment": learner.cfg.experiment, **scalars, **extra, "buffer_counters": arrays["counters"].tolist(),
+            "replay": chunks, "files": files}
+    with open(tmp / "model.safetensors", "rb") as fh:
+        os.fsync(fh.fileno())
     atomic_write_json(tmp / "meta.json", meta)
     if (d / CKPT).exists():
         shutil.rmtree(d / CKPT_OLD, ignore_errors=True)
         os.replace(d / CKPT, d / CKPT_OLD)
     os.replace(tmp, d / CKPT)
     shutil.rmtree(d / CKPT_OLD, ignore_errors=True)
+    live = {f"{c['name']}.{a}.npy" for c in chunks for a in BUFFER_ARRAYS}
+    for f in rows.iterdir():
+        if f.name not in live:
+            f.unlink()
 
 
 def load_checkpoint(run_dir: Path, learner: Learner) -> dict:
@@ -279,8 +343,8 @@ def load_checkpoint(run_dir: Path, learner: Learner) -> dict:
         meta = json.loads((src / "meta.json").read_text())
     except (OSError, ValueError) as err:
         raise RunFileError(f"checkpoint {src} is corrupt: meta.json unreadable ({err})") from None
-    if meta.get("format") != CKPT_FORMAT:
-        raise RunFileError(f"checkpoint {src} has format {meta.get('format')}, this code reads format {CKPT_FORMAT}")
+    if meta.get("format") not in (1, CKPT_FORMAT):
+        raise RunFileError(f"checkpoint {src} has format {meta.get('format')}, this code reads formats 1 and {CKPT_FORMAT}")
     cfg = learner.cfg
     if meta.get("experiment") != cfg.experiment or meta.get("config_digest") != cfg.digest():
         raise RunError(
@@ -295,11 +359,31 @@ def load_checkpoint(run_dir: Path, learner: Learner) -> dict:
     for name, digest in meta["files"].items():
         path = src / name
         if not path.exists() or sha256_file(path) != digest:
-            raise RunFileError(f"checkpoint {src} is corrupt or truncated: {name} does not match its sha256")
+            raise RunFileError(f"checkpoint {src} is corrupt or truncated: {path.name} does not match its sha256")
+    if meta["format"] == CKPT_FORMAT:
+        for c in meta["replay"]:
+            for a in BUFFER_ARRAYS:
+                path = d / REPLAY / f"{c['name']}.{a}.npy"
+                try:
+                    ok = _rows_digest(np.load(path, mmap_mode="r", allow_pickle=False)) == c["sha256"][a]
+                except (OSError, ValueError):
+                    ok = False
+                if not ok:
+                    raise RunFileError(f"checkpoint {src} is corrupt or truncated: {path.name} does not match its sha256")
     try:
         tensors = load_file(src / "model.safetensors")
-        arrays = {n[len("buffer."):-len(".npy")]: np.load(src / n, mmap_mode="r", allow_pickle=False)
-                  for n in meta["files"] if n.startswith("buffer.")}
+        if meta["format"] == 1:  # the whole buffer inside the checkpoint
+            arrays = {n[len("buffer."):-len(".npy")]: np.load(src / n, mmap_mode="r", allow_pickle=False)
+                      for n in meta["files"] if n.startswith("buffer.")}
+        else:
+            buf = learner.buffer
+            for c in meta["replay"]:
+                for a in BUFFER_ARRAYS:
+                    rows = np.load(d / REPLAY / f"{c['name']}.{a}.npy", mmap_mode="r", allow_pickle=False)
+                    getattr(buf, a)[c["row"]:c["row"] + len(rows)] = rows
+            h = int(meta["buffer_counters"][6])
+            arrays = {a: getattr(buf, a)[:h] for a in BUFFER_ARRAYS}
+            arrays["counters"] = np.asarray(meta["buffer_counters"], dtype=np.int64)
         learner.load_state(tensors, arrays, meta)
     except Exception as err:  # any decoding failure is a corrupt checkpoint
         raise RunFileError(f"checkpoint {src} could not be loaded: {err}") from None
@@ -307,7 +391,7 @@ def load_checkpoint(run_dir: Path, learner: Learner) -> dict:
 
 
 def remove_checkpoints(run_dir: Path) -> None:
-    for name in (CKPT, CKPT_OLD, CKPT_TMP):
+    for name in (CKPT, CKPT_OLD, CKPT_TMP, REPLAY):
         shutil.rmtree(Path(run_dir) / name, ignore_errors=True)
 
 

@@ -56,3 +56,12 @@ def test_benchmark_counts_exactly_the_matmuls_that_the_update_runs():
             continue
         seen.append((x[0], x[1], x[2], w[2]))
     assert sorted(seen) == sorted(update_matmuls(dims, act, b))
+
+
+def test_checkpoint_benchmark_times_each_kind_of_checkpoint():
+    from replication.checkpoint_bench import bench_checkpoint
+
+    res = bench_checkpoint(repeats=1, small=True)
+    assert set(res["seconds"]) == {"whole_format1", "whole", "periodic", "stop"}
+    assert all(0 < v < 60 for v in res["seconds"].values())
+    assert res["buffer_rows"] == 2000 and res["buffer_mb"] > 50

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from replication.experiments import EXPERIMENTS, resolve
-from replication.rundir import CKPT, CKPT_TMP, CONFIG, LOG, MANIFEST, POLICY, PROGRESS, TEST_LOG, TEST_STATS
+from replication.rundir import CKPT, CKPT_TMP, CONFIG, LOG, MANIFEST, POLICY, PROGRESS, REPLAY, TEST_LOG, TEST_STATS
 from replication.train import prepare_run_dir
 
 # A small run that learns: updates start after 20 episodes, small batch and buffer.
@@ -114,6 +114,7 @@ def test_crash_during_checkpoint_write_then_resume_equals_uninterrupted(referenc
         trainer.train(progress=False)
     monkeypatch.setattr(np, "save", real_save)
     assert (out / CKPT_TMP).exists() and (out / CKPT / "meta.json").exists()
+    assert (out / REPLAY / "rows-30-60.obs.npy").exists()  # the half-written second checkpoint's rows
     resumed = prepare_run_dir(cfg, out, resume=True)
     assert resumed.episode == 30
     resumed.train(progress=False)
@@ -189,8 +190,8 @@ def test_finished_run_folder_is_never_overwritten(reference_run):
     assert outputs(reference_run) == before
 
 
-def stopped_run(tmp_path, name="stopped"):
-    """A run folder stopped after its first checkpoint (in-process, through the stop flag)."""
+def stopped_run(tmp_path, name="stopped", stop_at=30):
+    """A run folder stopped at episode ``stop_at`` (in-process, through the stop flag)."""
     cfg = resolve("main", 0, 120, SMALL_SET)
     out = tmp_path / name
     trainer = prepare_run_dir(cfg, out, resume=False)
@@ -198,7 +199,7 @@ def stopped_run(tmp_path, name="stopped"):
 
     def batch_then_stop():
         stats = real()
-        if trainer.episode >= 30:
+        if trainer.episode >= stop_at:
             trainer.stop_requested = True
         return stats
 
@@ -208,6 +209,24 @@ def stopped_run(tmp_path, name="stopped"):
     with pytest.raises(Interrupted):
         trainer.train(progress=False)
     return out
+
+
+def test_checkpoints_write_only_new_rows_and_resume_after_the_ring_wraps(reference_run, tmp_path):
+    """The buffer holds 80 episodes; checkpoints every 30 write only the rows filled since the last
+    one. Stopped at episode 110 (the ring has wrapped), the run resumes to the same bytes."""
+    out = stopped_run(tmp_path, stop_at=110)
+    meta = json.loads((out / CKPT / "meta.json").read_text())
+    # checkpoints at 30, 60, 90 and the stop; rows-0-30 is fully overwritten by episodes 80-109
+    assert [c["name"] for c in meta["replay"]] == ["rows-30-60", "rows-60-80", "rows-80-90", "rows-90-110"]
+    assert sorted(p.name for p in (out / REPLAY).iterdir()) == sorted(
+        f"{c['name']}.{a}.npy" for c in meta["replay"] for a in ("obs", "act", "rew", "done"))
+    assert meta["episode"] == 110
+    resumed = prepare_run_dir(resolve("main", 0, 120, SMALL_SET), out, resume=True)
+    assert resumed.episode == 110
+    resumed.lock.release()
+    train(out, "--resume")
+    assert outputs(out) == outputs(reference_run)
+    assert not (out / REPLAY).exists()  # a finished run keeps no checkpoint
 
 
 def test_resume_refuses_another_configuration(tmp_path):
@@ -224,7 +243,8 @@ def test_resume_refuses_another_configuration(tmp_path):
 def test_corrupt_checkpoint_is_refused_and_left_in_place(tmp_path, damage):
     out = stopped_run(tmp_path)
     ckpt = out / CKPT
-    target = {"truncate": ckpt / "model.safetensors", "flip": ckpt / "buffer.obs.npy", "meta": ckpt / "meta.json"}[damage]
+    replay = sorted((out / REPLAY).glob("*.obs.npy"))[0]
+    target = {"truncate": ckpt / "model.safetensors", "flip": replay, "meta": ckpt / "meta.json"}[damage]
     data = bytearray(target.read_bytes())
     if damage == "truncate":
         data = data[: len(data) // 2]
@@ -233,10 +253,10 @@ def test_corrupt_checkpoint_is_refused_and_left_in_place(tmp_path, damage):
     else:
         data = data[:10]
     target.write_bytes(bytes(data))
-    snapshot = {p.name: p.read_bytes() for p in ckpt.iterdir()}
+    snapshot = {p.name: p.read_bytes() for folder in (ckpt, out / REPLAY) for p in folder.iterdir()}
     code, err = main_cli("train", "main", "--episodes", "120", "--out", out, "--no-progress", *SMALL, "--resume")
     assert code == 2 and "corrupt" in err, err
-    assert {p.name: p.read_bytes() for p in ckpt.iterdir()} == snapshot
+    assert {p.name: p.read_bytes() for folder in (ckpt, out / REPLAY) for p in folder.iterdir()} == snapshot
 
 
 def test_checkpoint_of_another_code_version_is_refused(tmp_path):
