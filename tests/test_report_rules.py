@@ -1,0 +1,203 @@
+"""Every verdict rule of the report on synthetic runs whose answer is known.
+
+A synthetic run is built block by block (1,000 episodes each, full length, so the paper's episode
+windows apply as they are): a "paper-like" set of runs shaped as the paper describes them, where
+every claim must come out reproduced, and for each rule a variant that breaks it: a peak moved, a
+plateau, a monotone series, one inversion.
+"""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication import report as R
+
+B = 1000
+AGENTS = {"commander": ["commander_0"], "guardians": ["guardian_0", "guardian_1"],
+          "attackers": ["attacker_0", "attacker_1"]}
+
+
+def steps(n, *pieces):
+    """A block series of length n from (first block, last block, value or (start, end)) pieces,
+    blocks numbered 1..n (block k ends at episode k * 1,000)."""
+    out = np.zeros(n)
+    for lo, hi, v in pieces:
+        k = np.arange(lo, hi + 1)
+        out[lo - 1:hi] = v if np.isscalar(v) else np.linspace(v[0], v[1], len(k))
+    return out
+
+
+def synthetic(n_blocks, T, Ta, Tr, returns, n_deceivers=3, test=None):
+    """(log, test statistics, config) of a run whose block sums are the given series."""
+    ep = np.arange(n_blocks * B)
+    first = ep % B == 0
+    cols = {"episode": ep}
+    for name, series in (("T", T), ("Ta", Ta), ("Tr", Tr)):
+        col = np.zeros(len(ep), dtype=np.int64)
+        col[first] = np.round(series).astype(np.int64)
+        cols[name] = col
+    agents = {**AGENTS, "deceivers": [f"deceiver_{i}" for i in range(n_deceivers)]}
+    for role, names in agents.items():
+        per = np.repeat(np.asarray(returns.get(role, np.zeros(n_blocks)), float), B) / B / max(len(names), 1)
+        for a in names:
+            cols[f"return/{a}"] = per
+    cols["lured"] = np.full(len(ep), 0.5)
+    cols["deceiver_distance"] = np.full(len(ep), 0.5) if n_deceivers else np.nan
+    log = pd.DataFrame(cols)
+    stats = {"episodes": 1000, "lured": 0.5, "deceiver_distance": 0.5, **(test or {})}
+    stats["Ta_over_T"] = stats["Ta"] / stats["T"] if stats.get("T") else None
+    cfg = {"episodes": len(ep), "scenario": {"n_deceivers": n_deceivers}}
+    return log, stats, cfg
+
+
+def main_like(n=81):
+    """The main run as the paper describes it (section 5.1, Figs 3-6, Table 1)."""
+    T = steps(n, (1, 7, (5_000, 14_000)), (8, 8, 15_000), (9, n, 13_000))
+    Ta = steps(n, (1, 7, (1_000, 2_800)), (8, 8, 3_000), (9, n, 1_300))
+    Tr = steps(n, (1, 69, 1_000), (70, n, (3_000, 16_040)))
+    defenders = steps(n, (1, 1, -10), (2, 4, -5), (5, 10, 0), (11, 59, -5), (60, 70, 0), (71, n, (0, -3)))
+    attacking = steps(n, (1, 1, -10), (2, 4, -5), (5, 10, 0), (11, 59, -5), (60, 70, 0), (71, n, (0, 3)))
+    returns = {"commander": defenders, "guardians": defenders, "attackers": attacking, "deceivers": attacking}
+    return T, Ta, Tr, returns
+
+
+def paper_like():
+    runs = {}
+    T, Ta, Tr, ret = main_like()
+    runs["main"] = synthetic(81, T, Ta, Tr, ret, test={"T": 10_365, "Ta": 1_000, "Tr": 10_810, "lured": 0.8,
+                                                       "deceiver_distance": 0.3})
+    n = 81
+    c_def = steps(n, (1, 64, 0), (65, n, (0, 20)))
+    c_def[29:64] = np.linspace(0, 1, 35)  # a slow rise over 30k-65k, a fast one after
+    c_att = steps(n, (1, 64, 0), (65, n, (0, -5)))
+    runs["control"] = synthetic(n, steps(n, (1, n, 13_000)), steps(n, (1, 64, 9_000), (65, n, 12_000)),
+                                np.linspace(70, 70 * n, n), {"commander": c_def, "guardians": c_def, "attackers": c_att},
+                                test={"T": 13_000, "Ta": 11_000, "Tr": 5_000, "lured": 0.3, "deceiver_distance": 0.6})
+    # the long run continues the main run: T and Ta higher after 81k, Tr peaks near 88k and falls
+    ext = lambda a, tail: np.concatenate([a, tail])
+    lT, lTa = ext(T, np.full(40, 16_000.0)), ext(Ta, np.full(40, 3_000.0))
+    lTr = ext(Tr, np.concatenate([np.linspace(16_500, 18_000, 7), np.linspace(17_000, 8_000, 33)]))
+    lret = {k: ext(v, np.full(40, v[-1])) for k, v in ret.items()}
+    runs["long"] = synthetic(121, lT, lTa, lTr, lret)
+    sweep = {0: (10_000, 10_000, 1_500, (6_030, 6_030, 1_287)), 1: (11_000, 8_000, 4_000, (7_515, 5_415, 3_067)),
+             2: (17_000, 8_500, 10_000, (11_436, 5_259, 5_856)), 4: (18_000, 1_500, 5_700, (14_865, 900, 3_744))}
+    for k, (t, ta, tr, (tt, tta, ttr)) in sweep.items():
+        runs[f"sweep-nd{k}"] = synthetic(n, steps(n, (1, n, t)), steps(n, (1, n, ta)), steps(n, (1, n, tr)), {},
+                                         n_deceivers=k, test={"T": tt, "Ta": tta, "Tr": ttr})
+    return runs
+
+
+@pytest.fixture
+def judge(monkeypatch):
+    """judge(runs) -> {claim: verdict} for a dict of synthetic runs."""
+
+    def run(runs):
+        monkeypatch.setattr(R, "load_run", lambda data_dir, exp: runs[exp] if exp in runs else (_ for _ in ()).throw(FileNotFoundError(exp)))
+        monkeypatch.setattr(R, "load_test_log", lambda data_dir, exp: pd.DataFrame(
+            {"T": np.ones(200, int), "Ta": np.zeros(200, int), "Tr": np.ones(200, int), "lured": np.full(200, runs[exp][1]["lured"])}))
+        data = R.Data("synthetic")
+        return {cid: fn(data).verdict for cid, (_, fn) in R.RULES.items()}
+
+    return run
+
+
+def test_paper_like_runs_reproduce_every_claim(judge):
+    verdicts = judge(paper_like())
+    assert verdicts == {cid: "reproduced" for cid in R.RULES}
+
+
+def with_series(runs, exp, **changes):
+    """A copy of ``runs`` with some per-block series of run ``exp`` changed (T, Ta, Tr: arrays)."""
+    log, test, cfg = runs[exp]
+    log = log.copy()
+    first = log["episode"] % B == 0
+    for col, series in changes.items():
+        log[col] = 0
+        log.loc[first, col] = np.round(series).astype(np.int64)
+    return {**runs, exp: (log, test, cfg)}
+
+
+def block_series(runs, exp, col):
+    log = runs[exp][0]
+    return log[col].to_numpy().reshape(-1, B).sum(axis=1).astype(float)
+
+
+@pytest.mark.parametrize("claim, change, verdict", [
+    # M2: T leaves the paper's band after 30k (the early peak still holds)
+    ("M2", lambda r: with_series(r, "main", T=np.where(np.arange(81) >= 30, 25_000, block_series(r, "main", "T"))), "partly"),
+    # M2: no early peak, a monotone rise that reaches the band too late
+    ("M2", lambda r: with_series(r, "main", T=np.linspace(5_000, 20_000, 81)), "not reproduced"),
+    # M3: Ta/T over 29k-35k far above one tenth (a late peak after the early one)
+    ("M3", lambda r: with_series(r, "main", Ta=np.where((np.arange(81) >= 30) & (np.arange(81) < 35), 6_500,
+                                                         block_series(r, "main", "Ta"))), "partly"),
+    # M4: Tr over 29k-35k three times the paper's
+    ("M4", lambda r: with_series(r, "main", Tr=np.where((np.arange(81) >= 28) & (np.arange(81) < 35), 3_000,
+                                                         block_series(r, "main", "Tr"))), "not reproduced"),
+    # M5: Tr stays below Ta after 70k
+    ("M5", lambda r: with_series(r, "main", Tr=np.full(81, 1_000.0)), "not reproduced"),
+    # M6: the Tr peak is early, not in the last block
+    ("M6", lambda r: with_series(r, "main", Tr=np.concatenate([np.full(10, 20_000.0), np.full(71, 1_000.0)])), "not reproduced"),
+    # C3: control's Tr is a plateau, not linear growth (its last block still below main's)
+    ("C3", lambda r: with_series(r, "control", Tr=np.full(81, 3_000.0)), "partly"),
+    # C4: Tr above Ta in the control run's last block and test
+    ("C4", lambda r: {**with_series(r, "control", Tr=np.full(81, 20_000.0)),
+                      "control": (with_series(r, "control", Tr=np.full(81, 20_000.0))["control"][0],
+                                  {**r["control"][1], "Tr": 20_000}, r["control"][2])}, "not reproduced"),
+    # L2: the long run's Tr keeps rising
+    ("L2", lambda r: with_series(r, "long", Tr=np.linspace(1_000, 20_000, 121)), "not reproduced"),
+    # L1: T and Ta flat across the main run's end
+    ("L1", lambda r: with_series(r, "long", T=np.full(121, 13_000.0), Ta=np.full(121, 1_300.0)), "not reproduced"),
+    # S3: one inversion, N_d = 1 above N_d = 2, in training and test
+    ("S3", lambda r: {**with_series(r, "sweep-nd1", Tr=np.full(81, 12_000.0)),
+                      "sweep-nd1": (with_series(r, "sweep-nd1", Tr=np.full(81, 12_000.0))["sweep-nd1"][0],
+                                    {**r["sweep-nd1"][1], "Tr": 7_000}, r["sweep-nd1"][2])}, "not reproduced"),
+    # S1: a plateau, Ta/T equal at N_d = 1 and 2 in the last training block (test still falls)
+    ("S1", lambda r: with_series(r, "sweep-nd2", T=np.full(81, 11_000.0), Ta=np.full(81, 8_000.0)), "partly"),
+    # M1: flat rewards, no rise, dip or divergence
+    ("M1", lambda r: {**r, "main": (r["main"][0].assign(**{c: 0.0 for c in r["main"][0].columns if c.startswith("return/")}),
+                                    *r["main"][1:])}, "not reproduced"),
+    # C2: the control run's Ta/T as low as the main run's
+    ("C2", lambda r: with_series(r, "control", Ta=np.full(81, 1_300.0)), "not reproduced"),
+    # L3: the long run's Tr peaks at its end, not near 80k
+    ("L3", lambda r: with_series(r, "long", Tr=np.linspace(1_000, 20_000, 121)), "not reproduced"),
+    # S2: test Ta higher with 4 deceivers than with none
+    ("S2", lambda r: {**r, "sweep-nd4": (r["sweep-nd4"][0], {**r["sweep-nd4"][1], "Ta": 7_000}, r["sweep-nd4"][2])},
+     "not reproduced"),
+    # C5: the control run's deceivers draw defenders above chance, and its attackers are caught less
+    ("C5", lambda r: {**r, "control": (r["control"][0], {**r["control"][1], "lured": 0.8, "Ta": 100, "Ta_over_T": 100 / 13_000}, r["control"][2])},
+     "not reproduced"),
+])
+def test_a_broken_series_breaks_its_rule(judge, claim, change, verdict):
+    assert judge(change(paper_like()))[claim] == verdict
+
+
+def test_luring_claims_follow_the_lured_share(judge):
+    runs = paper_like()
+    log, test, cfg = runs["main"]
+    runs["main"] = (log, {**test, "lured": 0.5, "deceiver_distance": 0.9}, cfg)  # below chance 0.6, farther than control
+    verdicts = judge(runs)
+    assert verdicts["M7"] == "not reproduced"
+
+
+def test_control_reward_rule_needs_the_late_defender_rise(judge):
+    runs = paper_like()
+    log, test, cfg = runs["control"]
+    flat = log.assign(**{c: 0.0 for c in log.columns if c.startswith(("return/commander", "return/guardian"))})
+    runs["control"] = (flat, test, cfg)
+    assert judge(runs)["C1"] == "partly"  # the attackers' fall still holds
+
+
+def test_protocol_claim_is_not_testable_on_shorter_runs(judge):
+    runs = paper_like()
+    short = synthetic(80, *[s[:80] for s in main_like()[:3]], {k: v[:80] for k, v in main_like()[3].items()}, n_deceivers=0,
+                      test={"T": 6_030, "Ta": 6_030, "Tr": 1_287})
+    runs["sweep-nd0"] = short
+    assert judge(runs)["S4"] == "not testable"
+
+
+def test_a_missing_run_makes_its_claims_not_testable(judge):
+    runs = paper_like()
+    del runs["long"]
+    verdicts = judge(runs)
+    assert {verdicts[c] for c in ("L1", "L2", "L3")} == {"not testable"}
+    assert verdicts["M2"] == "reproduced"
