@@ -1,0 +1,113 @@
+"""Verdicts across seeds (paper/aggregation.md): a part of a claim's rule holds across seeds if
+its mean passes the threshold and it holds in at least 60% of the seeds; it is within noise if the
+95% bootstrap interval of its mean contains a threshold.
+
+A part at one seed is a ``PartValue``: whether it holds, and the number it compares (with its
+bounds), or only the indicator for parts without a number.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SEED_SHARE = 0.6
+CONFIDENCE = 0.95
+RESAMPLES = 10_000
+RANDOM_STATE = 0
+# Per claim: the partly rule, as a function of the parts' holding (a tuple of bools)
+exactly_one = lambda h: sum(h) == 1  # noqa: E731
+PARTLY = {
+    "M1": lambda h: h[2] and not all(h), "M2": exactly_one, "M3": exactly_one, "M4": lambda h: False,
+    "M5": lambda h: False, "M6": lambda h: h[0] and not h[1], "M7": exactly_one, "C1": exactly_one,
+    "C2": lambda h: h[0] and not all(h), "C3": exactly_one, "C4": exactly_one, "C5": exactly_one, "L1": exactly_one,
+    "L2": exactly_one, "L3": exactly_one, "S1": exactly_one, "S2": lambda h: h[0] and not h[1], "S3": exactly_one,
+    "S4": lambda h: False,
+}
+
+
+@dataclass(frozen=True)
+class PartValue:
+    """One part of a claim's rule at one seed."""
+
+    holds: bool | None
+    value: float | None = None
+    """The part's statistic; None for a part without a number (its indicator is used)."""
+    low: float = -math.inf
+    """The part holds for low <= value <= high (strict bounds are given by ``strict``)."""
+    high: float = math.inf
+    strict: bool = False
+
+
+@dataclass(frozen=True)
+class PartAcrossSeeds:
+    values: tuple[float, ...]
+    mean: float
+    ci: tuple[float, float]
+    n_hold: int
+    n: int
+    holds: bool
+    within_noise: bool
+
+
+def _passes(v: float, p: PartValue) -> bool:
+    if p.strict:
+        return p.low < v < p.high
+    return p.low <= v <= p.high
+
+
+def interval(values, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """95% bootstrap interval of the mean over seeds (scipy.stats.bootstrap, BCa; percentile
+    where BCa is undefined); a single value or identical values give a point."""
+    from scipy.stats import bootstrap
+
+    x = np.asarray(values, float)
+    if len(x) < 2 or np.all(x == x[0]):
+        return float(x.mean()), float(x.mean())
+    for method in ("BCa", "percentile"):
+        res = bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=RESAMPLES, method=method,
+                        random_state=np.random.default_rng(RANDOM_STATE))
+        lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        if math.isfinite(lo) and math.isfinite(hi):
+            return lo, hi
+    return float(x.min()), float(x.max())
+
+
+def across_seeds(parts: list[PartValue]) -> PartAcrossSeeds:
+    """One part over its seeds (each seed's ``PartValue``); see the module docstring."""
+    if not parts or any(p.holds is None for p in parts):
+        raise ValueError("every seed must give the part a result")
+    n, n_hold = len(parts), sum(bool(p.holds) for p in parts)
+    enough = n_hold >= math.ceil(SEED_SHARE * n - 1e-9)
+    if parts[0].value is None:  # an indicator part
+        values = tuple(float(bool(p.holds)) for p in parts)
+        mean = float(np.mean(values))
+        return PartAcrossSeeds(values, mean, interval(values), n_hold, n, holds=enough, within_noise=0 < n_hold < n)
+    values = tuple(float(p.value) for p in parts)
+    mean = float(np.mean(values))
+    lo, hi = interval(values)
+    bounds = [b for b in (parts[0].low, parts[0].high) if math.isfinite(b)]
+    noise = any(lo <= b <= hi for b in bounds) and lo < hi
+    return PartAcrossSeeds(values, mean, (lo, hi), n_hold, n, holds=bool(_passes(mean, parts[0]) and enough),
+                           within_noise=noise)
+
+
+def claim_verdict(claim: str, parts: list[PartAcrossSeeds]) -> tuple[str, bool]:
+    """(verdict, within noise) of a claim from its parts across seeds."""
+    held = tuple(p.holds for p in parts)
+    if all(held):
+        verdict = "reproduced"
+    elif PARTLY[claim](held):
+        verdict = "partly"
+    else:
+        verdict = "not reproduced"
+    # a part decides the verdict if flipping it changes the verdict
+    deciding = []
+    for i, p in enumerate(parts):
+        flipped = tuple(not h if j == i else h for j, h in enumerate(held))
+        other = "reproduced" if all(flipped) else ("partly" if PARTLY[claim](flipped) else "not reproduced")
+        if other != verdict:
+            deciding.append(p)
+    return verdict, any(p.within_noise for p in deciding)
