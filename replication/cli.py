@@ -71,7 +71,8 @@ def cmd_replicate(args) -> int:
     from replication.replicate import DEFAULT_PLANS, replicate
 
     return replicate(jobs=args.jobs, quick=args.quick, data_dir=Path(args.data), only=args.only, dry_run=args.dry_run,
-                     plans=tuple(args.plan) if args.plan else DEFAULT_PLANS)
+                     plans=tuple(args.plan) if args.plan else DEFAULT_PLANS, scheduler=args.scheduler,
+                     work_root=args.work_dir)
 
 
 def cmd_verify(args) -> int:
@@ -132,9 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--jobs", type=int, default=1, help="experiments run at once (one core each)")
     rep.add_argument("--quick", action="store_true", help="reduced length, into scratch/quick (a few minutes)")
     rep.add_argument("--data", default="data", help="where finished runs are kept (default data/)")
-    rep.add_argument("--plan", action="append", default=None, help="paper, pilot or sensitivity (repeatable; default paper and pilot)")
+    rep.add_argument("--plan", action="append", default=None, help="paper, pilot, sensitivity or archive-seeds (repeatable; default paper and pilot)")
     rep.add_argument("--only", nargs="*", default=None, help="restrict to these experiments or run ids")
     rep.add_argument("--dry-run", action="store_true", help="only say what would run")
+    rep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run on Dask: a scheduler address (tcp://host:8786), local:N, slurm:N or pbs:N")
+    rep.add_argument("--work-dir", default=None, help="with --scheduler: a work folder every worker shares "
+                     "(tasks then resume from checkpoints); default: a temporary folder on each worker")
     rep.set_defaults(func=cmd_replicate)
 
     v = sub.add_parser("verify", help="check data/ (or one run folder) against the manifests' sha256")

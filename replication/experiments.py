@@ -123,9 +123,10 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivi
 
 
 def _sensitivity_plan() -> list[Run]:
-    """Stage 1 and the ablation at p12 always; stage 2 and the best point's ablation once paper/sensitivity-selection.json
-    names the points. At p12 the seed-0 full runs are the paper family's main and sweep-nd0, and
-    its evade ablation is control."""
+    """Stage 1 and the ablation at p12 always; stage 2 and the best point's ablation once
+    paper/sensitivity-selection.json names the points. At p12 the full runs are the paper
+    family's main and sweep-nd0 (seed 0 in data/main, data/sweep-nd0; other seeds in
+    data/paper/), and its evade ablation is control."""
     # seed by seed, point by point: every finished pair of runs completes a point at one seed
     runs = [Run(S.screen_name(p.id, nd), s) for s in S.SCREEN_SEEDS for p in S.POINTS for nd in (3, 0)]
     runs.append(Run(S.ablation_name(S.ARCHIVE_POINT, "none"), 0))
@@ -134,7 +135,10 @@ def _sensitivity_plan() -> list[Run]:
         for pid in [S.ARCHIVE_POINT, *sel["stage2"]]:
             for nd in (0, 3):
                 for s in S.FULL_SEEDS:
-                    if not (pid == S.ARCHIVE_POINT and s == 0):
+                    if pid == S.ARCHIVE_POINT:  # the archive's own experiments, at every seed
+                        if s != 0:
+                            runs.append(Run(ARCHIVE_RUNS[nd], s))
+                    else:
                         runs.append(Run(S.full_name(pid, nd), s))
         best = sel["stage2"][0]
         runs += [Run(S.ablation_name(best, r), s) for r in ("none", "evade") for s in S.ABLATION_SEEDS]
@@ -154,9 +158,15 @@ def _paper_plan() -> list[Run]:
     return sorted(runs, key=lambda r: -r.cost())
 
 
+ARCHIVE_RUNS = {3: "main", 0: "sweep-nd0"}
+"""The paper family's experiments at the archive's constants with N_d = 3 and 0: the sensitivity
+study's reference point p12, and the runs that test the seed-0 verdicts at other seeds."""
+
+
 PLANS = {
     "paper": _paper_plan,
     "pilot": lambda: [Run("main", 1000, 20_000), Run("control", 1000, 20_000)],
+    "archive-seeds": lambda: [Run(ARCHIVE_RUNS[nd], s) for s in (1, 2) for nd in (3, 0)],
     "sensitivity": _sensitivity_plan,
 }
 

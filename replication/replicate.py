@@ -138,7 +138,9 @@ def _fmt_eta(seconds: float) -> str:
 
 
 def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"), only=None, dry_run: bool = False,
-              plans=DEFAULT_PLANS) -> int:
+              plans=DEFAULT_PLANS, scheduler: str | None = None, work_root: str | None = None) -> int:
+    """Run what ``plans`` lack in ``data_dir``: locally, ``jobs`` processes at a time, or as tasks
+    on a Dask cluster (``scheduler``, see replication.cluster)."""
     from tqdm import tqdm
 
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
@@ -169,6 +171,15 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
     runs_dir.mkdir(parents=True, exist_ok=True)
     plan_lock = R.lock(runs_dir, "set of work folders (another `replicate` is running)")
     try:
+        if scheduler:
+            from replication.cluster import main_command, run_on_cluster
+
+            cfgs = {r.id: run_config(r, quick) for r in todo}
+            tests = {r.id: test_episodes(r, quick) for r in todo}
+            commands = {r.id: main_command(r, cfgs[r.id], tests[r.id]) for r in todo}
+            if run_on_cluster(todo, cfgs, tests, commands, Path(data_dir), scheduler, work_root):
+                return 1
+            return verify(data_dir)
         return _run_all(todo, jobs, quick, Path(data_dir), runs_dir, tqdm)
     finally:
         plan_lock.release()

@@ -39,8 +39,8 @@ from replication.env.config import ConfigError
 from replication.env.world import BattlefieldEnv
 from replication.learner import THREADS, Learner
 from replication.policy import Policy, save_policy as _save_policy
-from replication.provenance import (atomic_write_json, code_version, environment, equivalent_versions, git_state,
-                                    sha256_file)
+from replication.provenance import (atomic_write_json, certificates, code_version, environment, equivalent_versions,
+                                    git_state, sha256_file)
 from replication.runconfig import RunConfig
 
 CONFIG, PARTIAL_LOG, LOG, POLICY, MANIFEST = "config.json", "episodes.partial.csv", "episodes.csv.gz", "policy.safetensors", "manifest.json"
@@ -167,12 +167,19 @@ def write_manifest(run_dir: Path, cfg: RunConfig, extra: dict, command: list[str
         + "".join(f" --set {k}={v}" for k, v in overrides_of(cfg).items()),
         "threads": THREADS,
         "environment": environment(),
+        **_certification(old.get("code_version", code_version())),
         **{k: v for k, v in old.items() if k in ("train_wall_seconds", "updates", "transitions", "test")},
         **extra,
         "outputs": outputs,
     }
     atomic_write_json(run_dir / MANIFEST, manifest)
     return manifest
+
+
+def _certification(cv: str) -> dict:
+    """The fingerprint that certifies code version ``cv`` (data/certified.json), if it is certified."""
+    entry = certificates().get("code_versions", {}).get(cv)
+    return {"fingerprint": entry["fingerprint"]} if entry else {}
 
 
 def overrides_of(cfg: RunConfig) -> dict[str, object]:

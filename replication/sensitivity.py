@@ -196,9 +196,11 @@ def read_selection(repo_dir: Path | None = None) -> dict:
 def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
     from replication.experiments import EXPERIMENTS, Run
 
+    from replication.experiments import ARCHIVE_RUNS
+
     e = EXPERIMENTS[experiment]
-    if e.name.startswith("full-" + ARCHIVE_POINT) and seed == 0:  # the archive's own runs
-        return Path(data_dir) / ("main" if e.n_deceivers == 3 else "sweep-nd0")
+    if e.name.startswith("full-" + ARCHIVE_POINT):  # the archive's own runs, at any seed
+        return Path(data_dir) / Run(ARCHIVE_RUNS[e.n_deceivers], seed).id
     if e.name == ablation_name(ARCHIVE_POINT, "evade") and seed == 0:
         return Path(data_dir) / "control"
     return Path(data_dir) / Run(experiment, seed).id

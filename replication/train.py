@@ -41,6 +41,8 @@ class Trainer:
         self._block = np.zeros(3, dtype=np.int64)
         self.stop_requested = False
         self.prior_seconds = 0.0
+        self.command: list[str] | None = None
+        """The command the manifest records (default: this process's command line)."""
         self.git = git_state()  # of the checkout the run started from (kept across resumes)
 
     @property
@@ -101,7 +103,7 @@ class Trainer:
         atomic_write_bytes(d / R.LOG, gzip_bytes((d / R.PARTIAL_LOG).read_bytes()))
         R.save_policy(d, learner)
         R.write_manifest(d, self.cfg, {"train_wall_seconds": round(self.wall_seconds, 1), "updates": learner.updates,
-                                       "transitions": learner.transitions, "git": self.git})
+                                       "transitions": learner.transitions, "git": self.git}, self.command)
         (d / R.PARTIAL_LOG).unlink()
         R.remove_checkpoints(d)
 

@@ -17,6 +17,7 @@ import pytest
 
 from replication import plotting as P
 from replication import report as R
+from replication.rundir import TEST_STATS
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
@@ -157,7 +158,7 @@ def test_report_covers_every_claim_with_rule_and_verdict(built):
 def test_report_tables_hold_the_data_numbers(built, tiny_data):
     t2 = pd.read_csv(built / "tables" / "table2_test.csv").set_index("N_d")
     for k, exp in R.SWEEP.items():
-        stats = json.loads((tiny_data / exp / "test_stats.json").read_text())
+        stats = json.loads((tiny_data / exp / TEST_STATS).read_text())
         assert t2.loc[k, "experiment"] == exp
         for col in ("T", "Ta", "Tr"):
             assert t2.loc[k, col] == round(stats[col] * 1000 / stats["episodes"])

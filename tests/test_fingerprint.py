@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from replication import fingerprint as F
+from replication import rundir as R
 from replication import provenance as P
 
 REPO = Path(__file__).resolve().parents[1]
@@ -28,7 +29,7 @@ def test_fingerprints_equal_the_certified_ones(now):
 
 
 def test_every_published_run_was_made_by_a_certified_code_version():
-    for manifest in (REPO / "data").rglob("manifest.json"):
+    for manifest in (REPO / "data").rglob(R.MANIFEST):
         assert json.loads(manifest.read_text())["code_version"] in CERT["code_versions"], manifest
 
 

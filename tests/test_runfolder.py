@@ -124,7 +124,7 @@ def test_load_policy_raises_one_documented_error(tested_run, tmp_path):
     run = copy(tested_run, tmp_path)
     assert replication.load_policy(run).agents[0] == "commander_0"
     damage(run / R.POLICY, "truncate")
-    with pytest.raises(R.RunFileError, match="policy.safetensors"):
+    with pytest.raises(R.RunFileError, match=R.POLICY):
         replication.load_policy(run)
 
 

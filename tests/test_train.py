@@ -291,6 +291,32 @@ def test_registered_experiments_smoke_run(name, tmp_path):
     assert len(log) == 20 and trainer.learner.updates > 0
 
 
+def test_set_names_of_the_three_configs_do_not_overlap():
+    import dataclasses
+
+    from replication.env.config import ScenarioConfig
+    from replication.maddpg import MADDPGConfig
+    from replication.runconfig import RunSettings, field_owners
+
+    names = [f.name for cls in (ScenarioConfig, MADDPGConfig, RunSettings) for f in dataclasses.fields(cls)]
+    assert len(names) == len(set(names)) == len(field_owners())
+
+
+def test_every_config_validates_itself_from_any_entry_point():
+    from replication.env.config import ConfigError
+    from replication.runconfig import RunConfig, RunSettings
+
+    good = resolve("main").to_dict()
+    with pytest.raises(ConfigError, match="gamma"):
+        RunConfig.from_dict({**good, "maddpg": {**good["maddpg"], "gamma": 1.5}})
+    with pytest.raises(ConfigError, match="not a run configuration"):
+        RunConfig.from_dict({"experiment": "main"})
+    with pytest.raises(ConfigError, match="n_worlds"):
+        RunSettings(n_worlds=0)
+    with pytest.raises(ConfigError, match="--seed"):
+        RunConfig.from_dict({**good, "seed": -3})
+
+
 def test_sweep_nd3_is_the_main_run():
     assert resolve("sweep-nd3").scenario == resolve("main").scenario
     assert EXPERIMENTS["sweep-nd3"].same_as == "main"
