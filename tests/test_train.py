@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -227,6 +228,32 @@ def test_checkpoints_write_only_new_rows_and_resume_after_the_ring_wraps(referen
     train(out, "--resume")
     assert outputs(out) == outputs(reference_run)
     assert not (out / REPLAY).exists()  # a finished run keeps no checkpoint
+
+
+def test_a_checkpoint_of_format_1_still_resumes_to_the_same_bytes(reference_run, tmp_path):
+    """Format 1 kept the whole buffer inside checkpoint/ (buffer.<array>.npy); runs stopped then
+    resume with this code."""
+    from replication.provenance import sha256_file
+
+    out = stopped_run(tmp_path, stop_at=60)
+    ckpt, meta = out / CKPT, json.loads((out / CKPT / "meta.json").read_text())
+    h = meta["buffer_counters"][6]
+    for a in ("obs", "act", "rew", "done"):
+        full = None
+        for c in meta["replay"]:
+            rows = np.load(out / REPLAY / f"{c['name']}.{a}.npy")
+            if full is None:
+                full = np.zeros((h, *rows.shape[1:]), rows.dtype)
+            full[c["row"]:c["row"] + len(rows)] = rows
+        np.save(ckpt / f"buffer.{a}.npy", full)
+    np.save(ckpt / "buffer.counters.npy", np.asarray(meta["buffer_counters"], dtype=np.int64))
+    shutil.rmtree(out / REPLAY)
+    files = {p.name: sha256_file(p) for p in ckpt.iterdir() if p.name != "meta.json"}
+    for key in ("replay", "buffer_counters"):
+        del meta[key]
+    (ckpt / "meta.json").write_text(json.dumps({**meta, "format": 1, "files": files}))
+    train(out, "--resume")
+    assert outputs(out) == outputs(reference_run)
 
 
 def test_resume_refuses_another_configuration(tmp_path):
