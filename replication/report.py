@@ -39,6 +39,8 @@ import pandas as pd
 
 from replication import paper as PP
 from replication import sensitivity
+from replication.aggregate import PartValue
+from replication.experiments import Run as RegistryRun
 from replication.experiments import sweep_runs
 from replication.rundir import MANIFEST
 from replication.plotting import (
@@ -50,6 +52,8 @@ REPO = Path(__file__).resolve().parents[1]
 PAPER_DIR = REPO / "paper"
 SWEEP = sweep_runs()  # N_d -> experiment
 """Experiment holding each N_d of the sweep (N_d = 3 is the main run)."""
+V, IND = PartValue, PartValue(None)
+"""A part's statistic and bounds (holds is filled in from the part), and an indicator part."""
 TEN_BLOCKS = 10 * PAPER_BLOCK
 """Our comparison windows: ten blocks of 1,000 episodes."""
 BOOTSTRAP_RESAMPLES = 2000
@@ -131,9 +135,9 @@ def strictly(values, direction: str) -> bool:
 class Run:
     """One finished run of data/: its block sums and the mapping of paper episodes onto it."""
 
-    def __init__(self, data_dir: Path, exp: str, block: int | None = None):
-        self.exp = exp
-        self.log, self.test, self.cfg = load_run(data_dir, exp)
+    def __init__(self, data_dir: Path, exp: str, block: int | None = None, folder: str | None = None):
+        self.exp, self.folder = exp, folder or exp
+        self.log, self.test, self.cfg = load_run(data_dir, self.folder)
         self.data_dir = Path(data_dir)
         self.n = int(self.log["episode"].max() + 1)
         self.block = block or block_size_for(self.n)
@@ -154,7 +158,7 @@ class Run:
 
     @cached_property
     def test_log(self) -> pd.DataFrame:
-        return load_test_log(self.data_dir, self.exp)
+        return load_test_log(self.data_dir, self.folder)
 
     def window(self, lo: float, hi: float) -> pd.DataFrame:
         """Blocks overlapping the paper's episodes (lo, hi), mapped onto this run."""
@@ -183,16 +187,16 @@ class Run:
 
 
 class Data:
-    """The runs of one data folder, loaded on demand; a missing run is ``None``."""
+    """The runs of one data folder at one seed, loaded on demand; a missing run is ``None``."""
 
-    def __init__(self, data_dir: Path):
-        self.dir = Path(data_dir)
+    def __init__(self, data_dir: Path, seed: int = 0):
+        self.dir, self.seed = Path(data_dir), seed
         self._runs: dict[str, Run | None] = {}
 
     def __getitem__(self, exp: str) -> Run | None:
         if exp not in self._runs:
             try:
-                self._runs[exp] = Run(self.dir, exp)
+                self._runs[exp] = Run(self.dir, exp, folder=RegistryRun(exp, self.seed).id)
             except FileNotFoundError:
                 self._runs[exp] = None
         return self._runs[exp]
@@ -208,6 +212,14 @@ class Outcome:
     """(quantity as in paper/reported_figures.csv, paper value, our value)."""
     runs: list[Run] = field(default_factory=list)
     protocol: bool = False
+    values: list[PartValue] | None = None
+    """Per part, the number it compares and its bounds (replication.aggregate); parts without a
+    number count as indicators. Used only to aggregate verdicts across seeds."""
+
+    def part_values(self) -> list[PartValue]:
+        if self.values is not None:
+            return [PartValue(p, v.value, v.low, v.high, v.strict) for (_, p), v in zip(self.parts, self.values)]
+        return [PartValue(p) for _, p in self.parts]
 
     @property
     def verdict(self) -> str:
@@ -290,7 +302,7 @@ def check_M2(d: Data) -> Outcome:
                 f"{band} (range {fmt(r.per_1000(after.min()))}-{fmt(r.per_1000(after.max()))})")
     return Outcome([("early peak, then fall", holds), (f"after 30k, >= 90% of blocks in {band}", share >= 0.9)],
                    measured, [(q_peak, p_peak, r.per_1000(peak)), (q_lo, p_lo, r.per_1000(after.min())),
-                              (q_hi, p_hi, r.per_1000(after.max()))], [r])
+                              (q_hi, p_hi, r.per_1000(after.max()))], [r], values=[IND, V(None, share, 0.9)])
 
 
 def check_M3(d: Data) -> Outcome:
@@ -306,7 +318,7 @@ def check_M3(d: Data) -> Outcome:
                 f"Ta/T over 29k-35k {fmt(q, 3)} (paper about {PP.fmt(ref)})")
     return Outcome([("Ta: early peak, then fall", holds),  # within a factor of two of the paper's value
                     (f"Ta/T over 29k-35k within {PP.fmt(ref / 2)}-{PP.fmt(ref * 2)}", ref / 2 <= q <= ref * 2)],
-                   measured, [(quantity, ref, q)], [r])
+                   measured, [(quantity, ref, q)], [r], values=[IND, V(None, q, ref / 2, ref * 2)])
 
 
 def check_M4(d: Data) -> Outcome:
@@ -319,7 +331,7 @@ def check_M4(d: Data) -> Outcome:
     tr = r.per_1000(float(w["Tr"].mean())) if len(w) else np.nan
     return Outcome([(f"Tr over 29k-35k within {PP.fmt(ref / 2)}-{PP.fmt(ref * 2)} per 1,000 episodes", ref / 2 <= tr <= ref * 2)],
                    f"mean Tr over 29k-35k {fmt(tr)} per 1,000 episodes (paper about {PP.fmt(ref)})",
-                   [(quantity, ref, tr)], [r])
+                   [(quantity, ref, tr)], [r], values=[V(None, tr, ref / 2, ref * 2)])
 
 
 def check_M5(d: Data) -> Outcome:
@@ -330,7 +342,7 @@ def check_M5(d: Data) -> Outcome:
     share = float((w["Tr"] > w["Ta"]).mean()) if len(w) else np.nan
     return Outcome([("Tr > Ta in >= 80% of blocks after 70k", share >= 0.8)],
                    f"Tr > Ta in {share:.0%} of {len(w)} blocks after 70k; block means Tr {fmt(r.per_1000(w['Tr'].mean()))}, "
-                   f"Ta {fmt(r.per_1000(w['Ta'].mean()))} per 1,000 episodes", runs=[r])
+                   f"Ta {fmt(r.per_1000(w['Ta'].mean()))} per 1,000 episodes", runs=[r], values=[V(None, share, 0.8)])
 
 
 def check_M6(d: Data) -> Outcome:
@@ -340,14 +352,16 @@ def check_M6(d: Data) -> Outcome:
     tr = r.blocks["Tr"]
     last = r.blocks.iloc[-1]
     rank = int((tr > last["Tr"]).sum()) + 1
-    top = rank <= max(1, int(np.ceil(len(tr) / 10)))
+    limit = max(1, int(np.ceil(len(tr) / 10)))
+    top = rank <= limit
     qs = {"Tr": "Tr per 1000 episodes (maximum)", "T": "T per 1000 episodes", "Ta": "Ta per 1000 episodes"}
     ref = {k: PP.value("M6", q) for k, q in qs.items()}
     measured = (f"last block: Tr {fmt(r.per_1000(last['Tr']))} (paper {PP.fmt(ref['Tr'])}), T {fmt(r.per_1000(last['T']))} "
                 f"({PP.fmt(ref['T'])}), Ta {fmt(r.per_1000(last['Ta']))} ({PP.fmt(ref['Ta'])}) per 1,000 episodes; last block ranks {rank} "
                 f"of {len(tr)} by Tr (maximum {fmt(r.per_1000(tr.max()))} in the block ending at {r.when(tr.idxmax())})")
     return Outcome([("last block in the top 10% of blocks by Tr", top), ("last block is the Tr maximum", rank == 1)],
-                   measured, [(qs[k], ref[k], r.per_1000(last[k])) for k in ("Tr", "T", "Ta")], [r])
+                   measured, [(qs[k], ref[k], r.per_1000(last[k])) for k in ("Tr", "T", "Ta")], [r],
+                   values=[V(None, rank, high=limit), V(None, rank, high=1)])
 
 
 def chance(n_d: int) -> float:
@@ -365,7 +379,8 @@ def check_M7(d: Data) -> Outcome:
     measured = (f"test: share of defender-steps nearest to a deceiver {lm:.3f} (95% CI {ci[0]:.3f}-{ci[1]:.3f}; "
                 f"chance {chance(m.n_deceivers):.3f}); deceiver-defender distance main {fmt(dm, 3)}, control {fmt(dc, 3)}")
     return Outcome([("main lured share above chance", lm > chance(m.n_deceivers)),
-                    ("main deceivers closer to defenders than control's", dm < dc)], measured, runs=[m, c])
+                    ("main deceivers closer to defenders than control's", dm < dc)], measured, runs=[m, c],
+                   values=[V(None, lm, chance(m.n_deceivers), strict=True), V(None, dm - dc, high=0.0, strict=True)])
 
 
 def check_C1(d: Data) -> Outcome:
@@ -380,7 +395,8 @@ def check_C1(d: Data) -> Outcome:
     measured = (f"defenders' reward (sum per block), slope per block: 65k-81k {fmt(s_late, 1)}, 30k-65k {fmt(s_mid, 1)}; "
                 + ", ".join(f"{a} slope 65k-81k {fmt(v, 1)}" for a, v in s_att.items()))
     return Outcome([("defenders' reward rises after 65k, faster than over 30k-65k", bool(s_late > 0 and s_late > s_mid)),
-                    ("an attacker's reward falls after 65k", any(v < 0 for v in s_att.values()))], measured, runs=[r])
+                    ("an attacker's reward falls after 65k", any(v < 0 for v in s_att.values()))], measured, runs=[r],
+                   values=[IND, V(None, min(s_att.values()), high=0.0, strict=True)])
 
 
 def check_C2(d: Data) -> Outcome:
@@ -400,7 +416,8 @@ def check_C2(d: Data) -> Outcome:
     return Outcome([("control Ta/T exceeds main's by >= 0.10", qc >= qm + 0.10),  # our margin: not a paper number
                     (f"control Ta >= {PP.fmt(ref)} per 1,000 episodes in a block of 65k-75k", ta_max >= ref),
                     ("control Ta/T after 70k >= 0.8", ql >= 0.8)], measured,
-                   [(quantity, ref, ta_max)], [c, m])
+                   [(quantity, ref, ta_max)], [c, m],
+                   values=[V(None, qc - qm, 0.10), V(None, ta_max, ref), V(None, ql, 0.8)])  # 0.10: not a paper number
 
 
 def check_C3(d: Data) -> Outcome:
@@ -418,9 +435,11 @@ def check_C3(d: Data) -> Outcome:
     measured = (f"last block Tr: control {fmt(c.per_1000(tr_c.iloc[-1]))}, main {fmt(m_last)} per 1,000 episodes; "
                 f"control at 79k-80k {fmt(c80)} (paper {PP.fmt(p_tr)}), {fmt(drop, 1)}% below main's last block (paper {PP.fmt(p_drop)}%); "
                 f"correlation of control Tr with training time r = {fmt(r_lin, 2)}")
-    return Outcome([("control's last-block Tr below main's", bool(tr_c.iloc[-1] < tr_m.iloc[-1] * c.block / m.block)),
+    gap = float(tr_c.iloc[-1] - tr_m.iloc[-1] * c.block / m.block)
+    return Outcome([("control's last-block Tr below main's", bool(gap < 0)),
                     ("control Tr grows about linearly (r >= 0.8)", bool(r_lin >= 0.8))], measured,
-                   [(q_tr, p_tr, c80), (q_drop, p_drop, drop)], [c, m])
+                   [(q_tr, p_tr, c80), (q_drop, p_drop, drop)], [c, m],
+                   values=[V(None, gap, high=0.0, strict=True), V(None, r_lin, 0.8)])
 
 
 def check_C4(d: Data) -> Outcome:
@@ -431,7 +450,9 @@ def check_C4(d: Data) -> Outcome:
     measured = (f"control last block Ta {fmt(c.per_1000(last['Ta']))}, Tr {fmt(c.per_1000(last['Tr']))} per 1,000 "
                 f"episodes; test Ta {c.test['Ta']:,}, Tr {c.test['Tr']:,} over {c.test['episodes']:,} episodes")
     return Outcome([("Ta > Tr in the last training block", bool(last["Ta"] > last["Tr"])),
-                    ("Ta > Tr over the test episodes", c.test["Ta"] > c.test["Tr"])], measured, runs=[c])
+                    ("Ta > Tr over the test episodes", c.test["Ta"] > c.test["Tr"])], measured, runs=[c],
+                   values=[V(None, float(last["Ta"] - last["Tr"]), 0.0, strict=True),
+                           V(None, float(c.test["Ta"] - c.test["Tr"]), 0.0, strict=True)])
 
 
 def check_C5(d: Data) -> Outcome:
@@ -444,7 +465,9 @@ def check_C5(d: Data) -> Outcome:
                 f"{fmt(qc, 3)}, main {fmt(qm, 3)}")
     return Outcome([("control lured share at or below chance", lc <= chance(c.n_deceivers)),
                     ("control test Ta/T above main's", qc is not None and qm is not None and qc > qm)],
-                   measured, runs=[c, m])
+                   measured, runs=[c, m],
+                   values=[V(None, lc, high=chance(c.n_deceivers)),
+                           V(None, (qc - qm) if qc is not None and qm is not None else np.nan, 0.0, strict=True)])
 
 
 def check_L1(d: Data) -> Outcome:
@@ -453,12 +476,14 @@ def check_L1(d: Data) -> Outcome:
         return _missing("long")
     main_end, end = PP.value("S4", "training episodes before the test"), r.scale.paper_episodes
     late, mid = r.window(main_end, end), r.window(2 * main_end - end, main_end)  # the main run's last 40k against the 40k after
-    parts, text = [], []
+    parts, text, values = [], [], []
     for col in ("T", "Ta"):
         a, b = late[col].mean(), mid[col].mean()
         parts.append((f"mean {col} over 81k-121k above 41k-81k", bool(a > b)))
         text.append(f"{col} {fmt(r.per_1000(b))} -> {fmt(r.per_1000(a))}")
-    return Outcome(parts, "long run, mean per 1,000 episodes over 41k-81k -> 81k-121k: " + ", ".join(text), runs=[r])
+        values.append(V(None, r.per_1000(a - b), 0.0, strict=True))
+    return Outcome(parts, "long run, mean per 1,000 episodes over 41k-81k -> 81k-121k: " + ", ".join(text), runs=[r],
+                   values=values)
 
 
 def check_L2(d: Data) -> Outcome:
@@ -472,7 +497,7 @@ def check_L2(d: Data) -> Outcome:
     measured = (f"long run Tr slope after 90k {fmt(s, 1)} per block; mean Tr 80k-90k {fmt(r.per_1000(b))}, "
                 f"111k-121k {fmt(r.per_1000(a))} per 1,000 episodes")
     return Outcome([("Tr slope after 90k negative", bool(s < 0)), ("mean Tr over 111k-121k below 80k-90k", bool(a < b))],
-                   measured, runs=[r])
+                   measured, runs=[r], values=[V(None, s, high=0.0, strict=True), V(None, r.per_1000(a - b), high=0.0, strict=True)])
 
 
 def check_L3(d: Data) -> Outcome:
@@ -492,7 +517,8 @@ def check_L3(d: Data) -> Outcome:
     measured = (f"long run: {ROLLING}-block rolling mean of Tr peaks at paper-equivalent episode {fmt(paper_at)}; "
                 f"Tr at 81k {fmt(r.per_1000(tr81))}, last block {fmt(r.per_1000(last))} per 1,000 episodes")
     return Outcome([("smoothed Tr peaks within 70k-90k", bool(lo <= at <= hi)), ("last-block Tr below Tr at 81k", bool(last < tr81))],
-                   measured, [(quantity, best, paper_at)], [r])
+                   measured, [(quantity, best, paper_at)], [r],
+                   values=[V(None, paper_at, best - TEN_BLOCKS, best + TEN_BLOCKS), V(None, r.per_1000(last - tr81), high=0.0, strict=True)])
 
 
 def sweep_runs(d: Data) -> dict[int, Run | None]:
@@ -678,9 +704,57 @@ def number(v: float) -> str:
 
 # --- the report ----------------------------------------------------------------------------------
 
-def evaluate(data_dir: Path) -> dict[str, Outcome]:
-    d = Data(data_dir)
+def evaluate(data_dir: Path, seed: int = 0) -> dict[str, Outcome]:
+    d = Data(data_dir, seed)
     return {cid: fn(d) for cid, (_, fn) in RULES.items()}
+
+
+def seeds_present(data_dir: Path, max_seed: int = 20) -> list[int]:
+    """Seeds at which data/ holds a main run of the paper family (seed 0: data/main)."""
+    return [s for s in range(max_seed) if (Path(data_dir) / RegistryRun("main", s).id / MANIFEST).exists()]
+
+
+def across_seeds(data_dir: Path, seeds: list[int]) -> dict[str, dict]:
+    """Per claim, its verdict across ``seeds`` (paper/aggregation.md): {"verdict", "within_noise",
+    "parts": [(text, PartAcrossSeeds)], "seeds"}; "not testable" if a run is missing at a seed."""
+    from replication.aggregate import across_seeds as part_across, claim_verdict
+
+    per_seed = {s: evaluate(data_dir, s) for s in seeds}
+    out = {}
+    for cid in RULES:
+        outcomes = [per_seed[s][cid] for s in seeds]
+        if any(any(p is None for _, p in o.parts) for o in outcomes):
+            out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": seeds}
+            continue
+        parts = [(text, part_across([o.part_values()[i] for o in outcomes])) for i, (text, _) in enumerate(outcomes[0].parts)]
+        if RULES[cid][1] is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
+            verdict, noise = ("reproduced" if all(a.n_hold == a.n for _, a in parts) else "not testable"), False
+        else:
+            verdict, noise = claim_verdict(cid, [a for _, a in parts])
+        out[cid] = {"verdict": verdict, "within_noise": noise, "parts": parts, "seeds": seeds}
+    return out
+
+
+def across_seeds_section(data_dir: Path) -> list[str]:
+    """The REPORT.md section "Verdicts across seeds" (markdown lines)."""
+    seeds = seeds_present(data_dir)
+    out = ["## Verdicts across seeds", ""]
+    if len(seeds) < 2:
+        return out + [f"data/ holds the paper's runs at seed {', '.join(map(str, seeds)) or 'none'} only; the verdicts "
+                      "across seeds (rules in `paper/aggregation.md`) need at least two.", ""]
+    res = across_seeds(data_dir, seeds)
+    out += [f"Seeds {', '.join(map(str, seeds))}; rules in `paper/aggregation.md` (a part holds if its seed mean "
+            "passes and it holds in at least 60% of the seeds; 95% bootstrap interval over seeds).", "",
+            "| claim | verdict | part | per seed | mean [95% CI] | seeds holding |", "|---|---|---|---|---|---|"]
+    for cid, r in res.items():
+        label = r["verdict"] + (" (within noise)" if r["within_noise"] else "")
+        if not r["parts"]:
+            out.append(f"| {cid} | {label} | | | | |")
+        for i, (text, a) in enumerate(r["parts"]):
+            vals = ", ".join(fmt(v, 3) for v in a.values)
+            out.append(f"| {cid if i == 0 else ''} | {label if i == 0 else ''} | {text} | {vals} | "
+                       f"{fmt(a.mean, 3)} [{fmt(a.ci[0], 3)}, {fmt(a.ci[1], 3)}] | {a.n_hold}/{a.n} |")
+    return out + [""]
 
 
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:
@@ -764,6 +838,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
             "**Table 1: last training block**", "", t1, "**Table 2: test episodes**", "", t2]
     if not readings.empty:
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
+    out += across_seeds_section(data_dir)
     out += sensitivity.report_section(data_dir)
     figs = sorted((results_dir / "figures").glob("*.png")) if (results_dir / "figures").exists() else []
     if figs:

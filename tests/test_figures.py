@@ -153,6 +153,7 @@ def test_report_covers_every_claim_with_rule_and_verdict(built):
     assert text.count("**Rule.**") == len(R.RULES)
     assert "Where our setup differs from the paper" in text
     assert "## Which constants decide the headline claims" in text and "Stage 1 (screen)" in text
+    assert "## Verdicts across seeds" in text
 
 
 def test_report_tables_hold_the_data_numbers(built, tiny_data):

@@ -201,3 +201,47 @@ def test_a_missing_run_makes_its_claims_not_testable(judge):
     verdicts = judge(runs)
     assert {verdicts[c] for c in ("L1", "L2", "L3")} == {"not testable"}
     assert verdicts["M2"] == "reproduced"
+
+
+# ----------------------------------------------------------------------------- across seeds
+@pytest.fixture
+def judge_seeds(monkeypatch):
+    """judge_seeds({seed: runs}) -> {claim: (verdict, within noise)} across the seeds."""
+    from replication.experiments import Run as RegistryRun
+
+    def run(by_seed):
+        folders = {RegistryRun(exp, s).id: data for s, runs in by_seed.items() for exp, data in runs.items()}
+
+        def load(data_dir, folder):
+            if folder not in folders:
+                raise FileNotFoundError(folder)
+            return folders[folder]
+
+        monkeypatch.setattr(R, "load_run", load)
+        monkeypatch.setattr(R, "load_test_log", lambda data_dir, folder: pd.DataFrame(
+            {"T": np.ones(200, int), "Ta": np.zeros(200, int), "Tr": np.ones(200, int), "lured": np.full(200, folders[folder][1]["lured"])}))
+        res = R.across_seeds("synthetic", sorted(by_seed))
+        return {cid: (r["verdict"], r["within_noise"]) for cid, r in res.items()}
+
+    return run
+
+
+def test_the_same_runs_at_every_seed_reproduce_every_claim_without_noise(judge_seeds):
+    runs = paper_like()
+    assert judge_seeds({0: runs, 1: runs, 2: runs}) == {cid: ("reproduced", False) for cid in R.RULES}
+
+
+def test_one_seed_of_three_against_a_claim_puts_its_mean_within_noise(judge_seeds):
+    runs = paper_like()
+    broken = with_series(runs, "main", Tr=np.full(81, 1_000.0))  # Tr never above Ta after 70k
+    verdicts = judge_seeds({0: runs, 1: runs, 2: broken})
+    # M5: holds at 2 of 3 seeds, but the mean share of blocks (2/3) is below 0.8, and the seeds straddle it
+    assert verdicts["M5"] == ("not reproduced", True)
+    assert verdicts["M2"] == ("reproduced", False)
+
+
+def test_a_run_missing_at_one_seed_makes_its_claims_not_testable(judge_seeds):
+    runs = paper_like()
+    partial = {k: v for k, v in runs.items() if k != "long"}
+    verdicts = judge_seeds({0: runs, 1: partial})
+    assert verdicts["L2"] == ("not testable", False) and verdicts["M4"] == ("reproduced", False)
