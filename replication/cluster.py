@@ -32,7 +32,7 @@ def run_task(run_id: str, cfg_dict: dict, test_episodes: int, log: str, command:
     """On a worker: train (or resume, or only test) one run; return its published files."""
     from replication import rundir as R
     from replication.evaluate import test_run
-    from replication.replicate import work_state
+    from replication.replicate import discard, work_state
     from replication.runconfig import RunConfig
     from replication.train import prepare_run_dir
 
@@ -43,7 +43,7 @@ def run_task(run_id: str, cfg_dict: dict, test_episodes: int, log: str, command:
     try:
         state = work_state(work, cfg)
         if state.startswith("unusable"):
-            shutil.rmtree(work)
+            discard(work)
             state = "fresh"
         if state in ("fresh", "resumable"):
             trainer = prepare_run_dir(cfg, work, resume=state == "resumable")
@@ -62,12 +62,14 @@ def run_task(run_id: str, cfg_dict: dict, test_episodes: int, log: str, command:
             shutil.rmtree(root, ignore_errors=True)
 
 
-def receive(result: dict, data_dir: Path) -> None:
-    """Check a task's files against their digests and the manifest, then publish them into
-    data_dir/<run id>/ (built beside it, then renamed)."""
+def receive(result: dict, data_dir: Path, config_digest: str | None = None) -> None:
+    """Check a task's files against their digests and the manifest, and the run against the one
+    asked for (configuration digest, a code version this checkout reproduces); then publish them
+    into data_dir/<run id>/ (built beside it, then renamed)."""
     import json
 
     from replication import rundir as R
+    from replication.provenance import equivalent_versions
     from replication.replicate import update_index
 
     files, digests = result["files"], result["sha256"]
@@ -75,6 +77,11 @@ def receive(result: dict, data_dir: Path) -> None:
         if hashlib.sha256(data).hexdigest() != digests[name]:
             raise ConfigError(f"{result['run']}/{name}: damaged in transfer (sha256 differs)")
     manifest = json.loads(files[R.MANIFEST])
+    if config_digest is not None and manifest.get("config_digest") != config_digest:
+        raise ConfigError(f"{result['run']}: the worker ran another configuration")
+    if manifest.get("code_version") not in equivalent_versions():
+        raise ConfigError(f"{result['run']}: made by code version {str(manifest.get('code_version'))[:12]}, which this "
+                          "checkout does not reproduce (do the workers run the same checkout?)")
     for name, rec in manifest["outputs"].items():
         if name not in files or digests[name] != rec["sha256"]:
             raise ConfigError(f"{result['run']}/{name}: does not match the run's manifest")
@@ -135,7 +142,7 @@ def run_on_cluster(todo, cfgs: dict, tests: dict, commands: dict, data_dir: Path
         for fut in as_completed(futures):
             run = futures[fut]
             try:
-                receive(fut.result(), data_dir)
+                receive(fut.result(), data_dir, cfgs[run.id].digest())
                 tqdm.write(f"finished {run.id}: {data_dir / run.id}")
             except Exception as err:  # a failed task is reported; the others go on
                 failed.append(run.id)

@@ -18,9 +18,8 @@ from replication import rundir as R
 from replication.env.render import render_frame, save_animation
 from replication.metrics import frame_csv_bytes, gzip_bytes, summarize
 from replication.provenance import atomic_write_bytes, atomic_write_json
-from replication.rollout import play
+from replication.rollout import play, play_test_episodes
 from replication.rundir import RunError, load_run
-from replication.seeding import seed_streams
 
 RENDER_DIR = Path("scratch/render")
 
@@ -31,20 +30,20 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
     run_dir = Path(run_dir)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise RunError(f"--episodes must be >= 1, got {episodes}")
-    if out is None and R.is_tested(run_dir):
-        raise RunError(f"{run_dir} already holds its test episodes (a published run is read-only); "
-                       "give --out FOLDER to play them elsewhere")
     dest = Path(out) if out is not None else run_dir
+    in_place = dest.resolve() == run_dir.resolve()
+    if in_place and R.is_tested(run_dir):
+        raise RunError(f"{run_dir} already holds its test episodes (a published run is read-only); "
+                       "give --out FOLDER (another folder) to play them elsewhere")
     if dest.exists() and not dest.is_dir():
         raise RunError(f"--out {dest} is a file, not a folder")
     cfg, policy = load_run(run_dir)
     with R.lock(dest, "folder"):
-        rng = np.random.default_rng(seed_streams(cfg.seed)["test"])
-        log = play(cfg, policy, episodes, rng)
+        log = play_test_episodes(cfg, policy, episodes)
         stats = summarize(log)
         atomic_write_bytes(dest / R.TEST_LOG, gzip_bytes(frame_csv_bytes(log)))
         atomic_write_json(dest / R.TEST_STATS, stats)
-        if dest == run_dir:
+        if in_place:
             R.write_manifest(run_dir, cfg, {"test": {"episodes": episodes,
                                                      "command": f"python -m replication test {run_dir} --episodes {episodes}"}})
     return stats

@@ -95,9 +95,19 @@ def _baseline(commit: str, families) -> tuple[str, dict[str, str]]:
             for fam in families:
                 out = Path(tmp) / fam
                 res = subprocess.run(recipe_command(fam, out), cwd=tree, capture_output=True, text=True)
+                if res.returncode == 2 and ("unknown" in res.stderr or "must be one of" in res.stderr):
+                    continue  # the family's settings did not exist at that commit
                 if res.returncode != 0:
-                    continue  # the family (its settings) did not exist at that commit
+                    raise RuntimeError(f"recipe {fam} failed at commit {commit}: {res.stderr.strip()[-500:]}")
                 fps[fam] = digest_of(out)
+                if fam == "main":  # the compact log, where that commit can make one
+                    pub = Path(tmp) / "main-published"
+                    res = subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; "
+                                          "from replication.rundir import publish; "
+                                          "publish(Path(sys.argv[1]), Path(sys.argv[2]), 'blocks')", str(out), str(pub)],
+                                         cwd=tree, capture_output=True, text=True)
+                    if res.returncode == 0:
+                        fps["main-blocks"] = sha256_file(pub / R.BLOCKS)
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPO_DIR, capture_output=True)
     return cv, fps

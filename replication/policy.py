@@ -59,6 +59,12 @@ class Policy:
         return {name: act[i] for i, name in enumerate(self.agents) if name in observations}
 
 
+def policy_info(names, obs_dims, cfg) -> dict:
+    """The metadata of a run's policy file (``cfg``: its RunConfig)."""
+    return {"agents": list(names), "obs_dims": list(obs_dims), "action_type": cfg.maddpg.action_type,
+            "experiment": cfg.experiment, "seed": cfg.seed, "scenario": cfg.to_dict()["scenario"]}
+
+
 def save_policy(path: Path, actor_tensors: dict[str, torch.Tensor], info: dict) -> None:
     """Write a policy file: the actors' tensors and ``info`` (agents, obs_dims, action_type,
     experiment, seed, scenario) as one JSON metadata key (safetensors does not keep the order of

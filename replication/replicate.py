@@ -28,6 +28,7 @@ from replication import rundir as R
 from replication.env.config import ConfigError
 from replication.experiments import EXPERIMENTS, Run, plan as plan_runs
 from replication.provenance import atomic_write_json, equivalent_versions, sha256_file
+from replication.rundir import RunError
 
 QUICK_DIR = Path("scratch/quick")
 QUICK = {
@@ -50,7 +51,7 @@ def run_config(run: Run, quick: bool):
     return run.config()
 
 
-def test_episodes(run: Run, quick: bool) -> int:
+def n_test_episodes(run: Run, quick: bool) -> int:
     return QUICK["test_episodes"] if quick else run_config(run, quick).run.test_episodes
 
 
@@ -100,12 +101,19 @@ def work_state(work: Path, cfg) -> str:
     return "resumable"
 
 
+def discard(work: Path) -> None:
+    """Remove a work folder that cannot give a current run, under its lock (RunError if a process
+    is writing it)."""
+    with R.lock(work):
+        shutil.rmtree(work)
+
+
 def _command(run: Run, work: Path, cfg, quick: bool, state: str) -> list[str]:
     py = [sys.executable, "-m", "replication"]
     if state == "trained":
-        return py + ["test", str(work), "--episodes", str(test_episodes(run, quick))]
+        return py + ["test", str(work), "--episodes", str(n_test_episodes(run, quick))]
     cmd = py + ["train", run.experiment, "--seed", str(run.seed), "--episodes", str(cfg.episodes), "--out", str(work),
-                "--no-progress", "--test-episodes", str(test_episodes(run, quick))]
+                "--no-progress", "--test-episodes", str(n_test_episodes(run, quick))]
     if quick:
         cmd += [a for k, v in QUICK["set"].items() for a in ("--set", f"{k}={v}")]
     if state == "resumable":
@@ -175,7 +183,7 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
             from replication.cluster import main_command, run_on_cluster
 
             cfgs = {r.id: run_config(r, quick) for r in todo}
-            tests = {r.id: test_episodes(r, quick) for r in todo}
+            tests = {r.id: n_test_episodes(r, quick) for r in todo}
             commands = {r.id: main_command(r, cfgs[r.id], tests[r.id]) for r in todo}
             if run_on_cluster(todo, cfgs, tests, commands, Path(data_dir), scheduler, work_root):
                 return 1
@@ -204,7 +212,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
         for proc, *_ in running.values():
             proc.send_signal(signal.SIGTERM)
 
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     seen = {r.id: 0 for r in todo}  # episodes done per run (never goes back)
     base = {}
     bar = tqdm(total=total, unit="ep", desc=f"replicate ({len(todo)} runs, {jobs} at once)", dynamic_ncols=True, smoothing=0.02)
@@ -216,12 +224,17 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
                 state = work_state(work, cfg)
                 if state == "tested":
                     publish(run, work, data_dir)
-                    seen[run.id] = cfg.episodes
+                    seen[run.id] = base[run.id] = cfg.episodes  # done before this call: not in the rate
                     tqdm.write(f"published {run.id} from {work}")
                     continue
                 if state.startswith("unusable"):
+                    try:
+                        discard(work)
+                    except RunError as err:
+                        failed.append(run.id)
+                        tqdm.write(f"FAILED {run.id}: {err}")
+                        continue
                     tqdm.write(f"{work}: {state}; training it again")
-                    shutil.rmtree(work)
                     state = "fresh"
                 work.parent.mkdir(parents=True, exist_ok=True)
                 logpath = runs_dir / f"{run.id}.log"

@@ -15,6 +15,7 @@ from replication.env.world import BattlefieldEnv
 from replication.metrics import EpisodeStats
 from replication.policy import Policy
 from replication.runconfig import RunConfig
+from replication.seeding import seed_streams
 
 
 def play(cfg: RunConfig, policy: Policy, episodes: int, rng: np.random.Generator, n_worlds: int = 100,
@@ -41,3 +42,8 @@ def play(cfg: RunConfig, policy: Policy, episodes: int, rng: np.random.Generator
         parts.append(pd.DataFrame(stats.columns()))
         done += E
     return pd.concat(parts, ignore_index=True)
+
+
+def play_test_episodes(cfg: RunConfig, policy: Policy, episodes: int) -> pd.DataFrame:
+    """The run's test episodes (Table 2 protocol): start states from its own ``test`` stream."""
+    return play(cfg, policy, episodes, np.random.default_rng(seed_streams(cfg.seed)["test"]))

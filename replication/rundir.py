@@ -38,7 +38,7 @@ from safetensors.torch import load_file, save_file
 from replication.env.config import ConfigError
 from replication.env.world import BattlefieldEnv
 from replication.learner import THREADS, Learner
-from replication.policy import Policy, save_policy as _save_policy
+from replication.policy import Policy, policy_info, save_policy as _save_policy
 from replication.provenance import (atomic_write_json, certificates, code_version, environment, equivalent_versions,
                                     git_state, sha256_file)
 from replication.runconfig import RunConfig
@@ -75,15 +75,22 @@ class RunLock:
 
     def __init__(self, folder: Path, what: str = "run folder"):
         self.path = Path(folder) / LOCK
-        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            if err.errno not in (errno.EAGAIN, errno.EACCES):
-                raise
-            holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "unknown"
+        while True:
+            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as err:
+                if err.errno not in (errno.EAGAIN, errno.EACCES):
+                    raise
+                holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "unknown"
+                os.close(self.fd)
+                raise RunError(f"{folder}: another process (pid {holder}) is writing this {what}; wait for it or stop it") from None
+            try:  # the holder may have released and removed the file between our open and flock
+                if os.fstat(self.fd).st_ino == os.stat(self.path).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
             os.close(self.fd)
-            raise RunError(f"{folder}: another process (pid {holder}) is writing this {what}; wait for it or stop it") from None
         os.ftruncate(self.fd, 0)
         os.pwrite(self.fd, f"{os.getpid()}\n".encode(), 0)
 
@@ -198,9 +205,7 @@ def overrides_of(cfg: RunConfig) -> dict[str, object]:
 
 # ----------------------------------------------------------------- policy
 def save_policy(run_dir: Path, learner: Learner) -> None:
-    cfg = learner.cfg
-    info = {"agents": list(learner.names), "obs_dims": list(learner.obs_dims), "action_type": cfg.maddpg.action_type,
-            "experiment": cfg.experiment, "seed": cfg.seed, "scenario": cfg.to_dict()["scenario"]}
+    info = policy_info(learner.names, learner.obs_dims, learner.cfg)
     _save_policy(Path(run_dir) / POLICY, learner.model.actor_state_dict(), info)
 
 
@@ -417,6 +422,9 @@ def publish(work: Path, dest: Path, log: str = "full") -> dict:
     from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
 
     work, dest = Path(work), Path(dest)
+    problems = [p for p in manifest_problems(work) if not any(p.startswith(f"{work / w}:") for w in WORK_FILES)]
+    if problems:
+        raise RunFileError(f"{work} cannot be published: " + "; ".join(problems))
     manifest = read_json(work / MANIFEST, "manifest")
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)

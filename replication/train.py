@@ -128,22 +128,20 @@ class Trainer:
 
 
 def prepare_run_dir(cfg: RunConfig, run_dir: Path, resume: bool) -> Trainer:
-    """Check the folder, lock it, then build a Trainer: fresh, or restored from its checkpoint.
-    Nothing in the folder is changed before the lock is held and every check has passed."""
+    """Lock the folder, check it, then build a Trainer: fresh, or restored from its checkpoint.
+    The checks run under the lock, so no other writer can change the folder between them; if one
+    fails, nothing is left behind but what was there."""
     d = Path(run_dir)
     if d.exists() and not d.is_dir():
         raise RunError(f"--out {d} is a file, not a folder")
-    if d.exists() and R.is_finished(d):
-        raise RunError(f"{d} holds a finished run ({R.MANIFEST} exists); choose another --out or delete it")
-    if resume and not (d / R.CONFIG).exists():
-        raise RunError(f"--resume: {d} holds no run to resume")
-    if not resume and d.exists() and any(p.name != R.LOCK for p in d.iterdir()):
-        if R.has_checkpoint(d) or (d / R.CONFIG).exists():
-            raise RunError(f"{d} holds an unfinished run; add --resume to continue it, or choose another --out")
-        raise RunError(f"{d} is not empty; choose an empty or new --out folder")
+    created = not d.exists()
     lock = R.lock(d)
     try:
+        if R.is_finished(d):
+            raise RunError(f"{d} holds a finished run ({R.MANIFEST} exists); choose another --out or delete it")
         if resume:
+            if not (d / R.CONFIG).exists():
+                raise RunError(f"--resume: {d} holds no run to resume")
             stored = R.read_json(d / R.CONFIG, "run configuration")
             if stored != cfg.to_dict():
                 raise RunError(f"--resume: {d} holds a run with another configuration (see {d / R.CONFIG}); "
@@ -157,10 +155,19 @@ def prepare_run_dir(cfg: RunConfig, run_dir: Path, resume: bool) -> Trainer:
                           file=sys.stderr)
                 (d / R.PARTIAL_LOG).unlink(missing_ok=True)
             return trainer
+        if any(p.name != R.LOCK for p in d.iterdir()):
+            if R.has_checkpoint(d) or (d / R.CONFIG).exists():
+                raise RunError(f"{d} holds an unfinished run; add --resume to continue it, or choose another --out")
+            raise RunError(f"{d} is not empty; choose an empty or new --out folder")
         R.write_config(d, cfg)
         return Trainer(cfg, d, lock)
     except BaseException:
         lock.release()
+        if created:
+            try:
+                d.rmdir()  # the folder this call made, if nothing else is in it
+            except OSError:
+                pass
         raise
 
 

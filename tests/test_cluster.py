@@ -44,8 +44,8 @@ def test_a_worker_killed_in_the_middle_of_a_task_still_gives_the_same_bytes(quic
     work = tmp_path / "work"
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
-        fut = client.submit(run_task, run.id, cfg.to_dict(), RP.test_episodes(run, True), run.exp.log,
-                            main_command(run, cfg, RP.test_episodes(run, True)), str(work) if shared else None,
+        fut = client.submit(run_task, run.id, cfg.to_dict(), RP.n_test_episodes(run, True), run.exp.log,
+                            main_command(run, cfg, RP.n_test_episodes(run, True)), str(work) if shared else None,
                             pure=False, retries=1)
         pids = client.run(os.getpid)
         deadline = time.time() + 120
@@ -64,3 +64,21 @@ def test_a_worker_killed_in_the_middle_of_a_task_still_gives_the_same_bytes(quic
     receive(result, data)
     assert result_files(data, run.id) == result_files(quick_data, run.id)
     assert R.manifest_problems(data / run.id) == []
+
+
+def test_received_files_must_be_the_run_asked_for(quick_data, tmp_path):
+    import hashlib
+
+    from replication.cluster import receive
+
+    run_id = "sweep-nd0"
+    files = {p.name: p.read_bytes() for p in (quick_data / run_id).iterdir()}
+    result = {"run": run_id, "files": files, "sha256": {n: hashlib.sha256(b).hexdigest() for n, b in files.items()}}
+    with pytest.raises(Exception, match="another configuration"):
+        receive(result, tmp_path / "data", config_digest="0" * 64)
+    damaged = {**result, "files": {**files, R.TEST_STATS: b"{}"}}
+    with pytest.raises(Exception, match="damaged in transfer"):
+        receive(damaged, tmp_path / "data")
+    assert not (tmp_path / "data" / run_id).exists()
+    receive(result, tmp_path / "data")
+    assert result_files(tmp_path / "data", run_id) == result_files(quick_data, run_id)

@@ -238,3 +238,25 @@ def test_two_replicates_at_once_are_refused(tmp_path):
         proc = subprocess.run([sys.executable, "-m", "replication", "replicate", "--plan", "sensitivity", "--only",
                                plan("sensitivity")[0].id], cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "another `replicate` is running" in proc.stderr, proc.stdout + proc.stderr
+
+
+def test_the_seal_holds_whatever_path_names_the_run(tested_run, tmp_path):
+    run = copy(tested_run, tmp_path)
+    for out in (run, tmp_path / "elsewhere" / ".." / run.name):
+        code, err = main_cli("test", run, "--episodes", 5, "--out", out)
+        assert code == 2 and "already holds its test episodes" in err, (out, err)
+    assert verify(run) == 0
+
+
+def test_publish_refuses_a_work_folder_that_disagrees_with_its_manifest(tested_run, tmp_path):
+    work = copy(tested_run, tmp_path, "work")
+    (work / R.TEST_STATS).write_text("{}")
+    with pytest.raises(R.RunFileError, match="cannot be published"):
+        R.publish(work, tmp_path / "data" / "run")
+    assert not (tmp_path / "data" / "run").exists()
+
+
+def test_a_failed_check_under_the_lock_leaves_no_folder_behind(tmp_path):
+    code, err = main_cli("train", "main", "--out", tmp_path / "new", "--resume", *SMALL)
+    assert code == 2 and "holds no run to resume" in err
+    assert not (tmp_path / "new").exists()
