@@ -289,6 +289,27 @@ def stage2_table(data_dir: Path = Path("data"), points=None):
     return pd.DataFrame(rows)
 
 
+def stage2_verdicts(t2, paper: dict) -> dict[str, dict]:
+    """Per stage-2 point with every seed done: whether the criterion holds, and the distance D."""
+    out = {}
+    for pid, g in t2.groupby("point", sort=False):
+        if len(g) < len(FULL_SEEDS):
+            continue
+        pairs = [(Counts(r.T0_train, r.Ta0_train, r.Tr0_train), Counts(r.T0_test, r.Ta0_test, r.Tr0_test),
+                  Counts(r.T3_train, r.Ta3_train, r.Tr3_train), Counts(r.T3_test, r.Ta3_test, r.Tr3_test)) for r in g.itertuples()]
+        means = {(sp, nd): Counts(g[f"T{nd}_{sp}"].mean(), g[f"Ta{nd}_{sp}"].mean(), g[f"Tr{nd}_{sp}"].mean())
+                 for sp in ("train", "test") for nd in (0, 3)}
+        out[pid] = {"criterion": meets_criterion(pairs), "distance": paper_distance(means, paper)}
+    return out
+
+
+def choose(verdicts: dict[str, dict]) -> str | None:
+    """The selected point (paper/sensitivity.md, "Selection"): the smallest distance D among the
+    points where the criterion holds; None if it holds nowhere."""
+    ok = sorted((v["distance"], pid) for pid, v in verdicts.items() if v["criterion"])
+    return ok[0][1] if ok else None
+
+
 def _fmt(v: float, digits: int = 0) -> str:
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:,.{digits}f}"
 
@@ -330,11 +351,10 @@ def report_section(data_dir: Path = Path("data")) -> list[str]:
     if len(t2):
         out += ["| point | seeds | Tr0 train / test | Tr3 train / test | Ta/T3 train / test | criterion | distance D |",
                 "|---|---|---|---|---|---|---|"]
+        verdicts = stage2_verdicts(t2, paper)
         for pid, g in t2.groupby("point", sort=False):
-            pairs = [(Counts(r.T0_train, r.Ta0_train, r.Tr0_train), Counts(r.T0_test, r.Ta0_test, r.Tr0_test),
-                      Counts(r.T3_train, r.Ta3_train, r.Tr3_train), Counts(r.T3_test, r.Ta3_test, r.Tr3_test)) for r in g.itertuples()]
-            complete = len(g) == len(FULL_SEEDS)
-            verdict = ("holds" if meets_criterion(pairs) else "fails") if complete else f"{len(g)} of {len(FULL_SEEDS)} seeds"
+            verdict = (("holds" if verdicts[pid]["criterion"] else "fails") if pid in verdicts
+                       else f"{len(g)} of {len(FULL_SEEDS)} seeds")
             means = {(sp, nd): Counts(g[f"T{nd}_{sp}"].mean(), g[f"Ta{nd}_{sp}"].mean(), g[f"Tr{nd}_{sp}"].mean())
                      for sp in ("train", "test") for nd in (0, 3)}
             out.append(f"| {pid} | {len(g)} | {_fmt(means[('train', 0)].Tr)} / {_fmt(means[('test', 0)].Tr)} | "
@@ -355,10 +375,14 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m replication.sensitivity",
                                  description="The sensitivity study's stage-1 responses and selection (paper/sensitivity.md).")
-    ap.add_argument("command", choices=("screen", "select"), help="screen: print the responses; select: record the stage-2 points")
+    ap.add_argument("command", choices=("screen", "select", "choose"),
+                    help="screen: print the responses; select: record the stage-2 points; "
+                         "choose: apply the stage-2 criterion and record the selected constants")
     ap.add_argument("--data", default="data")
     args = ap.parse_args(argv)
     data = Path(args.data)
+    if args.command == "choose":
+        return _choose(data)
     table = screen_table(data)
     results = screen_results(table) if len(table) else []
     for r in results:
@@ -383,6 +407,36 @@ def main(argv: list[str] | None = None) -> int:
                                        "rule": "paper/sensitivity.md, Stage 1 decision",
                                        "screen_manifests_sha256": used})
     print(f"stage 2: {', '.join(chosen)} (and {ARCHIVE_POINT}); best point {chosen[0]}; written to {SELECTION_FILE}")
+    return 0
+
+
+CHOSEN_FILE = Path("paper/selected-constants.json")
+
+
+def _choose(data: Path) -> int:
+    import sys
+    from datetime import date
+
+    from replication.provenance import atomic_write_json
+
+    sel = read_selection()
+    if not sel.get("stage2"):
+        print("choose: no stage-2 points recorded yet (run `select` after the screen)", file=sys.stderr)
+        return 2
+    points = [ARCHIVE_POINT, *sel["stage2"]]
+    verdicts = stage2_verdicts(stage2_table(data, points), paper_reference())
+    missing = [p for p in points if p not in verdicts]
+    if missing:
+        print(f"choose: stage 2 is not complete at {', '.join(missing)}", file=sys.stderr)
+        return 2
+    for pid, v in verdicts.items():
+        print(f"{pid}  criterion {'holds' if v['criterion'] else 'fails'}  D {v['distance']:.3f}")
+    best = choose(verdicts)
+    record = {"point": best, "scenario": POINT[best].scenario if best else {}, "date": date.today().isoformat(),
+              "rule": "paper/sensitivity.md, Selection", "stage2": verdicts}
+    atomic_write_json(CHOSEN_FILE, record)
+    print(f"selected: {best} ({POINT[best].label})" if best else
+          "the paper's pattern holds at no stage-2 point: the seeds study uses the archive's constants")
     return 0
 
 

@@ -85,3 +85,23 @@ def test_paper_distance_is_zero_at_the_paper_and_grows_with_a_factor():
     assert S.paper_distance(same, paper) == 0
     double = {k: S.Counts(2 * v["T"], 2 * v["Ta"], 2 * v["Tr"]) for k, v in paper.items()}
     assert S.paper_distance(double, paper) == pytest.approx(0.6931, abs=1e-4)
+
+
+def stage2(rows):
+    cols = [f"{q}{nd}_{sp}" for nd in (0, 3) for sp in ("train", "test") for q in ("T", "Ta", "Tr")]
+    return pd.DataFrame([{"point": p, "seed": s, **dict(zip(cols, v))} for p, s, v in rows])
+
+
+def test_choose_takes_the_closest_point_among_those_meeting_the_criterion():
+    paper = S.paper_reference()
+    like = lambda k: [paper[(sp, nd)][q] * k for nd in (0, 3) for sp in ("train", "test") for q in ("T", "Ta", "Tr")]
+    table = stage2([("p03", 0, like(1.0)), ("p03", 1, like(1.1)),    # the paper's pattern, close to its numbers
+                    ("p06", 0, like(2.0)), ("p06", 1, like(2.0)),    # the pattern, but twice the paper's counts
+                    ("p12", 0, [1, 1, 100] * 2 + [1, 1, 100] * 2), ("p12", 1, [1, 1, 100] * 4)])  # no Tr rise
+    verdicts = S.stage2_verdicts(table, paper)
+    assert verdicts["p03"]["criterion"] and verdicts["p06"]["criterion"] and not verdicts["p12"]["criterion"]
+    assert verdicts["p03"]["distance"] < verdicts["p06"]["distance"]
+    assert S.choose(verdicts) == "p03"
+    assert S.choose({"p12": verdicts["p12"]}) is None
+    one_seed = S.stage2_verdicts(table[table["seed"] == 0], paper)
+    assert one_seed == {}  # a point is judged only with every seed
