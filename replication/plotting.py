@@ -239,6 +239,29 @@ def plot_counts(ax, counts: pd.DataFrame, columns: Iterable[str] = ("T",), label
     ax.set_ylabel(y_label(block, "count"))
 
 
+def seed_band(curves: dict[int, pd.Series]) -> pd.DataFrame:
+    """Per block, the mean over seeds and its 95% bootstrap interval (replication.aggregate.interval,
+    scipy.stats.bootstrap over the seeds); columns mean, lo, hi, indexed like the curves (blocks
+    that some seed lacks are left out)."""
+    from replication.aggregate import interval
+
+    frame = pd.concat(curves, axis=1).dropna()
+    rows = [(frame.loc[i].mean(), *interval(frame.loc[i].to_numpy())) for i in frame.index]
+    return pd.DataFrame(rows, index=frame.index, columns=["mean", "lo", "hi"])
+
+
+def plot_seeds(ax, curves: dict[int, pd.Series], colour, label: str) -> pd.DataFrame:
+    """Each seed's block series as a thin line, their mean as a thick one with its 95% interval as
+    a band; returns the band (see ``seed_band``)."""
+    for series in curves.values():
+        ax.plot(series.index, series, color=colour, lw=0.6, alpha=0.45)
+    band = seed_band(curves)
+    ax.fill_between(band.index, band["lo"], band["hi"], color=colour, alpha=0.2, lw=0)
+    ax.plot(band.index, band["mean"], color=colour, lw=2,
+            label=f"{label}, mean of {len(curves)} seeds (95% CI band; thin: each seed)")
+    return band
+
+
 def floor(*axes, headroom: float = 0.12) -> None:
     """Start the y axis at zero and leave ``headroom`` (a fraction) above the autoscaled top for
     the labels of marks; call after every curve and mark."""

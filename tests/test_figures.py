@@ -183,3 +183,21 @@ def test_failing_notebook_fails_the_build_by_name(tiny_data, tmp_path):
     assert proc.returncode == 1
     assert "broken.py" in proc.stderr and "RuntimeError" in proc.stderr and "no such figure" in proc.stderr
     assert (tmp_path / "out" / "notebooks" / "broken.failed.ipynb").exists()
+
+
+def test_seed_band_is_the_mean_over_seeds_with_an_interval_around_it():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    idx = pd.Index([1.0, 2.0, 3.0])
+    curves = {s: pd.Series([10.0 + s, 20.0 + 2 * s, 30.0], index=idx) for s in range(5)}
+    band = P.seed_band(curves)
+    assert list(band["mean"]) == [12.0, 24.0, 30.0]
+    assert (band["lo"] <= band["mean"]).all() and (band["mean"] <= band["hi"]).all()
+    assert band.loc[3.0, "lo"] == band.loc[3.0, "hi"] == 30.0  # the seeds agree: no width
+    fig, ax = plt.subplots()
+    P.plot_seeds(ax, curves, "C0", "Tr")
+    assert len(ax.lines) == 6 and "mean of 5 seeds" in ax.lines[-1].get_label()
+    plt.close(fig)
