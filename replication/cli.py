@@ -40,9 +40,20 @@ def cmd_train(args) -> int:
     trainer.train(progress=not args.no_progress)
     print(f"finished: {out} ({trainer.wall_seconds:.0f} s training)", file=sys.stderr)
     if args.test_episodes:
+        import signal
+
         from replication.evaluate import test_run
 
-        stats = test_run(out, args.test_episodes)
+        def stop(signum, frame):  # nothing to save: the trained run is complete on disk
+            raise KeyboardInterrupt
+
+        signal.signal(signal.SIGTERM, stop)
+        try:
+            stats = test_run(out, args.test_episodes)
+        except KeyboardInterrupt:
+            print(f"stopped during the test episodes; the training in {out} is finished and kept: "
+                  f"play them with `python -m replication test {out}` (replicate does so itself)", file=sys.stderr)
+            return EXIT_INTERRUPTED
         print(_format_test(stats), file=sys.stderr)
     return 0
 

@@ -260,3 +260,16 @@ def test_a_failed_check_under_the_lock_leaves_no_folder_behind(tmp_path):
     code, err = main_cli("train", "main", "--out", tmp_path / "new", "--resume", *SMALL)
     assert code == 2 and "holds no run to resume" in err
     assert not (tmp_path / "new").exists()
+
+
+def test_sigterm_during_the_test_phase_keeps_the_training(tmp_path):
+    out = tmp_path / "r"
+    cmd = [sys.executable, "-m", "replication", "train", "main", "--episodes", "30", "--out", str(out), "--no-progress",
+           *SMALL, "--test-episodes", "100000"]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: (out / R.MANIFEST).exists() and R.is_finished(out), timeout=120)
+    time.sleep(1.0)  # well into the test episodes
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "the training in" in err and "Traceback" not in err, err
+    assert R.is_finished(out) and not R.is_tested(out) and verify(out) == 0
