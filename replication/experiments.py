@@ -12,6 +12,7 @@ Families:
 | paper | main, control, long, sweep-nd0 ... sweep-nd4 | 0 | Figs 2-15, Tables 1-2 (sweep-nd3 is main) |
 | pilot | main and control at 20,000 episodes | 1000 | none (paper/pilot.md) |
 | sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity | paper/sensitivity.md |
+| recon | recon-main, recon-control, recon-long, recon-sweep-nd{0,1,2,4} at the selected constants | 0-4 (long 0-2) | once paper/selected-constants.json exists |
 """
 
 from __future__ import annotations
@@ -119,7 +120,29 @@ def _sensitivity() -> list[Experiment]:
     return out
 
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity()]}
+RECON_SEEDS = (0, 1, 2, 3, 4)
+RECON_LONG_SEEDS = (0, 1, 2)
+
+
+def _recon(chosen: dict) -> list[Experiment]:
+    """The paper's experiments at the constants the sensitivity study selected (issue of the seeds
+    study): recon-<name>, seeds 0-4 (long: 0-2). Empty until paper/selected-constants.json exists;
+    if the study selected no point, the constants are the archive's (an empty scene override)."""
+    if not chosen:
+        return []
+    scene = dict(chosen.get("scenario") or {})
+    where = f"constants selected by the sensitivity study ({chosen.get('point') or 'none: the archive'})"
+    out = []
+    for e in _paper():
+        if e.same_as:
+            continue
+        seeds = RECON_LONG_SEEDS if e.name == "long" else RECON_SEEDS
+        out.append(Experiment(f"recon-{e.name}", f"{e.description}, at the {where}", e.episodes,
+                              {**scene, **e.scenario}, e.paper, family="recon", seeds=seeds, log="blocks"))
+    return out
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(S.read_chosen())]}
 
 
 def _sensitivity_plan() -> list[Run]:
@@ -167,6 +190,8 @@ PLANS = {
     "paper": _paper_plan,
     "pilot": lambda: [Run("main", 1000, 20_000), Run("control", 1000, 20_000)],
     "archive-seeds": lambda: [Run(ARCHIVE_RUNS[nd], s) for s in (1, 2) for nd in (3, 0)],
+    "recon": lambda: sorted((r for e in EXPERIMENTS.values() if e.family == "recon" for r in e.runs()),
+                            key=lambda r: (r.seed, -r.cost())),
     "sensitivity": _sensitivity_plan,
 }
 

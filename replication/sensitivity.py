@@ -183,6 +183,16 @@ def paper_distance(ours: dict[tuple[str, int], Counts], paper: dict[tuple[str, i
 SELECTION_FILE = Path("paper/sensitivity-selection.json")
 
 
+def read_chosen(repo_dir: Path | None = None) -> dict:
+    """The constants the study selected for the seeds study (paper/selected-constants.json,
+    written by ``python -m replication.sensitivity choose``), or {} before stage 2 is judged."""
+    path = (repo_dir or Path(__file__).resolve().parent.parent) / "paper" / "selected-constants.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
 def read_selection(repo_dir: Path | None = None) -> dict:
     """The stage-1 selection (written by ``python -m replication.sensitivity select``), or {}."""
     path = (repo_dir or Path(__file__).resolve().parent.parent) / SELECTION_FILE

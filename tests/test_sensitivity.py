@@ -105,3 +105,17 @@ def test_choose_takes_the_closest_point_among_those_meeting_the_criterion():
     assert S.choose({"p12": verdicts["p12"]}) is None
     one_seed = S.stage2_verdicts(table[table["seed"] == 0], paper)
     assert one_seed == {}  # a point is judged only with every seed
+
+
+def test_recon_family_runs_the_paper_plan_at_the_selected_constants():
+    from replication import experiments as E
+
+    assert E._recon({}) == []  # nothing before the study has chosen
+    fam = {e.name: e for e in E._recon({"point": "p06", "scenario": S.POINT["p06"].scenario})}
+    assert set(fam) == {"recon-main", "recon-control", "recon-long", "recon-sweep-nd0", "recon-sweep-nd1",
+                        "recon-sweep-nd2", "recon-sweep-nd4"}
+    assert fam["recon-main"].seeds == (0, 1, 2, 3, 4) and fam["recon-long"].seeds == (0, 1, 2)
+    assert fam["recon-control"].scenario == {"c_prime": 2.0, "deceiver_reward": "evade"}
+    assert fam["recon-sweep-nd1"].scenario == {"c_prime": 2.0, "n_deceivers": 1}
+    archive = {e.name: e for e in E._recon({"point": None, "scenario": {}})}
+    assert archive["recon-main"].scenario == {}
