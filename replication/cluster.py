@@ -91,12 +91,7 @@ def receive(result: dict, data_dir: Path, config_digest: str | None = None) -> N
     tmp.mkdir(parents=True)
     for name, data in files.items():
         (tmp / name).write_bytes(data)
-    old = dest.with_name(dest.name + ".old")
-    shutil.rmtree(old, ignore_errors=True)
-    if dest.exists():
-        dest.replace(old)
-    tmp.replace(dest)
-    shutil.rmtree(old, ignore_errors=True)
+    R.replace_folder(tmp, dest)
     update_index(data_dir, result["run"])
 
 

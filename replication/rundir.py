@@ -251,13 +251,7 @@ def has_checkpoint(run_dir: Path) -> bool:
 
 
 def checkpoint_code_version(run_dir: Path) -> str | None:
-    d = Path(run_dir)
-    for name in (CKPT, CKPT_OLD):
-        try:
-            return json.loads((d / name / "meta.json").read_text()).get("code_version")
-        except (OSError, ValueError):
-            continue
-    return None
+    return (_checkpoint_meta(run_dir) or {}).get("code_version")
 
 
 def _rows_digest(arr: np.ndarray) -> str:
@@ -441,13 +435,19 @@ def publish(work: Path, dest: Path, log: str = "full") -> dict:
     manifest["outputs"] = {n: {"sha256": sha256_file(tmp / n), "bytes": (tmp / n).stat().st_size}
                            for n in sorted(names) if n != MANIFEST}
     atomic_write_json(tmp / MANIFEST, manifest)
+    replace_folder(tmp, dest)
+    return manifest
+
+
+def replace_folder(new: Path, dest: Path) -> None:
+    """Put the complete folder ``new`` in place of ``dest`` (an older copy, if any, is moved aside
+    first and removed after): ``dest`` is never a half-written folder."""
     old = dest.with_name(dest.name + ".old")
     shutil.rmtree(old, ignore_errors=True)
     if dest.exists():
         os.replace(dest, old)
-    os.replace(tmp, dest)
+    os.replace(new, dest)
     shutil.rmtree(old, ignore_errors=True)
-    return manifest
 
 
 def manifest_problems(run: Path) -> list[str]:

@@ -307,10 +307,14 @@ def stage2_verdicts(t2, paper: dict) -> dict[str, dict]:
             continue
         pairs = [(Counts(r.T0_train, r.Ta0_train, r.Tr0_train), Counts(r.T0_test, r.Ta0_test, r.Tr0_test),
                   Counts(r.T3_train, r.Ta3_train, r.Tr3_train), Counts(r.T3_test, r.Ta3_test, r.Tr3_test)) for r in g.itertuples()]
-        means = {(sp, nd): Counts(g[f"T{nd}_{sp}"].mean(), g[f"Ta{nd}_{sp}"].mean(), g[f"Tr{nd}_{sp}"].mean())
-                 for sp in ("train", "test") for nd in (0, 3)}
-        out[pid] = {"criterion": meets_criterion(pairs), "distance": paper_distance(means, paper)}
+        out[pid] = {"criterion": meets_criterion(pairs), "distance": paper_distance(_seed_means(g), paper)}
     return out
+
+
+def _seed_means(g) -> dict[tuple[str, int], Counts]:
+    """Counts of one stage-2 point averaged over its seeds' rows, keyed by (split, N_d)."""
+    return {(sp, nd): Counts(g[f"T{nd}_{sp}"].mean(), g[f"Ta{nd}_{sp}"].mean(), g[f"Tr{nd}_{sp}"].mean())
+            for sp in ("train", "test") for nd in (0, 3)}
 
 
 def choose(verdicts: dict[str, dict]) -> str | None:
@@ -365,8 +369,7 @@ def report_section(data_dir: Path = Path("data")) -> list[str]:
         for pid, g in t2.groupby("point", sort=False):
             verdict = (("holds" if verdicts[pid]["criterion"] else "fails") if pid in verdicts
                        else f"{len(g)} of {len(FULL_SEEDS)} seeds")
-            means = {(sp, nd): Counts(g[f"T{nd}_{sp}"].mean(), g[f"Ta{nd}_{sp}"].mean(), g[f"Tr{nd}_{sp}"].mean())
-                     for sp in ("train", "test") for nd in (0, 3)}
+            means = _seed_means(g)
             out.append(f"| {pid} | {len(g)} | {_fmt(means[('train', 0)].Tr)} / {_fmt(means[('test', 0)].Tr)} | "
                        f"{_fmt(means[('train', 3)].Tr)} / {_fmt(means[('test', 3)].Tr)} | "
                        f"{_fmt(means[('train', 3)].ta_over_t, 2)} / {_fmt(means[('test', 3)].ta_over_t, 2)} | {verdict} | "
