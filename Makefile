@@ -4,6 +4,7 @@
 #   make test-slow / test-all the slow tier (signals, cross-process determinism, figure rebuilds) / both
 #   make replicate            all experiments, then the figures (JOBS=N; QUICK=1: reduced, into scratch/quick)
 #   make sensitivity          the pre-registered sensitivity study (paper/sensitivity.md; JOBS=N), resumable
+#   make seeds                seeds 1-2 at the archive's constants, and the recon family (seeds 0-4) once selected
 #   make figures              rebuild the figures from the saved runs
 #   make verify               check data/ against its recorded checksums and manifests
 #   make bench                environment and training throughput
@@ -47,7 +48,7 @@ TORCH_FIND_LINKS ?= $(if $(wildcard /opt/wheels/torch-*.whl),/opt/wheels,https:/
 UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2 \
 	--find-links $(TORCH_FIND_LINKS) --custom-compile-command "make lock" $(LOCK_FLAGS) $(REQS)
 
-.PHONY: help venv deps test test-slow test-all replicate sensitivity figures verify bench lock lock-check \
+.PHONY: help venv deps test test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check \
 	lint-docker docker-test clean distclean
 
 help:
@@ -88,6 +89,9 @@ replicate: venv
 
 sensitivity: venv
 	$(VPY) -m replication replicate --plan sensitivity $(if $(JOBS),--jobs $(JOBS))
+
+seeds: venv
+	$(VPY) -m replication replicate --plan archive-seeds --plan recon $(if $(JOBS),--jobs $(JOBS))
 
 figures: venv
 	$(VPY) -m replication.figures --data $(DATA) --results $(RESULTS)

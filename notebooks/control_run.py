@@ -34,11 +34,11 @@ DATA_DIR, RESULTS_DIR = P.params()
 
 def blocks(exp):
     log, test, cfg = P.load_run(DATA_DIR, exp)
-    n = int(log["episode"].max() + 1)
+    n = P.n_episodes(log)
     B = P.block_size_for(n)
     roles = P.role_returns(log)
     agents = [c for c in log.columns if c.startswith("return/attacker_")]
-    rewards = P.block_sums(pd.concat([roles, log[agents]], axis=1), [c for c in roles.columns if c != "episode"] + agents, B)
+    rewards = P.block_sums(pd.concat([roles, log[agents]], axis=1), P.data_columns(roles) + agents, B)
     counts = P.block_sums(log, ["T", "Ta", "Tr"], B)
     return dict(log=log, test=test, n=n, B=B, S=P.PaperScale(n, P.PAPER_EPISODES[exp], B), rewards=rewards, counts=counts)
 

@@ -31,7 +31,7 @@ from replication.report import SWEEP, sweep_markdown, sweep_table
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
 tables = {split: sweep_table(DATA_DIR, split) for split in ("train", "test")}
-blocks = {k: P.block_size_for(int(P.load_run(DATA_DIR, e)[0]["episode"].max() + 1)) for k, e in SWEEP.items()}
+blocks = {k: P.block_size_for(P.n_episodes(P.load_run(DATA_DIR, e)[0])) for k, e in SWEEP.items()}
 tests = {k: P.load_run(DATA_DIR, e)[1]["episodes"] for k, e in SWEEP.items()}
 TEST_EPISODES = PP.value("S4", "test episodes")
 reduced = any(b != P.PAPER_BLOCK for b in blocks.values()) or any(t != TEST_EPISODES for t in tests.values())

@@ -35,20 +35,20 @@ DATA_DIR, RESULTS_DIR = P.params()
 ROLLING = 5  # blocks in the rolling mean of Tr (as in replication.report, claim L3)
 
 log, test, cfg = P.load_run(DATA_DIR, "long")
-n = int(log["episode"].max() + 1)
+n = P.n_episodes(log)
 B = P.block_size_for(n)
 S = P.PaperScale(n, P.PAPER_EPISODES["long"], B)
 roles = P.role_returns(log)
-rewards = P.block_sums(roles, [c for c in roles.columns if c != "episode"], B)
+rewards = P.block_sums(roles, P.data_columns(roles), B)
 counts = P.block_sums(log, ["T", "Ta", "Tr"], B)
 
 mlog, mtest, _ = P.load_run(DATA_DIR, "main")
 mroles = P.role_returns(mlog)
 # the main run is cut into blocks of the long run's size, so the two curves share one ordinate
-mrewards = P.block_sums(mroles, [c for c in mroles.columns if c != "episode"], B)
+mrewards = P.block_sums(mroles, P.data_columns(mroles), B)
 mcounts = P.block_sums(mlog, ["T", "Ta", "Tr"], B)
 # on a reduced-length run, map the main run's episodes onto the long run's time axis
-m_n = int(mlog["episode"].max() + 1)
+m_n = P.n_episodes(mlog)
 stretch = S.x(P.PAPER_EPISODES["main"]) / (m_n / 1000.0) if not S.full else 1.0
 mrewards.index = mrewards.index * stretch
 mcounts.index = mcounts.index * stretch

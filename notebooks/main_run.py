@@ -34,11 +34,11 @@ DATA_DIR, RESULTS_DIR = P.params()
 EXP = "main"
 
 log, test, cfg = P.load_run(DATA_DIR, EXP)
-n = int(log["episode"].max() + 1)
+n = P.n_episodes(log)
 B = P.block_size_for(n)
 S = P.PaperScale(n, P.PAPER_EPISODES[EXP], B)
 roles = P.role_returns(log)
-rewards = P.block_sums(roles, [c for c in roles.columns if c != "episode"], B)
+rewards = P.block_sums(roles, P.data_columns(roles), B)
 counts = P.block_sums(log, ["T", "Ta", "Tr"], B)
 print(f"{EXP}: {n:,} training episodes, blocks of {B:,}, {len(counts)} blocks")
 END = P.PAPER_EPISODES[EXP]

@@ -79,10 +79,10 @@ def cmd_render(args) -> int:
 
 
 def cmd_replicate(args) -> int:
-    from replication.replicate import DEFAULT_PLANS, replicate
+    from replication.replicate import replicate
 
     return replicate(jobs=args.jobs, quick=args.quick, data_dir=Path(args.data), only=args.only, dry_run=args.dry_run,
-                     plans=tuple(args.plan) if args.plan else DEFAULT_PLANS, scheduler=args.scheduler,
+                     plans=tuple(args.plan) if args.plan else None, scheduler=args.scheduler,
                      work_root=args.work_dir)
 
 
@@ -144,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--jobs", type=int, default=1, help="experiments run at once (one core each)")
     rep.add_argument("--quick", action="store_true", help="reduced length, into scratch/quick (a few minutes)")
     rep.add_argument("--data", default="data", help="where finished runs are kept (default data/)")
-    rep.add_argument("--plan", action="append", default=None, help="paper, pilot, sensitivity or archive-seeds (repeatable; default paper and pilot)")
+    rep.add_argument("--plan", action="append", default=None, help="paper, pilot, sensitivity, archive-seeds or recon (repeatable; default paper and pilot, with --quick paper)")
     rep.add_argument("--only", nargs="*", default=None, help="restrict to these experiments or run ids")
     rep.add_argument("--dry-run", action="store_true", help="only say what would run")
     rep.add_argument("--scheduler", default=None, metavar="ADDRESS",

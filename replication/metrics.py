@@ -108,6 +108,24 @@ def summarize(log: pd.DataFrame) -> dict:
     return out
 
 
+def is_count(column: str) -> bool:
+    """Whether a log column counts events (summed over a block) rather than measures (averaged)."""
+    return column in ("T", "Ta", "Tr") or column.startswith("contacts/")
+
+
+def block_totals(compact: pd.DataFrame) -> pd.DataFrame:
+    """A compact log (``blocks``) as totals per row: column ``episode`` (the row's first episode),
+    ``episodes``, and every column summed over the row's episodes (the averages times ``episodes``).
+    Sums over rows of this frame equal the sums over the same episodes of the per-episode log, up
+    to the 6 significant digits the compact log keeps."""
+    out = pd.DataFrame({"episode": compact["first_episode"].to_numpy(), "episodes": compact["episodes"].to_numpy()})
+    n = compact["episodes"].to_numpy(float)
+    for c in compact.columns:
+        if c not in ("first_episode", "episodes"):
+            out[c] = compact[c] if is_count(c) else compact[c].to_numpy(float) * n
+    return out
+
+
 def blocks(log: pd.DataFrame, size: int = BLOCK) -> pd.DataFrame:
     """A compact log: one row per ``size`` consecutive episodes (the last block may be shorter).
 
@@ -116,7 +134,7 @@ def blocks(log: pd.DataFrame, size: int = BLOCK) -> pd.DataFrame:
     """
     key = log["episode"].to_numpy() // size
     grouped = log.drop(columns="episode").groupby(key, sort=True)
-    counts = [c for c in log.columns if c in ("T", "Ta", "Tr") or c.startswith("contacts/")]
+    counts = [c for c in log.columns if is_count(c)]
     out = pd.DataFrame({"first_episode": grouped.size().index.to_numpy() * size, "episodes": grouped.size().to_numpy()})
     for c in log.columns:
         if c == "episode":

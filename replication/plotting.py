@@ -21,6 +21,7 @@ import pandas as pd
 from replication import rundir as R
 from replication.experiments import EXPERIMENTS
 from replication.env.render import COLOURS
+from replication.metrics import block_totals
 
 PAPER_BLOCK = 1000
 """Episodes per block in the paper's figures and Table 1."""
@@ -79,16 +80,44 @@ def style() -> None:
 # --- data ----------------------------------------------------------------------------------------
 
 def load_run(data_dir: str | Path, exp: str) -> tuple[pd.DataFrame, dict, dict]:
-    """(training log, test statistics, configuration) of ``data_dir/exp``.
+    """(training log, test statistics, configuration) of ``data_dir/exp``, sorted by episode.
 
-    The log has one row per training episode, sorted by episode number."""
+    A run published with its full log gives one row per training episode. A run published with the
+    compact log (blocks.csv.gz) gives one row per 100 episodes, as totals
+    (``replication.metrics.block_totals``: column ``episode`` is the row's first episode, column
+    ``episodes`` its length); sums over rows, ``n_episodes`` and ``episode_count`` read both forms
+    alike."""
     d = Path(data_dir) / exp
-    if not (d / R.LOG).exists():
-        raise FileNotFoundError(f"{d} holds no run (no {R.LOG}); run `python -m replication replicate`")
-    log = pd.read_csv(d / R.LOG).sort_values("episode", ignore_index=True)
+    if (d / R.LOG).exists():
+        log = pd.read_csv(d / R.LOG)
+    elif (d / R.BLOCKS).exists():
+        log = block_totals(pd.read_csv(d / R.BLOCKS))
+    else:
+        raise FileNotFoundError(f"{d} holds no run (no {R.LOG} or {R.BLOCKS}); run `python -m replication replicate`")
+    log = log.sort_values("episode", ignore_index=True)
     test = json.loads((d / R.TEST_STATS).read_text())
     cfg = json.loads((d / R.CONFIG).read_text())
     return log, test, cfg
+
+
+INDEX_COLUMNS = ("episode", "episodes")
+"""Columns of a log that place its rows (a compact log's rows also have a length), never summed."""
+
+
+def data_columns(frame: pd.DataFrame) -> list[str]:
+    """The columns of a log or a ``role_returns`` frame that ``block_sums`` sums."""
+    return [c for c in frame.columns if c not in INDEX_COLUMNS]
+
+
+def episode_count(log: pd.DataFrame) -> int:
+    """Training episodes in (a slice of) a log of either form (``load_run``)."""
+    return int(log["episodes"].sum()) if "episodes" in log else len(log)
+
+
+def n_episodes(log: pd.DataFrame) -> int:
+    """Episodes of the run: one past the last episode of a log of either form (``load_run``)."""
+    last = log.iloc[log["episode"].to_numpy().argmax()]
+    return int(last["episode"] + (last["episodes"] if "episodes" in log else 1))
 
 
 def load_test_log(data_dir: str | Path, exp: str) -> pd.DataFrame:
@@ -106,9 +135,11 @@ def block_sums(log: pd.DataFrame, columns: Sequence[str], block: int = PAPER_BLO
 
     Block k holds episodes k*block .. k*block+block-1; the block ending at episode 81,000 (index
     81.0) is the paper's "80,001-81,000". An incomplete last block is dropped."""
-    n_blocks = int(log["episode"].max() + 1) // block
+    n_blocks = n_episodes(log) // block
     if n_blocks < 1:
         raise ValueError(f"fewer than {block} episodes in the log")
+    if "episodes" in log and (block % int(log["episodes"].iloc[0]) or (log["episode"] % block + log["episodes"] > block).any()):
+        raise ValueError(f"a compact log of {int(log['episodes'].iloc[0])}-episode rows cannot be summed in blocks of {block}")
     k = log["episode"].to_numpy() // block
     keep = k < n_blocks
     sums = log.loc[keep, list(columns)].groupby(k[keep]).sum(min_count=1)
@@ -124,7 +155,8 @@ def agents_of(log: pd.DataFrame, role: str) -> list[str]:
 
 
 def role_returns(log: pd.DataFrame) -> pd.DataFrame:
-    """Per episode, the summed return of each role's agents; a role without agents is left out.
+    """Per row of a log (an episode, or a compact log's 100 episodes), the summed return of each
+    role's agents; a role without agents is left out. The log's index columns come first.
 
     Also ``defenders`` (commander + guardians) and ``attacking team`` (attackers + deceivers)."""
     out = {}
@@ -135,7 +167,8 @@ def role_returns(log: pd.DataFrame) -> pd.DataFrame:
     df = pd.DataFrame(out, index=log.index)
     df["defenders"] = df[[r for r in ("commander", "guardians") if r in df]].sum(axis=1)
     df["attacking team"] = df[[r for r in ("attackers", "deceivers") if r in df]].sum(axis=1)
-    df.insert(0, "episode", log["episode"])
+    for i, c in enumerate(c for c in INDEX_COLUMNS if c in log):
+        df.insert(i, c, log[c])
     return df
 
 
@@ -253,9 +286,12 @@ def seed_band(curves: dict[int, pd.Series]) -> pd.DataFrame:
 def plot_seeds(ax, curves: dict[int, pd.Series], colour, label: str) -> pd.DataFrame:
     """Each seed's block series as a thin line, their mean as a thick one with its 95% interval as
     a band; returns the band (see ``seed_band``)."""
+    band = seed_band(curves)
+    if len(curves) == 1:
+        ax.plot(band.index, band["mean"], color=colour, lw=2, label=f"{label}, seed {next(iter(curves))} only")
+        return band
     for series in curves.values():
         ax.plot(series.index, series, color=colour, lw=0.6, alpha=0.45)
-    band = seed_band(curves)
     ax.fill_between(band.index, band["lo"], band["hi"], color=colour, alpha=0.2, lw=0)
     ax.plot(band.index, band["mean"], color=colour, lw=2,
             label=f"{label}, mean of {len(curves)} seeds (95% CI band; thin: each seed)")

@@ -146,16 +146,17 @@ def _fmt_eta(seconds: float) -> str:
 
 
 def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"), only=None, dry_run: bool = False,
-              plans=DEFAULT_PLANS, scheduler: str | None = None, work_root: str | None = None) -> int:
+              plans=None, scheduler: str | None = None, work_root: str | None = None) -> int:
     """Run what ``plans`` lack in ``data_dir``: locally, ``jobs`` processes at a time, or as tasks
-    on a Dask cluster (``scheduler``, see replication.cluster)."""
+    on a Dask cluster (``scheduler``, see replication.cluster). Default plans: DEFAULT_PLANS, or
+    with ``quick`` the paper plan (in scratch/quick/data)."""
     from tqdm import tqdm
 
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
     if quick:
         data_dir = QUICK_DIR / "data"
-        plans = ("paper",)
+    plans = tuple(plans or (("paper",) if quick else DEFAULT_PLANS))
     runs_dir = (QUICK_DIR if quick else Path(".")) / "runs"
     runs = [r for p in plans for r in plan_runs(p)]
     if only:

@@ -41,11 +41,11 @@ from replication import paper as PP
 from replication import sensitivity
 from replication.aggregate import PartValue
 from replication.experiments import Run as RegistryRun
-from replication.experiments import sweep_runs
+from replication.experiments import EXPERIMENTS, sweep_runs
 from replication.rundir import MANIFEST
 from replication.plotting import (
-    PAPER_BLOCK, PAPER_EPISODES, PaperScale, as_markdown, block_size_for, block_sums, load_run, load_test_log,
-    role_returns,
+    PAPER_BLOCK, PAPER_EPISODES, PaperScale, as_markdown, block_size_for, block_sums, data_columns, episode_count, load_run,
+    load_test_log, n_episodes, role_returns,
 )
 
 REPO = Path(__file__).resolve().parents[1]
@@ -91,7 +91,7 @@ STAT_COLUMNS = ("T", "Ta", "Tr", "lured")
 
 def stat_of(log: pd.DataFrame, stat: Stat) -> float:
     """The statistic on all episodes of ``log``."""
-    return float(stat({c: float(log[c].sum()) for c in STAT_COLUMNS}, len(log)))
+    return float(stat({c: float(log[c].sum()) for c in STAT_COLUMNS}, episode_count(log)))
 
 
 def bootstrap_ci(log: pd.DataFrame, stat: Stat, resamples: int = BOOTSTRAP_RESAMPLES,
@@ -99,9 +99,10 @@ def bootstrap_ci(log: pd.DataFrame, stat: Stat, resamples: int = BOOTSTRAP_RESAM
     """Percentile bootstrap interval of ``stat`` over the rows (episodes) of ``log``.
 
     Episodes are drawn with replacement ``resamples`` times; the random state is fixed (``seed``),
-    so the interval is the same on every build."""
+    so the interval is the same on every build. A compact log (rows of 100 episodes) has no
+    episodes to draw: its interval is NaN."""
     n = len(log)
-    if n == 0:
+    if n == 0 or "episodes" in log:
         return (np.nan, np.nan)
     idx = np.random.default_rng(seed).integers(0, n, (resamples, n))
     sums = {c: log[c].to_numpy(float)[idx].sum(axis=1) for c in STAT_COLUMNS}
@@ -139,7 +140,7 @@ class Run:
         self.exp, self.folder = exp, folder or exp
         self.log, self.test, self.cfg = load_run(data_dir, self.folder)
         self.data_dir = Path(data_dir)
-        self.n = int(self.log["episode"].max() + 1)
+        self.n = n_episodes(self.log)
         self.block = block or block_size_for(self.n)
         self.scale = PaperScale(self.n, PAPER_EPISODES[exp], self.block)
         self.n_deceivers = int(self.cfg["scenario"]["n_deceivers"])
@@ -153,8 +154,8 @@ class Run:
         """Per block: T, Ta, Tr, role and team returns, each agent's return."""
         roles = role_returns(self.log)
         agents = [c for c in self.log.columns if c.startswith("return/")]
-        frame = pd.concat([self.log[["episode", "T", "Ta", "Tr", *agents]], roles.drop(columns="episode")], axis=1)
-        return block_sums(frame, [c for c in frame.columns if c != "episode"], self.block)
+        frame = pd.concat([self.log[["T", "Ta", "Tr", *agents]], roles], axis=1)
+        return block_sums(frame, data_columns(frame), self.block)
 
     @cached_property
     def test_log(self) -> pd.DataFrame:
@@ -186,17 +187,37 @@ class Run:
         return count * PAPER_BLOCK / self.block
 
 
-class Data:
-    """The runs of one data folder at one seed, loaded on demand; a missing run is ``None``."""
+FAMILIES = {"paper": "constants fixed before any data", "recon": "constants selected by the sensitivity study"}
+"""The families of the paper's experiments the report judges, with their labels: the archive's
+own constants (data/<experiment> at seed 0, data/paper/ at other seeds) and the sensitivity
+study's selection (data/recon/, experiments recon-<name>)."""
 
-    def __init__(self, data_dir: Path, seed: int = 0):
-        self.dir, self.seed = Path(data_dir), seed
+
+def family_experiment(exp: str, family: str = "paper") -> str:
+    """The registry's name of the paper's experiment ``exp`` (main, control, ...) in ``family``."""
+    if family not in FAMILIES:
+        raise ValueError(f"unknown family {family!r}; known: {', '.join(FAMILIES)}")
+    return exp if family == "paper" else f"{family}-{exp}"
+
+
+class Data:
+    """The runs of one data folder at one seed of one family, loaded on demand; a missing run (or
+    an experiment the registry does not hold, as the recon family before the study's selection)
+    is ``None``. Runs are named by the paper's experiments (main, control, long, sweep-ndK)."""
+
+    def __init__(self, data_dir: Path, seed: int = 0, family: str = "paper"):
+        self.dir, self.seed, self.family = Path(data_dir), seed, family
         self._runs: dict[str, Run | None] = {}
+
+    def folder(self, exp: str) -> str | None:
+        name = family_experiment(exp, self.family)
+        return RegistryRun(name, self.seed).id if name in EXPERIMENTS else None
 
     def __getitem__(self, exp: str) -> Run | None:
         if exp not in self._runs:
+            folder = self.folder(exp)
             try:
-                self._runs[exp] = Run(self.dir, exp, folder=RegistryRun(exp, self.seed).id)
+                self._runs[exp] = None if folder is None else Run(self.dir, exp, folder=folder)
             except FileNotFoundError:
                 self._runs[exp] = None
         return self._runs[exp]
@@ -659,8 +680,8 @@ def sweep_table(data_dir: str | Path, split: str) -> pd.DataFrame:
         if r is not None:
             log = r.last_block_log() if split == "train" else r.test_log
             if split == "train":
-                lo, hi = int(log["episode"].min()) + 1, int(log["episode"].max()) + 1
-                row["episodes"] = f"{lo:,}-{hi:,}"
+                lo = int(log["episode"].min()) + 1
+                row["episodes"] = f"{lo:,}-{lo + episode_count(log) - 1:,}"
             else:
                 row["episodes"] = f"{len(log):,} test"
             for col in ("T", "Ta"):
@@ -704,57 +725,131 @@ def number(v: float) -> str:
 
 # --- the report ----------------------------------------------------------------------------------
 
-def evaluate(data_dir: Path, seed: int = 0) -> dict[str, Outcome]:
-    d = Data(data_dir, seed)
+def evaluate(data_dir: Path, seed: int = 0, family: str = "paper") -> dict[str, Outcome]:
+    d = Data(data_dir, seed, family)
     return {cid: fn(d) for cid, (_, fn) in RULES.items()}
 
 
-def seeds_present(data_dir: Path, max_seed: int = 20) -> list[int]:
-    """Seeds at which data/ holds a main run of the paper family (seed 0: data/main)."""
-    return [s for s in range(max_seed) if (Path(data_dir) / RegistryRun("main", s).id / MANIFEST).exists()]
+def seeds_present(data_dir: Path, family: str = "paper", max_seed: int = 20) -> list[int]:
+    """Seeds at which data/ holds the family's main run (paper seed 0: data/main)."""
+    d = [Data(data_dir, s, family) for s in range(max_seed)]
+    return [x.seed for x in d if x.folder("main") and (Path(data_dir) / x.folder("main") / MANIFEST).exists()]
 
 
-def across_seeds(data_dir: Path, seeds: list[int]) -> dict[str, dict]:
+def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper") -> dict[str, dict]:
     """Per claim, its verdict across ``seeds`` (paper/aggregation.md): {"verdict", "within_noise",
-    "parts": [(text, PartAcrossSeeds)], "seeds"}; "not testable" if a run is missing at a seed."""
+    "parts": [(text, PartAcrossSeeds)], "seeds", "missing"}; "not testable" if a run is missing at
+    a seed ("missing" then names the seeds)."""
     from replication.aggregate import across_seeds as part_across, claim_verdict
 
-    per_seed = {s: evaluate(data_dir, s) for s in seeds}
+    per_seed = {s: evaluate(data_dir, s, family) for s in seeds}
     out = {}
     for cid in RULES:
         outcomes = [per_seed[s][cid] for s in seeds]
-        if any(any(p is None for _, p in o.parts) for o in outcomes):
-            out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": seeds}
+        missing = [s for s, o in zip(seeds, outcomes) if any(p is None for _, p in o.parts)]
+        if missing:
+            out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": seeds, "missing": missing}
             continue
         parts = [(text, part_across([o.part_values()[i] for o in outcomes])) for i, (text, _) in enumerate(outcomes[0].parts)]
         if RULES[cid][1] is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
             verdict, noise = ("reproduced" if all(a.n_hold == a.n for _, a in parts) else "not testable"), False
         else:
             verdict, noise = claim_verdict(cid, [a for _, a in parts])
-        out[cid] = {"verdict": verdict, "within_noise": noise, "parts": parts, "seeds": seeds}
+        out[cid] = {"verdict": verdict, "within_noise": noise, "parts": parts, "seeds": seeds, "missing": []}
     return out
 
 
-def across_seeds_section(data_dir: Path) -> list[str]:
-    """The REPORT.md section "Verdicts across seeds" (markdown lines)."""
-    seeds = seeds_present(data_dir)
-    out = ["## Verdicts across seeds", ""]
+def across_seeds_section(data_dir: Path, family: str = "paper") -> list[str]:
+    """The REPORT.md section of verdicts across seeds of one family (markdown lines)."""
+    seeds = seeds_present(data_dir, family)
+    out = [f"## Verdicts across seeds: {FAMILIES[family]}", ""]
+    if family == "recon":
+        chosen = sensitivity.read_chosen()
+        out += ["The paper's experiments at the constants that the sensitivity study selected "
+                f"(`paper/selected-constants.json`: {chosen.get('point') or 'no point; the archive constants'}), "
+                "in `data/recon/`.", ""] if chosen else [
+                "The sensitivity study has not yet selected its constants (`paper/selected-constants.json` is "
+                "absent), so this family has no runs yet.", ""]
+    else:
+        out += ["The archive's constants (`paper/constants.md`), fixed before any data: seed 0 in `data/<run>/`, "
+                "other seeds in `data/paper/`.", ""]
+    if not seeds:
+        return out + ["data/ holds no main run of this family yet.", ""]
     if len(seeds) < 2:
-        return out + [f"data/ holds the paper's runs at seed {', '.join(map(str, seeds)) or 'none'} only; the verdicts "
-                      "across seeds (rules in `paper/aggregation.md`) need at least two.", ""]
-    res = across_seeds(data_dir, seeds)
+        return out + [f"data/ holds this family's main run at seed {seeds[0]} only; the verdicts across seeds "
+                      "(rules in `paper/aggregation.md`) need at least two.", ""]
+    res = across_seeds(data_dir, seeds, family)
     out += [f"Seeds {', '.join(map(str, seeds))}; rules in `paper/aggregation.md` (a part holds if its seed mean "
             "passes and it holds in at least 60% of the seeds; 95% bootstrap interval over seeds).", "",
             "| claim | verdict | part | per seed | mean [95% CI] | seeds holding |", "|---|---|---|---|---|---|"]
     for cid, r in res.items():
         label = r["verdict"] + (" (within noise)" if r["within_noise"] else "")
         if not r["parts"]:
-            out.append(f"| {cid} | {label} | | | | |")
+            out.append(f"| {cid} | {label} | runs missing at seed {', '.join(map(str, r['missing']))} | | | |")
         for i, (text, a) in enumerate(r["parts"]):
             vals = ", ".join(fmt(v, 3) for v in a.values)
             out.append(f"| {cid if i == 0 else ''} | {label if i == 0 else ''} | {text} | {vals} | "
                        f"{fmt(a.mean, 3)} [{fmt(a.ci[0], 3)}, {fmt(a.ci[1], 3)}] | {a.n_hold}/{a.n} |")
-    return out + [""]
+    out += ["", f"**Tables 1 and 2 across seeds** (per 1,000 episodes; mean over the seeds at which the run "
+            "exists, and the 95% bootstrap interval over them)", ""]
+    for split, what in (("train", "Table 1: last training block"), ("test", "Table 2: test episodes")):
+        out += [f"*{what}*", "", seeds_table_markdown(seeds_table(data_dir, split, family)), ""]
+    return out
+
+
+SEED_COLUMNS = ("T", "Ta", "Ta/T %", "Tr")
+
+
+def sweep_values(r: Run, split: str) -> dict[str, float]:
+    """T, Ta, Ta/T % and Tr per 1,000 episodes of one run: its last training block or its test."""
+    if split == "train":
+        log = r.last_block_log()
+        n, sums = episode_count(log), {c: float(log[c].sum()) for c in ("T", "Ta", "Tr")}
+    else:
+        n, sums = r.test["episodes"], {c: float(r.test[c]) for c in ("T", "Ta", "Tr")}
+    out = {c: sums[c] * PAPER_BLOCK / n for c in ("T", "Ta", "Tr")}
+    out["Ta/T %"] = 100 * sums["Ta"] / sums["T"] if sums["T"] else np.nan
+    return out
+
+
+def seeds_table(data_dir: str | Path, split: str, family: str = "paper", seeds: list[int] | None = None) -> pd.DataFrame:
+    """Table 1 (``split="train"``) or 2 (``"test"``) across seeds: per N_d, the number of seeds, the
+    mean of each quantity over them with its 95% bootstrap interval over seeds
+    (``replication.aggregate.interval``), and the paper's value. Index N_d; columns
+    <q>, <q> lo, <q> hi for q in SEED_COLUMNS, seeds, paper <q>."""
+    from replication.aggregate import interval
+
+    seeds = seeds_present(data_dir, family) if seeds is None else seeds
+    paper = paper_tables()
+    paper = paper[paper["split"] == ("train_last_1000" if split == "train" else "test_1000")].set_index("n_deceivers")
+    pcol = {"T": "T", "Ta": "Ta", "Ta/T %": "Ta_over_T_percent", "Tr": "Tr"}
+    rows = []
+    for k, exp in SWEEP.items():
+        vals = [sweep_values(r, split) for r in (Data(data_dir, s, family)[exp] for s in seeds) if r is not None]
+        row = {"N_d": k, "seeds": len(vals)}
+        for q in SEED_COLUMNS:
+            x = [v[q] for v in vals if not np.isnan(v[q])]
+            row[q] = float(np.mean(x)) if x else np.nan
+            row[f"{q} lo"], row[f"{q} hi"] = interval(x) if x else (np.nan, np.nan)
+        row.update({f"paper {q}": float(paper.loc[k, c]) for q, c in pcol.items()})
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("N_d")
+
+
+def seeds_table_markdown(df: pd.DataFrame) -> str:
+    """A ``seeds_table`` as Markdown: "mean [lo, hi]" per quantity, beside the paper's value."""
+    def cell(r, q):
+        if np.isnan(r[q]):
+            return ""
+        f = (lambda v: f"{v:.1f}") if q == "Ta/T %" else (lambda v: f"{v:,.0f}")
+        return f"{f(r[q])} [{f(r[q + ' lo'])}, {f(r[q + ' hi'])}]" if r["seeds"] > 1 else f(r[q])
+    lines = ["| N_d | seeds | " + " | ".join(f"{q} | paper {q}" for q in SEED_COLUMNS) + " |",
+             "|---|---|" + "---|---|" * len(SEED_COLUMNS)]
+    for k, r in df.iterrows():
+        lines.append(f"| {k} | {int(r['seeds'])} | " + " | ".join(
+            f"{cell(r, q)} | {r['paper ' + q]:,.1f}" if q == "Ta/T %" else f"{cell(r, q)} | {r['paper ' + q]:,.0f}"
+            for q in SEED_COLUMNS) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:
@@ -838,7 +933,8 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
             "**Table 1: last training block**", "", t1, "**Table 2: test episodes**", "", t2]
     if not readings.empty:
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
-    out += across_seeds_section(data_dir)
+    for family in FAMILIES:
+        out += across_seeds_section(data_dir, family)
     out += sensitivity.report_section(data_dir)
     figs = sorted((results_dir / "figures").glob("*.png")) if (results_dir / "figures").exists() else []
     if figs:

@@ -34,6 +34,11 @@ TA_T_MAX = 0.6
 TR_RATIO_MIN = 2.0
 """Stage-2 criterion: Tr(N_d = 3) >= 2 x Tr(N_d = 0), every seed, training window and test."""
 N_SELECT = 4
+ABLATION_TR_FACTOR = 1.5
+"""Ablation reading: deception is more than extra bodies if test Tr with the deception reward is at
+least this times Tr with deceivers without reward ..."""
+ABLATION_TA_T_DROP = 0.1
+"""... and test Ta/T with the deception reward is at least this much below Ta/T without reward."""
 ARCHIVE_POINT = "p12"
 BASE_POINT = "p05"
 
@@ -324,6 +329,66 @@ def choose(verdicts: dict[str, dict]) -> str | None:
     return ok[0][1] if ok else None
 
 
+ABLATION_ARMS = ("deception", "none", "evade", "no deceivers")
+"""The ablation's runs at one point, seed 0: N_d = 3 with the deception reward (the stage-2 run),
+with deceivers without reward, with evading deceivers, and N_d = 0 (the stage-2 run)."""
+
+
+def ablation_experiment(pid: str, arm: str) -> str:
+    return {"deception": full_name(pid, 3), "no deceivers": full_name(pid, 0)}.get(arm) or ablation_name(pid, arm)
+
+
+def ablation_table(data_dir: Path = Path("data"), points=None):
+    """One row per ablation point and arm published at full length (seed 0): training window and
+    test counts (T, Ta, Tr, Ta/T; the lured share in the test)."""
+    import pandas as pd
+
+    sel = read_selection()
+    rows = []
+    for pid in points or [ARCHIVE_POINT, *([sel["best"]] if sel.get("best") else [])]:
+        for arm in ABLATION_ARMS:
+            c = run_counts(data_dir, ablation_experiment(pid, arm), ABLATION_SEEDS[0], FULL_WINDOW)
+            if c is None:
+                continue
+            train, test = c
+            rows.append({"point": pid, "arm": arm, "Tr_train": train.Tr, "TaT_train": train.ta_over_t, "T_test": test.T,
+                         "Ta_test": test.Ta, "Tr_test": test.Tr, "TaT_test": test.ta_over_t, "lured_test": test.lured})
+    return pd.DataFrame(rows, columns=["point", "arm", "Tr_train", "TaT_train", "T_test", "Ta_test", "Tr_test", "TaT_test",
+                                       "lured_test"])
+
+
+def deception_beyond_bodies(deception: Counts, none: Counts) -> bool:
+    """The pre-registered ablation reading (test episodes, one seed: a description, not a verdict):
+    Tr with the deception reward >= 1.5 x Tr without reward, and Ta/T at least 0.1 lower."""
+    return bool(deception.Tr >= ABLATION_TR_FACTOR * none.Tr and deception.ta_over_t <= none.ta_over_t - ABLATION_TA_T_DROP)
+
+
+def _ablation_lines(data_dir: Path) -> list[str]:
+    t = ablation_table(data_dir)
+    out = ["**Ablation** (N_d = 3 at seed 0, test episodes and last 1,000 training episodes; paper/sensitivity.md, "
+           "\"Ablation reading\": deception counts as more than extra bodies if test Tr with the deception reward is "
+           f"at least {ABLATION_TR_FACTOR:g} x Tr without reward and test Ta/T at least {ABLATION_TA_T_DROP:g} lower; one "
+           "seed, so a description, not a verdict).", ""]
+    if not len(t):
+        return out + ["No ablation run is in data/ yet.", ""]
+    out += ["| point | deceivers | Tr train / test | Ta/T train / test | lured (test) |", "|---|---|---|---|---|"]
+    for r in t.itertuples():
+        out.append(f"| {r.point} | {r.arm} | {_fmt(r.Tr_train)} / {_fmt(r.Tr_test)} | {_fmt(r.TaT_train, 2)} / "
+                   f"{_fmt(r.TaT_test, 2)} | {_fmt(r.lured_test, 2)} |")
+    out.append("")
+    for pid, g in t.groupby("point", sort=False):
+        arms = {r.arm: Counts(r.T_test, r.Ta_test, r.Tr_test) for r in g.itertuples()}
+        if "deception" in arms and "none" in arms:
+            d, n = arms["deception"], arms["none"]
+            out.append(f"- {pid}: deception {'is' if deception_beyond_bodies(d, n) else 'is not'} more than extra bodies "
+                       f"by the reading (test Tr {_fmt(d.Tr)} against {_fmt(n.Tr)} without reward; Ta/T "
+                       f"{_fmt(d.ta_over_t, 2)} against {_fmt(n.ta_over_t, 2)}).")
+        else:
+            wait = [ablation_experiment(pid, a) for a in ("deception", "none") if a not in arms]
+            out.append(f"- {pid}: the reading waits for {' and '.join(wait)} (seed {ABLATION_SEEDS[0]}).")
+    return out + [""]
+
+
 def _fmt(v: float, digits: int = 0) -> str:
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:,.{digits}f}"
 
@@ -375,7 +440,7 @@ def report_section(data_dir: Path = Path("data")) -> list[str]:
                        f"{_fmt(means[('train', 3)].ta_over_t, 2)} / {_fmt(means[('test', 3)].ta_over_t, 2)} | {verdict} | "
                        f"{_fmt(paper_distance(means, paper), 2)} |")
         out += [""]
-    return out
+    return out + _ablation_lines(data_dir)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,3 +30,17 @@ def quick_plan(tmp_path_factory):
 @pytest.fixture(scope="session")
 def quick_data(quick_plan):
     return quick_plan[0] / "scratch" / "quick" / "data"
+
+
+@pytest.fixture(scope="session")
+def quick_seeds_data(quick_data, tmp_path_factory):
+    """The quick plan's runs plus main and sweep-nd0 at seeds 1 and 2 (the archive-seeds plan at
+    reduced length), in a copy: the data of the figures and the report across seeds."""
+    import shutil
+
+    cwd = tmp_path_factory.mktemp("quick-seeds")
+    data = cwd / "scratch" / "quick" / "data"
+    shutil.copytree(quick_data, data)
+    proc = replicate_quick(cwd, "--plan", "archive-seeds", "--jobs", "2")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return data

@@ -23,9 +23,10 @@ REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
 FIGURES = ["fig02_main_episode", "fig03_main_rewards", "fig04_main_T", "fig05_main_Ta", "fig06_main_Tr",
            "fig07_control_episode", "fig08_control_rewards", "fig09_control_T", "fig10_control_Ta", "fig11_control_Tr",
-           "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd", "sensitivity_screen"]
+           "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd", "sensitivity_screen",
+           "seeds_paper_main", "seeds_paper_control", "seeds_paper_long", "seeds_paper_sweep"]
 TABLES = ["claims", "readings", "table1_train_last_block", "table2_test"]
-NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "sensitivity"]
+NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "sensitivity", "seeds"]
 
 
 def run(*args, timeout=600):
@@ -110,9 +111,9 @@ def test_reported_data_match_the_shared_paper_numbers():
 # --- the whole build on tiny trainings -----------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def tiny_data(quick_data):
-    """The quick plan's runs (tests/conftest.py), shared with the replicate tests."""
-    return quick_data
+def tiny_data(quick_seeds_data):
+    """The quick plan's runs, with main and sweep-nd0 also at seeds 1 and 2 (tests/conftest.py)."""
+    return quick_seeds_data
 
 
 @pytest.fixture(scope="module")
@@ -172,6 +173,21 @@ def test_report_tables_hold_the_data_numbers(built, tiny_data):
     t1 = pd.read_csv(built / "tables" / "table1_train_last_block.csv").set_index("N_d")
     assert t1.loc[3, "episodes"] == f"{n - block + 1}-{n}"
     assert t1.loc[3, "Tr"] == round(last["Tr"].sum() * 1000 / block)
+
+
+def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built, tiny_data):
+    text = (built / "REPORT.md").read_text()
+    section = text.split("## Verdicts across seeds: constants fixed before any data")[1].split("\n## ")[0]
+    assert "Seeds 0, 1, 2;" in section
+    assert "| C1 | not testable | runs missing at seed 1, 2 |" in section  # control at seed 0 only
+    rows = [line for line in section.splitlines() if line.startswith("| M4 |")]
+    assert len(rows) == 1 and rows[0].split("|")[6].strip().endswith("/3")
+    t = R.seeds_table(tiny_data, "test")
+    assert list(t["seeds"]) == [3, 1, 1, 3, 1]
+    tr = [json.loads((tiny_data / d / TEST_STATS).read_text()) for d in ("sweep-nd0", "paper/sweep-nd0-s1", "paper/sweep-nd0-s2")]
+    assert t.loc[0, "Tr"] == pytest.approx(np.mean([x["Tr"] * 1000 / x["episodes"] for x in tr]))
+    assert t.loc[0, "Tr lo"] <= t.loc[0, "Tr"] <= t.loc[0, "Tr hi"]
+    assert "## Verdicts across seeds: constants selected by the sensitivity study" in text
 
 
 def test_failing_notebook_fails_the_build_by_name(tiny_data, tmp_path):

@@ -245,3 +245,68 @@ def test_a_run_missing_at_one_seed_makes_its_claims_not_testable(judge_seeds):
     partial = {k: v for k, v in runs.items() if k != "long"}
     verdicts = judge_seeds({0: runs, 1: partial})
     assert verdicts["L2"] == ("not testable", False) and verdicts["M4"] == ("reproduced", False)
+
+
+# ----------------------------------------------------------------------------- compact logs
+def compact(run):
+    """A synthetic run as it reads from a compact published log (blocks.csv.gz: 100-episode rows)."""
+    from replication.metrics import block_totals, blocks
+
+    log, stats, cfg = run
+    return block_totals(blocks(log)), stats, cfg
+
+
+def test_runs_read_from_compact_logs_get_the_same_verdicts_and_numbers(judge, monkeypatch):
+    runs = paper_like()
+    monkeypatch.setattr(R, "load_run", lambda data_dir, exp: runs[exp])
+    monkeypatch.setattr(R, "load_test_log", lambda data_dir, exp: pd.DataFrame({c: np.ones(10) for c in ("T", "Ta", "Tr", "lured")}))
+    d = R.Data("synthetic")
+    full = {cid: (o.verdict, o.measured, o.parts) for cid, (_, fn) in R.RULES.items() for o in [fn(d)]}
+    small = {k: compact(v) for k, v in runs.items()}
+    monkeypatch.setattr(R, "load_run", lambda data_dir, exp: small[exp])
+    d = R.Data("synthetic")
+    assert d["main"].n == 81_000 and d["long"].n == 121_000
+    assert {cid: (o.verdict, o.measured, o.parts) for cid, (_, fn) in R.RULES.items() for o in [fn(d)]} == full
+
+
+def test_a_compact_log_cannot_be_summed_in_blocks_that_split_its_rows():
+    from replication.plotting import block_sums
+
+    log, _, _ = compact(synthetic(3, np.ones(3), np.ones(3), np.ones(3), {}))
+    assert block_sums(log, ["T"], 1000)["T"].tolist() == [1, 1, 1]
+    with pytest.raises(ValueError, match="cannot be summed in blocks of 250"):
+        block_sums(log, ["T"], 250)
+
+
+# ----------------------------------------------------------------------------- Tables 1-2 across seeds
+def test_tables_across_seeds_give_the_mean_and_an_interval_over_the_seeds(judge_seeds):
+    by_seed = {}
+    for s, tr in enumerate((1_000, 2_000, 3_000)):
+        runs = paper_like()
+        runs["sweep-nd0"] = synthetic(81, np.full(81, 10_000), np.full(81, 5_000), np.full(81, tr), {}, n_deceivers=0,
+                                      test={"T": 100, "Ta": 50, "Tr": tr})
+        by_seed[s] = runs
+    judge_seeds(by_seed)  # installs the synthetic runs
+    for split in ("train", "test"):
+        t = R.seeds_table("synthetic", split, seeds=[0, 1, 2])
+        row = t.loc[0]
+        assert row["seeds"] == 3 and row["Tr"] == pytest.approx(2_000)
+        assert row["Tr lo"] < row["Tr"] < row["Tr hi"]
+        assert row["Ta/T %"] == pytest.approx(50.0) and row["Ta/T % lo"] == row["Ta/T % hi"] == pytest.approx(50.0)
+        assert t.loc[3, "Tr lo"] == t.loc[3, "Tr hi"]  # the same main run at every seed: no width
+    md = R.seeds_table_markdown(R.seeds_table("synthetic", "train", seeds=[0, 1, 2]))
+    assert "| 0 | 3 |" in md and "2,000 [" in md
+
+
+def test_the_recon_family_reads_its_own_runs(monkeypatch):
+    from replication import experiments as E
+
+    before = E.EXPERIMENTS
+    recon = {e.name: e for e in E._recon({"point": "p11", "scenario": {"b": -0.3}})}
+    monkeypatch.setattr(R, "EXPERIMENTS", {**before, **recon})
+    monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
+    assert R.Data("d", 1, "recon").folder("main") == "recon/recon-main-s1"
+    assert R.Data("d", 0, "recon").folder("sweep-nd0") == "recon/recon-sweep-nd0-s0"
+    assert R.Data("d", 0, "paper").folder("main") == "main" and R.Data("d", 2).folder("main") == "paper/main-s2"
+    monkeypatch.setattr(R, "EXPERIMENTS", before)  # before the study's selection: no recon runs
+    assert R.Data("d", 0, "recon").folder("main") is None and R.Data("d", 0, "recon")["main"] is None

@@ -119,3 +119,23 @@ def test_recon_family_runs_the_paper_plan_at_the_selected_constants():
     assert fam["recon-sweep-nd1"].scenario == {"c_prime": 2.0, "n_deceivers": 1}
     archive = {e.name: e for e in E._recon({"point": None, "scenario": {}})}
     assert archive["recon-main"].scenario == {}
+
+
+def test_deception_counts_as_more_than_extra_bodies_only_with_more_targets_and_fewer_catches():
+    none = S.Counts(T=1000, Ta=500, Tr=1000)  # Ta/T 0.5
+    assert S.deception_beyond_bodies(S.Counts(1000, 400, 1500), none)  # 1.5 x Tr, Ta/T 0.1 lower
+    assert not S.deception_beyond_bodies(S.Counts(1000, 400, 1499), none)  # too few targets reached
+    assert not S.deception_beyond_bodies(S.Counts(1000, 401, 3000), none)  # attackers caught as often
+    assert S.ablation_experiment("p12", "deception") == "full-p12-nd3" and S.ablation_experiment("p12", "none") == "ablate-p12-none"
+
+
+def test_ablation_at_p12_reads_the_archive_runs():
+    """At p12 seed 0 the deception arm is data/main, the evade arm data/control, N_d = 0 data/sweep-nd0."""
+    data = Path(__file__).resolve().parents[1] / "data"
+    if not (data / "main").exists():
+        pytest.skip("no published runs")
+    t = S.ablation_table(data, ["p12"]).set_index("arm")
+    assert {"deception", "evade", "no deceivers"} <= set(t.index)
+    stats = __import__("json").loads((data / "control" / "test_stats.json").read_text())
+    assert t.loc["evade", "Tr_test"] == pytest.approx(stats["Tr"] * 1000 / stats["episodes"])
+    assert t.loc["no deceivers", "TaT_test"] == 1.0  # without deceivers every interception is of an attacker
