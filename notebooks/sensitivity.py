@@ -97,6 +97,38 @@ fig.tight_layout()
 P.savefig(fig, RESULTS_DIR, "sensitivity_screen")
 
 # %% [markdown]
+# ## The ablation: deception or extra bodies?
+#
+# N_d = 3 at seed 0 for 81,000 episodes with the deception reward, with deceivers without reward,
+# with evading deceivers, and N_d = 0, over the 1,000 test episodes (paper/sensitivity.md,
+# "Ablation"). One seed: a description, not a verdict.
+
+# %%
+abl = S.ablation_table(DATA_DIR)
+points = list(dict.fromkeys(abl["point"])) or [S.ARCHIVE_POINT]
+ARM_COLOURS = {"deception": P.ROLE_COLOURS["deceivers"], "none": "0.6", "evade": P.ROLE_COLOURS["attackers"],
+               "no deceivers": P.ROLE_COLOURS["defenders"]}
+fig, axes = plt.subplots(len(points), 3, figsize=(12, 3.6 * len(points)), squeeze=False)
+for row, pid in zip(axes, points):
+    g = abl[abl["point"] == pid].set_index("arm")
+    for ax, col, what in zip(row, ("Tr_test", "TaT_test", "lured_test"), ("Tr per 1,000 test episodes", "Ta/T (test)",
+                                                                            "lured share (test)")):
+        x = np.arange(len(S.ABLATION_ARMS))
+        vals = [g.loc[a, col] if a in g.index else np.nan for a in S.ABLATION_ARMS]
+        ax.bar(x, np.nan_to_num(vals), color=[ARM_COLOURS[a] for a in S.ABLATION_ARMS])
+        for xi, v in zip(x, vals):
+            ax.text(xi, 0 if np.isnan(v) else v, "not run" if np.isnan(v) else (f"{v:,.0f}" if col == "Tr_test" else f"{v:.2f}"),
+                    ha="center", va="bottom", fontsize=8, rotation=90 if np.isnan(v) else 0)
+        ax.set_xticks(x, ["deception\nreward", "no reward", "evade", "N_d = 0"], fontsize=8.5)
+        ax.set_title(f"{pid} ({S.POINT[pid].label}): {what}", fontsize=9)
+        if col != "Tr_test":
+            ax.set_ylim(0, 1.05)
+fig.suptitle("Ablation at N_d = 3, seed 0: the deception reward against deceivers without reward, evading deceivers "
+             "and no deceivers", y=1.0)
+fig.tight_layout()
+P.savefig(fig, RESULTS_DIR, "sensitivity_ablation")
+
+# %% [markdown]
 # ## The screen's responses, point by point
 
 # %%

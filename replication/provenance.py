@@ -108,7 +108,9 @@ def git_state() -> dict[str, Any]:
         return out.stdout.strip() if out.returncode == 0 else None
 
     commit = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no")
+    # dirty: a tracked file outside data/ and results/ differs from the commit (finished runs and
+    # rebuilt results change those two folders while a plan runs; they hold no code)
+    status = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)data", ":(exclude)results")
     return {"commit": commit, "dirty": bool(status) if status is not None else None}
 
 

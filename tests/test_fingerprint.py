@@ -50,3 +50,24 @@ def test_certify_refuses_when_a_fingerprint_changes(monkeypatch, tmp_path, now):
     assert F.certify(reset=True) == 0
     versions = json.loads((tmp_path / P.CERTIFICATES).read_text())["code_versions"]
     assert list(versions) == [P.code_version()]
+
+
+def test_a_checkout_is_dirty_when_its_code_differs_not_when_data_or_results_do(tmp_path, monkeypatch):
+    import subprocess
+
+    from replication import provenance
+
+    git = lambda *a: subprocess.run(["git", *a], cwd=tmp_path, check=True, capture_output=True)  # noqa: E731
+    git("init", "-q")
+    for name in ("data/index.json", "results/REPORT.md", "replication/learner.py"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("0\n")
+    git("add", "-A")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "x")
+    monkeypatch.setattr(provenance, "REPO_DIR", tmp_path)
+    assert provenance.git_state()["dirty"] is False
+    (tmp_path / "data/index.json").write_text("1\n")  # a run landed
+    (tmp_path / "results/REPORT.md").write_text("1\n")  # results rebuilt
+    assert provenance.git_state()["dirty"] is False
+    (tmp_path / "replication/learner.py").write_text("1\n")
+    assert provenance.git_state()["dirty"] is True
