@@ -87,8 +87,13 @@ replicate: venv
 	$(VPY) -m replication replicate $(if $(JOBS),--jobs $(JOBS)) $(if $(QUICK),--quick)
 	$(MAKE) figures DATA=$(DATA) RESULTS=$(RESULTS)
 
+# the screen, its recorded selection, stage 2 and the ablation, the recorded choice; each step
+# resumes or finds its result already recorded
 sensitivity: venv
 	$(VPY) -m replication replicate --plan sensitivity $(if $(JOBS),--jobs $(JOBS))
+	$(VPY) -m replication.sensitivity select
+	$(VPY) -m replication replicate --plan sensitivity $(if $(JOBS),--jobs $(JOBS))
+	$(VPY) -m replication.sensitivity choose
 
 seeds: venv
 	$(VPY) -m replication replicate --plan archive-seeds --plan recon $(if $(JOBS),--jobs $(JOBS))

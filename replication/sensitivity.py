@@ -185,13 +185,17 @@ def paper_distance(ours: dict[tuple[str, int], Counts], paper: dict[tuple[str, i
     return sum(terms) / len(terms)
 
 
+REPO_DIR = Path(__file__).resolve().parent.parent
 SELECTION_FILE = Path("paper/sensitivity-selection.json")
+"""The stage-1 selection (``select``), relative to the repository."""
+CHOSEN_FILE = Path("paper/selected-constants.json")
+"""The constants selected at stage 2 for the seeds study (``choose``), relative to the repository."""
 
 
 def read_chosen(repo_dir: Path | None = None) -> dict:
     """The constants the study selected for the seeds study (paper/selected-constants.json,
     written by ``python -m replication.sensitivity choose``), or {} before stage 2 is judged."""
-    path = (repo_dir or Path(__file__).resolve().parent.parent) / "paper" / "selected-constants.json"
+    path = (repo_dir or REPO_DIR) / CHOSEN_FILE
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
@@ -200,7 +204,7 @@ def read_chosen(repo_dir: Path | None = None) -> dict:
 
 def read_selection(repo_dir: Path | None = None) -> dict:
     """The stage-1 selection (written by ``python -m replication.sensitivity select``), or {}."""
-    path = (repo_dir or Path(__file__).resolve().parent.parent) / SELECTION_FILE
+    path = (repo_dir or REPO_DIR) / SELECTION_FILE
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
@@ -276,7 +280,7 @@ def paper_reference(repo_dir: Path | None = None) -> dict[tuple[str, int], dict[
     (last 1,000 training episodes), "test" Table 2."""
     import pandas as pd
 
-    path = (repo_dir or Path(__file__).resolve().parent.parent) / "paper" / "reported_tables.csv"
+    path = (repo_dir or REPO_DIR) / "paper" / "reported_tables.csv"
     t = pd.read_csv(path)
     out = {}
     for split, key in (("train_last_1000", "train"), ("test_1000", "test")):
@@ -449,8 +453,6 @@ def main(argv: list[str] | None = None) -> int:
     import sys
     from datetime import date
 
-    from replication.provenance import atomic_write_json
-
     ap = argparse.ArgumentParser(prog="python -m replication.sensitivity",
                                  description="The sensitivity study's stage-1 responses and selection (paper/sensitivity.md).")
     ap.add_argument("command", choices=("screen", "select", "choose"),
@@ -481,21 +483,40 @@ def main(argv: list[str] | None = None) -> int:
             for s in SCREEN_SEEDS:
                 m = _run_folder(data, screen_name(p.id, nd), s) / R.MANIFEST
                 used[str(m.parent.relative_to(data))] = hashlib.sha256(m.read_bytes()).hexdigest()
-    atomic_write_json(SELECTION_FILE, {"stage2": chosen, "best": chosen[0], "date": date.today().isoformat(),
-                                       "rule": "paper/sensitivity.md, Stage 1 decision",
-                                       "screen_manifests_sha256": used})
-    print(f"stage 2: {', '.join(chosen)} (and {ARCHIVE_POINT}); best point {chosen[0]}; written to {SELECTION_FILE}")
+    record = {"stage2": chosen, "best": chosen[0], "date": date.today().isoformat(),
+              "rule": "paper/sensitivity.md, Stage 1 decision", "screen_manifests_sha256": used}
+    print(f"stage 2: {', '.join(chosen)} (and {ARCHIVE_POINT}); best point {chosen[0]}")
+    return _record(SELECTION_FILE, record, ("stage2", "best", "screen_manifests_sha256"))
+
+
+def _record(name: Path, record: dict, same: tuple[str, ...]) -> int:
+    """Write a decision of the study into the repository once: a second call with the same result
+    (the keys ``same``) leaves the file as it is (its date included); a different result is an
+    error, since a recorded decision is never changed (paper/sensitivity.md)."""
+    import sys
+
+    from replication.provenance import atomic_write_json
+
+    path = REPO_DIR / name
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except ValueError:
+            old = {}
+        if {k: old.get(k) for k in same} == {k: record[k] for k in same}:
+            print(f"{name} already records this result ({old.get('date', 'undated')}); left as it is")
+            return 0
+        print(f"error: {name} records another result than these data give; a recorded decision is not "
+              "changed (paper/sensitivity.md): check data/, or remove the file if it was made by mistake", file=sys.stderr)
+        return 2
+    atomic_write_json(path, record)
+    print(f"written to {name}")
     return 0
-
-
-CHOSEN_FILE = Path("paper/selected-constants.json")
 
 
 def _choose(data: Path) -> int:
     import sys
     from datetime import date
-
-    from replication.provenance import atomic_write_json
 
     sel = read_selection()
     if not sel.get("stage2"):
@@ -512,10 +533,9 @@ def _choose(data: Path) -> int:
     best = choose(verdicts)
     record = {"point": best, "scenario": POINT[best].scenario if best else {}, "date": date.today().isoformat(),
               "rule": "paper/sensitivity.md, Selection", "stage2": verdicts}
-    atomic_write_json(CHOSEN_FILE, record)
     print(f"selected: {best} ({POINT[best].label})" if best else
           "the paper's pattern holds at no stage-2 point: the seeds study uses the archive's constants")
-    return 0
+    return _record(CHOSEN_FILE, record, ("point", "scenario", "stage2"))
 
 
 if __name__ == "__main__":

@@ -139,3 +139,18 @@ def test_ablation_at_p12_reads_the_archive_runs():
     stats = __import__("json").loads((data / "control" / "test_stats.json").read_text())
     assert t.loc["evade", "Tr_test"] == pytest.approx(stats["Tr"] * 1000 / stats["episodes"])
     assert t.loc["no deceivers", "TaT_test"] == 1.0  # without deceivers every interception is of an attacker
+
+
+def test_a_recorded_decision_is_written_once_and_never_changed(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(S, "REPO_DIR", tmp_path)
+    (tmp_path / "paper").mkdir()
+    first = {"stage2": ["p11", "p06"], "best": "p11", "date": "2026-12-15", "screen_manifests_sha256": {"a": "1"}}
+    assert S._record(S.SELECTION_FILE, first, ("stage2", "best", "screen_manifests_sha256")) == 0
+    written = (tmp_path / S.SELECTION_FILE).read_bytes()
+    again = {**first, "date": "2027-01-02"}  # the same result on another day: left as it is
+    assert S._record(S.SELECTION_FILE, again, ("stage2", "best", "screen_manifests_sha256")) == 0
+    assert (tmp_path / S.SELECTION_FILE).read_bytes() == written and "already records" in capsys.readouterr().out
+    other = {**first, "best": "p06"}
+    assert S._record(S.SELECTION_FILE, other, ("stage2", "best", "screen_manifests_sha256")) == 2
+    assert (tmp_path / S.SELECTION_FILE).read_bytes() == written and "not changed" in capsys.readouterr().err
+    assert S.read_selection(tmp_path)["best"] == "p11"
