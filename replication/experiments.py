@@ -150,9 +150,10 @@ def _sensitivity_plan() -> list[Run]:
     paper/sensitivity-selection.json names the points. At p12 the full runs are the paper
     family's main and sweep-nd0 (seed 0 in data/main, data/sweep-nd0; other seeds in
     data/paper/), and its evade ablation is control."""
-    # seed by seed, point by point: every finished pair of runs completes a point at one seed
-    runs = [Run(S.screen_name(p.id, nd), s) for s in S.SCREEN_SEEDS for p in S.POINTS for nd in (3, 0)]
-    runs.append(Run(S.ablation_name(S.ARCHIVE_POINT, "none"), 0))
+    # seed by seed, point by point: every finished pair of runs completes a point at one seed; p12's
+    # ablation (one long run) after the first seed, so that it runs beside the second seed's screen
+    screen = [[Run(S.screen_name(p.id, nd), s) for p in S.POINTS for nd in (3, 0)] for s in S.SCREEN_SEEDS]
+    runs = [*screen[0], Run(S.ablation_name(S.ARCHIVE_POINT, "none"), 0), *[r for seed in screen[1:] for r in seed]]
     sel = S.read_selection()
     if sel.get("stage2"):
         for pid in [S.ARCHIVE_POINT, *sel["stage2"]]:
