@@ -444,7 +444,32 @@ def report_section(data_dir: Path = Path("data")) -> list[str]:
                        f"{_fmt(means[('train', 3)].ta_over_t, 2)} / {_fmt(means[('test', 3)].ta_over_t, 2)} | {verdict} | "
                        f"{_fmt(paper_distance(means, paper), 2)} |")
         out += [""]
-    return out + _ablation_lines(data_dir)
+    return out + _selection_lines() + _ablation_lines(data_dir)
+
+
+def ranges_covered() -> str:
+    """The design's ranges in words (for the plain "no" of the selection)."""
+    def values(key, default):
+        return sorted({p.scenario.get(key, default) for p in POINTS})
+    return (f"c' in {{{', '.join(f'{v:g}' for v in values('c_prime', 10.0))}}}, c'' in "
+            f"{{{', '.join(f'{v:g}' for v in values('c_dprime', -5.0))}}}, b in {{{', '.join(f'{v:g}' for v in values('b', -1.0))}}}, "
+            f"and, at {BASE_POINT}: " + "; ".join(p.label.split(", ", 1)[1] for p in POINTS if ", " in p.label))
+
+
+def _selection_lines() -> list[str]:
+    chosen = read_chosen()
+    if not chosen:
+        return []
+    verdicts = chosen.get("stage2", {})
+    held = [pid for pid, v in verdicts.items() if v.get("criterion")]
+    if chosen.get("point"):
+        pid = chosen["point"]
+        return [f"**Selection.** The paper's pattern holds at {', '.join(held)}; the closest to the paper's Tables 1-2 "
+                f"(distance D {verdicts[pid]['distance']:.2f}) is **{pid}** ({POINT[pid].label}), recorded in "
+                f"`{CHOSEN_FILE}` ({chosen.get('date', 'undated')}) as the constants of the recon family.", ""]
+    return [f"**Selection: none.** The paper's pattern (pre-registered criterion) holds at no stage-2 point "
+            f"({', '.join(verdicts)}), within the ranges covered: {ranges_covered()}. The recon family therefore runs "
+            f"at the archive's constants (`{CHOSEN_FILE}`, {chosen.get('date', 'undated')}).", ""]
 
 
 def main(argv: list[str] | None = None) -> int:

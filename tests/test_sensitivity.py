@@ -154,3 +154,15 @@ def test_a_recorded_decision_is_written_once_and_never_changed(tmp_path, monkeyp
     assert S._record(S.SELECTION_FILE, other, ("stage2", "best", "screen_manifests_sha256")) == 2
     assert (tmp_path / S.SELECTION_FILE).read_bytes() == written and "not changed" in capsys.readouterr().err
     assert S.read_selection(tmp_path)["best"] == "p11"
+
+
+def test_the_report_names_the_selection_or_says_plainly_that_there_is_none(monkeypatch):
+    stage2 = {"p12": {"criterion": False, "distance": 0.9}, "p11": {"criterion": True, "distance": 0.4}}
+    monkeypatch.setattr(S, "read_chosen", lambda: {"point": "p11", "stage2": stage2, "date": "2026-12-20"})
+    assert "is **p11** (c'=10 c''=-5 b=-0.3)" in S._selection_lines()[0]
+    stage2["p11"]["criterion"] = False
+    monkeypatch.setattr(S, "read_chosen", lambda: {"point": None, "stage2": stage2, "date": "2026-12-20"})
+    line = S._selection_lines()[0]
+    assert line.startswith("**Selection: none.**") and "c' in {1, 2, 5, 10}" in line and "b in {-1, -0.3, -0.05}" in line
+    monkeypatch.setattr(S, "read_chosen", lambda: {})
+    assert S._selection_lines() == []
