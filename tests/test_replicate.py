@@ -156,3 +156,12 @@ def test_pilot_table_in_paper_matches_the_published_pilot_runs(exp):
     expected = [f"{stats['T']:,}", f"{stats['Ta']:,}", f"{stats['Ta_over_T']:.2f}", f"{stats['Tr']:,}",
                 f"{stats['lured']:.2f}", f"{stats['deceiver_distance']:.2f}"]
     assert cells == expected
+
+
+def test_the_long_run_begins_as_the_main_run_row_for_row():
+    """Same seed and settings: the first 81,000 episodes of long are main's (experiments.py)."""
+    if not (DATA / "long" / LOG).exists() or not (DATA / "main" / LOG).exists():
+        pytest.skip("no published long and main runs")
+    main, long = pd.read_csv(DATA / "main" / LOG), pd.read_csv(DATA / "long" / LOG)
+    assert len(long) > len(main)
+    pd.testing.assert_frame_equal(long[long["episode"] < len(main)].reset_index(drop=True), main)
