@@ -97,6 +97,53 @@ fig.tight_layout()
 P.savefig(fig, RESULTS_DIR, "sensitivity_screen")
 
 # %% [markdown]
+# ## Stage 2: the criterion at full length
+#
+# 81,000 episodes at p12 (the archive's constants) and the points the screen selected, seeds 0
+# and 1: dots are seeds, bars their mean. The pre-registered criterion (paper/sensitivity.md)
+# needs, at every seed, in the last 1,000 training episodes and in the 1,000 test episodes,
+# Tr(N_d = 3) >= 2 x Tr(N_d = 0) (dashed line, right) and Ta/T at N_d = 3 <= 0.6 (dashed line,
+# middle). Red: the paper's values (Table 1 and 2).
+
+# %%
+t2 = S.stage2_table(DATA_DIR)
+sel = S.read_selection()
+stage2_points = [S.ARCHIVE_POINT, *sel.get("stage2", [])]
+fig, axes = plt.subplots(1, 3, figsize=(14, 4.4))
+x = np.arange(len(stage2_points))
+SPLIT = {"train": ("last 1,000 training episodes", -0.2), "test": ("test", 0.2)}
+for split, (name, dx) in SPLIT.items():
+    for ax, value, ref in (
+        (axes[0], lambda g: g[f"Tr0_{split}"], paper[(split, 0)]["Tr"]),
+        (axes[1], lambda g: g[f"Ta3_{split}"] / g[f"T3_{split}"], paper[(split, 3)]["Ta"] / paper[(split, 3)]["T"]),
+        (axes[2], lambda g: g[f"Tr3_{split}"] / g[f"Tr0_{split}"].clip(lower=1.0), paper[(split, 3)]["Tr"] / paper[(split, 0)]["Tr"]),
+    ):
+        means = []
+        for xi, pid in zip(x, stage2_points):
+            g = t2[t2["point"] == pid] if len(t2) else t2
+            v = value(g).to_numpy(float) if len(g) else np.array([])
+            ax.plot(np.full(len(v), xi + dx), v, "o", color="black", ms=4, zorder=3)
+            means.append(v.mean() if len(v) else np.nan)
+            if not len(v):
+                ax.text(xi, 0, "not run", ha="center", va="bottom", fontsize=7.5, rotation=90)
+        ax.bar(x + dx, np.nan_to_num(means), width=0.38, color=P.COUNT_COLOURS["Tr"] if split == "train" else "0.7",
+               label=name)
+        ax.plot(x + dx, np.full(len(x), ref), "_", color="red", ms=18, mew=2)
+axes[0].set_ylabel("Tr at N_d = 0 per 1,000 episodes")
+axes[1].set_ylabel("Ta/T at N_d = 3")
+axes[1].axhline(S.TA_T_MAX, color="black", ls="--", lw=1)
+axes[1].set_ylim(0, 1.05)
+axes[2].set_ylabel("Tr(N_d = 3) / Tr(N_d = 0)")
+axes[2].axhline(S.TR_RATIO_MIN, color="black", ls="--", lw=1)
+axes[2].set_yscale("log")
+for ax in axes:
+    ax.set_xticks(x, stage2_points)
+axes[0].legend(fontsize=8)
+fig.suptitle("Stage 2 (81,000 episodes, seeds 0 and 1): dots seeds, bars means, red the paper, dashed the criterion", y=1.02)
+fig.tight_layout()
+P.savefig(fig, RESULTS_DIR, "sensitivity_stage2")
+
+# %% [markdown]
 # ## The ablation: deception or extra bodies?
 #
 # N_d = 3 at seed 0 for 81,000 episodes with the deception reward, with deceivers without reward,
