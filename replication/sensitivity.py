@@ -384,9 +384,13 @@ def _ablation_lines(data_dir: Path) -> list[str]:
         arms = {r.arm: Counts(r.T_test, r.Ta_test, r.Tr_test) for r in g.itertuples()}
         if "deception" in arms and "none" in arms:
             d, n = arms["deception"], arms["none"]
+            tr_ok = d.Tr >= ABLATION_TR_FACTOR * n.Tr
+            ta_ok = d.ta_over_t <= n.ta_over_t - ABLATION_TA_T_DROP
             out.append(f"- {pid}: deception {'is' if deception_beyond_bodies(d, n) else 'is not'} more than extra bodies "
-                       f"by the reading (test Tr {_fmt(d.Tr)} against {_fmt(n.Tr)} without reward; Ta/T "
-                       f"{_fmt(d.ta_over_t, 2)} against {_fmt(n.ta_over_t, 2)}).")
+                       f"by the reading: test Tr {_fmt(d.Tr)} against {_fmt(n.Tr)} without reward, "
+                       f"{d.Tr / max(n.Tr, 1.0):.2f} x ({'meets' if tr_ok else 'below'} {ABLATION_TR_FACTOR:g} x); Ta/T "
+                       f"{_fmt(d.ta_over_t, 2)} against {_fmt(n.ta_over_t, 2)} ({'at least' if ta_ok else 'less than'} "
+                       f"{ABLATION_TA_T_DROP:g} lower).")
         else:
             wait = [ablation_experiment(pid, a) for a in ("deception", "none") if a not in arms]
             out.append(f"- {pid}: the reading waits for {' and '.join(wait)} (seed {ABLATION_SEEDS[0]}).")
