@@ -37,7 +37,8 @@ def test_screen_plan_runs_every_point_at_both_deceiver_counts_and_seeds():
     assert len(screen) == len(S.POINTS) * 2 * len(S.SCREEN_SEEDS)
     assert all(EXPERIMENTS[r.experiment].episodes == 25_000 for r in screen)
     assert screen[0].seed == 0 and screen[-1].seed == 1  # seed 0 of every point first
-    assert {r.id.split("/")[0] for r in runs} == {"sensitivity"}
+    # all in data/sensitivity/ but p12's stage-2 runs at seed 1: the paper family's (amendment of 2026-12-15)
+    assert {r.id for r in runs if not r.id.startswith("sensitivity/")} <= {"paper/main-s1", "paper/sweep-nd0-s1"}
 
 
 def counts(T, Ta, Tr):
