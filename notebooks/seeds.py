@@ -33,19 +33,19 @@ import numpy as np
 
 from replication import paper as PP
 from replication import plotting as P
-from replication.report import FAMILIES, SWEEP, Data, seeds_present, seeds_table, seeds_table_markdown, sweep_values
+from replication.report import FAMILIES, SWEEP, seed_data, seeds_present, seeds_table, seeds_table_markdown, sweep_values
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
 SEEDS = {f: seeds_present(DATA_DIR, f) for f in FAMILIES}
+DATA = {f: seed_data(DATA_DIR, seeds, f) for f, seeds in SEEDS.items()}  # each run loaded once
 for f, seeds in SEEDS.items():
     print(f"{f} ({FAMILIES[f]}): main run at seeds {seeds or 'none'}")
 
 
 def runs_of(family: str, exp: str) -> dict:
-    """seed -> Run of ``exp`` in ``family``, for the seeds at which it exists."""
-    out = {s: Data(DATA_DIR, s, family)[exp] for s in range(20)}
-    return {s: r for s, r in out.items() if r is not None}
+    """seed -> Run of ``exp`` in ``family``, for the seeds of its main run at which it exists."""
+    return {s: d[exp] for s, d in DATA[family].items() if d[exp] is not None}
 
 
 # %% [markdown]
@@ -98,7 +98,7 @@ NAME = {"train": "last training block", "test": "test"}
 for family in FAMILIES:
     if not SEEDS[family]:
         continue
-    tables = {split: seeds_table(DATA_DIR, split, family) for split in ("train", "test")}
+    tables = {split: seeds_table(DATA_DIR, split, family, SEEDS[family], DATA[family]) for split in ("train", "test")}
     for split, t in tables.items():
         print(f"{family}, {NAME[split]}\n{seeds_table_markdown(t)}")
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.3))

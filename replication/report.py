@@ -725,24 +725,32 @@ def number(v: float) -> str:
 
 # --- the report ----------------------------------------------------------------------------------
 
-def evaluate(data_dir: Path, seed: int = 0, family: str = "paper") -> dict[str, Outcome]:
-    d = Data(data_dir, seed, family)
+def evaluate(data_dir: Path, seed: int = 0, family: str = "paper", data: Data | None = None) -> dict[str, Outcome]:
+    """Every claim's outcome on the runs of one seed (``data``, if given, holds them already loaded)."""
+    d = data or Data(data_dir, seed, family)
     return {cid: fn(d) for cid, (_, fn) in RULES.items()}
 
 
 def seeds_present(data_dir: Path, family: str = "paper", max_seed: int = 20) -> list[int]:
     """Seeds at which data/ holds the family's main run (paper seed 0: data/main)."""
-    d = [Data(data_dir, s, family) for s in range(max_seed)]
-    return [x.seed for x in d if x.folder("main") and (Path(data_dir) / x.folder("main") / MANIFEST).exists()]
+    folders = {s: Data(data_dir, s, family).folder("main") for s in range(max_seed)}
+    return [s for s, f in folders.items() if f and (Path(data_dir) / f / MANIFEST).exists()]
 
 
-def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper") -> dict[str, dict]:
+def seed_data(data_dir: Path, seeds: list[int], family: str = "paper") -> dict[int, Data]:
+    """The family's runs at each seed, loaded on demand and once (shared by the verdicts and the
+    tables across seeds)."""
+    return {s: Data(data_dir, s, family) for s in seeds}
+
+
+def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper", data: dict[int, Data] | None = None) -> dict[str, dict]:
     """Per claim, its verdict across ``seeds`` (paper/aggregation.md): {"verdict", "within_noise",
     "parts": [(text, PartAcrossSeeds)], "seeds", "missing"}; "not testable" if a run is missing at
     a seed ("missing" then names the seeds)."""
     from replication.aggregate import across_seeds as part_across, claim_verdict
 
-    per_seed = {s: evaluate(data_dir, s, family) for s in seeds}
+    data = data or seed_data(data_dir, seeds, family)
+    per_seed = {s: evaluate(data_dir, s, family, data[s]) for s in seeds}
     out = {}
     for cid in RULES:
         outcomes = [per_seed[s][cid] for s in seeds]
@@ -778,7 +786,8 @@ def across_seeds_section(data_dir: Path, family: str = "paper") -> list[str]:
     if len(seeds) < 2:
         return out + [f"data/ holds this family's main run at seed {seeds[0]} only; the verdicts across seeds "
                       "(rules in `paper/aggregation.md`) need at least two.", ""]
-    res = across_seeds(data_dir, seeds, family)
+    data = seed_data(data_dir, seeds, family)
+    res = across_seeds(data_dir, seeds, family, data)
     out += [f"Seeds {', '.join(map(str, seeds))}; rules in `paper/aggregation.md` (a part holds if its seed mean "
             "passes and it holds in at least 60% of the seeds; 95% bootstrap interval over seeds).", "",
             "| claim | verdict | part | per seed | mean [95% CI] | seeds holding |", "|---|---|---|---|---|---|"]
@@ -793,7 +802,7 @@ def across_seeds_section(data_dir: Path, family: str = "paper") -> list[str]:
     out += ["", f"**Tables 1 and 2 across seeds** (per 1,000 episodes; mean over the seeds at which the run "
             "exists, and the 95% bootstrap interval over them)", ""]
     for split, what in (("train", "Table 1: last training block"), ("test", "Table 2: test episodes")):
-        out += [f"*{what}*", "", seeds_table_markdown(seeds_table(data_dir, split, family)), ""]
+        out += [f"*{what}*", "", seeds_table_markdown(seeds_table(data_dir, split, family, seeds, data)), ""]
     return out
 
 
@@ -804,15 +813,14 @@ def sweep_values(r: Run, split: str) -> dict[str, float]:
     """T, Ta, Ta/T % and Tr per 1,000 episodes of one run: its last training block or its test."""
     if split == "train":
         log = r.last_block_log()
-        n, sums = episode_count(log), {c: float(log[c].sum()) for c in ("T", "Ta", "Tr")}
-    else:
-        n, sums = r.test["episodes"], {c: float(r.test[c]) for c in ("T", "Ta", "Tr")}
-    out = {c: sums[c] * PAPER_BLOCK / n for c in ("T", "Ta", "Tr")}
-    out["Ta/T %"] = 100 * sums["Ta"] / sums["T"] if sums["T"] else np.nan
-    return out
+        out = {c: stat_of(log, per_1000(c)) for c in ("T", "Ta", "Tr")}
+        return {**out, "Ta/T %": 100 * ratio(log)}
+    out = {c: r.test[c] * PAPER_BLOCK / r.test["episodes"] for c in ("T", "Ta", "Tr")}
+    return {**out, "Ta/T %": 100 * r.test["Ta"] / r.test["T"] if r.test["T"] else np.nan}
 
 
-def seeds_table(data_dir: str | Path, split: str, family: str = "paper", seeds: list[int] | None = None) -> pd.DataFrame:
+def seeds_table(data_dir: str | Path, split: str, family: str = "paper", seeds: list[int] | None = None,
+                data: dict[int, Data] | None = None) -> pd.DataFrame:
     """Table 1 (``split="train"``) or 2 (``"test"``) across seeds: per N_d, the number of seeds, the
     mean of each quantity over them with its 95% bootstrap interval over seeds
     (``replication.aggregate.interval``), and the paper's value. Index N_d; columns
@@ -820,12 +828,13 @@ def seeds_table(data_dir: str | Path, split: str, family: str = "paper", seeds: 
     from replication.aggregate import interval
 
     seeds = seeds_present(data_dir, family) if seeds is None else seeds
+    data = data or seed_data(data_dir, seeds, family)
     paper = paper_tables()
     paper = paper[paper["split"] == ("train_last_1000" if split == "train" else "test_1000")].set_index("n_deceivers")
     pcol = {"T": "T", "Ta": "Ta", "Ta/T %": "Ta_over_T_percent", "Tr": "Tr"}
     rows = []
     for k, exp in SWEEP.items():
-        vals = [sweep_values(r, split) for r in (Data(data_dir, s, family)[exp] for s in seeds) if r is not None]
+        vals = [sweep_values(r, split) for r in (data[s][exp] for s in seeds) if r is not None]
         row = {"N_d": k, "seeds": len(vals)}
         for q in SEED_COLUMNS:
             x = [v[q] for v in vals if not np.isnan(v[q])]

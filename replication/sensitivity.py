@@ -361,10 +361,16 @@ def ablation_table(data_dir: Path = Path("data"), points=None):
                                        "lured_test"])
 
 
+def ablation_parts(deception: Counts, none: Counts) -> tuple[bool, bool]:
+    """The two parts of the pre-registered ablation reading (test episodes): Tr with the deception
+    reward >= 1.5 x Tr without reward; Ta/T with it at least 0.1 lower."""
+    return (bool(deception.Tr >= ABLATION_TR_FACTOR * none.Tr),
+            bool(deception.ta_over_t <= none.ta_over_t - ABLATION_TA_T_DROP))
+
+
 def deception_beyond_bodies(deception: Counts, none: Counts) -> bool:
-    """The pre-registered ablation reading (test episodes, one seed: a description, not a verdict):
-    Tr with the deception reward >= 1.5 x Tr without reward, and Ta/T at least 0.1 lower."""
-    return bool(deception.Tr >= ABLATION_TR_FACTOR * none.Tr and deception.ta_over_t <= none.ta_over_t - ABLATION_TA_T_DROP)
+    """The ablation reading (one seed: a description, not a verdict): both ``ablation_parts`` hold."""
+    return all(ablation_parts(deception, none))
 
 
 def _ablation_lines(data_dir: Path) -> list[str]:
@@ -384,9 +390,8 @@ def _ablation_lines(data_dir: Path) -> list[str]:
         arms = {r.arm: Counts(r.T_test, r.Ta_test, r.Tr_test) for r in g.itertuples()}
         if "deception" in arms and "none" in arms:
             d, n = arms["deception"], arms["none"]
-            tr_ok = d.Tr >= ABLATION_TR_FACTOR * n.Tr
-            ta_ok = d.ta_over_t <= n.ta_over_t - ABLATION_TA_T_DROP
-            out.append(f"- {pid}: deception {'is' if deception_beyond_bodies(d, n) else 'is not'} more than extra bodies "
+            tr_ok, ta_ok = ablation_parts(d, n)
+            out.append(f"- {pid}: deception {'is' if tr_ok and ta_ok else 'is not'} more than extra bodies "
                        f"by the reading: test Tr {_fmt(d.Tr)} against {_fmt(n.Tr)} without reward, "
                        f"{d.Tr / max(n.Tr, 1.0):.2f} x ({'meets' if tr_ok else 'below'} {ABLATION_TR_FACTOR:g} x); Ta/T "
                        f"{_fmt(d.ta_over_t, 2)} against {_fmt(n.ta_over_t, 2)} ({'at least' if ta_ok else 'less than'} "
