@@ -767,8 +767,10 @@ def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper", data: 
     return out
 
 
-def across_seeds_section(data_dir: Path, family: str = "paper") -> list[str]:
-    """The REPORT.md section of verdicts across seeds of one family (markdown lines)."""
+def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str, Outcome] | None = None) -> list[str]:
+    """The REPORT.md section of verdicts across seeds of one family (markdown lines), each claim's
+    verdict beside the seed-0 report's (``seed0``: ``evaluate(data_dir)``, the archive's constants at
+    seed 0), and the list of the verdicts that differ from it."""
     seeds = seeds_present(data_dir, family)
     out = [f"## Verdicts across seeds: {FAMILIES[family]}", ""]
     if family == "recon":
@@ -788,17 +790,29 @@ def across_seeds_section(data_dir: Path, family: str = "paper") -> list[str]:
                       "(rules in `paper/aggregation.md`) need at least two.", ""]
     data = seed_data(data_dir, seeds, family)
     res = across_seeds(data_dir, seeds, family, data)
+    seed0 = seed0 or evaluate(data_dir)
     out += [f"Seeds {', '.join(map(str, seeds))}; rules in `paper/aggregation.md` (a part holds if its seed mean "
-            "passes and it holds in at least 60% of the seeds; 95% bootstrap interval over seeds).", "",
-            "| claim | verdict | part | per seed | mean [95% CI] | seeds holding |", "|---|---|---|---|---|---|"]
+            "passes and it holds in at least 60% of the seeds; 95% bootstrap interval over seeds). \"seed-0 "
+            "report\": the verdict in the section Verdicts (the archive's constants, seed 0).", "",
+            "| claim | verdict | seed-0 report | part | per seed | mean [95% CI] | seeds holding |",
+            "|---|---|---|---|---|---|---|"]
+    changed = []
     for cid, r in res.items():
         label = r["verdict"] + (" (within noise)" if r["within_noise"] else "")
+        before = seed0[cid].verdict
+        if r["parts"] and r["verdict"] != before:
+            changed.append(f"{cid} ({before} -> {r['verdict']})")
         if not r["parts"]:
-            out.append(f"| {cid} | {label} | runs missing at seed {', '.join(map(str, r['missing']))} | | | |")
+            out.append(f"| {cid} | {label} | {before} | runs missing at seed {', '.join(map(str, r['missing']))} | | | |")
         for i, (text, a) in enumerate(r["parts"]):
             vals = ", ".join(fmt(v, 3) for v in a.values)
-            out.append(f"| {cid if i == 0 else ''} | {label if i == 0 else ''} | {text} | {vals} | "
-                       f"{fmt(a.mean, 3)} [{fmt(a.ci[0], 3)}, {fmt(a.ci[1], 3)}] | {a.n_hold}/{a.n} |")
+            out.append(f"| {cid if i == 0 else ''} | {label if i == 0 else ''} | {before if i == 0 else ''} | {text} | "
+                       f"{vals} | {fmt(a.mean, 3)} [{fmt(a.ci[0], 3)}, {fmt(a.ci[1], 3)}] | {a.n_hold}/{a.n} |")
+    testable = sum(bool(r["parts"]) for r in res.values())
+    out += ["", f"Of the {testable} claims testable at every seed here, "
+            + (f"{len(changed)} {'differs' if len(changed) == 1 else 'differ'} from the seed-0 report: {'; '.join(changed)}."
+                if changed
+               else "none differs from the seed-0 report.")]
     out += ["", f"**Tables 1 and 2 across seeds** (per 1,000 episodes; mean over the seeds at which the run "
             "exists, and the 95% bootstrap interval over them)", ""]
     for split, what in (("train", "Table 1: last training block"), ("test", "Table 2: test episodes")):
@@ -943,7 +957,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     if not readings.empty:
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
     for family in FAMILIES:
-        out += across_seeds_section(data_dir, family)
+        out += across_seeds_section(data_dir, family, outcomes)
     out += sensitivity.report_section(data_dir)
     figs = sorted((results_dir / "figures").glob("*.png")) if (results_dir / "figures").exists() else []
     if figs:

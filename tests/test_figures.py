@@ -179,9 +179,21 @@ def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built
     text = (built / "REPORT.md").read_text()
     section = text.split("## Verdicts across seeds: constants fixed before any data")[1].split("\n## ")[0]
     assert "Seeds 0, 1, 2;" in section
-    assert "| C1 | not testable | runs missing at seed 1, 2 |" in section  # control at seed 0 only
+    claims = pd.read_csv(built / "tables" / "claims.csv").set_index("claim_id")["verdict"]
+    c1 = claims["C1"]
+    assert f"| C1 | not testable | {c1} | runs missing at seed 1, 2 |" in section  # control at seed 0 only
     rows = [line for line in section.splitlines() if line.startswith("| M4 |")]
-    assert len(rows) == 1 and rows[0].split("|")[6].strip().endswith("/3")
+    assert len(rows) == 1 and rows[0].split("|")[3].strip() == claims["M4"]
+    assert rows[0].split("|")[7].strip().endswith("/3")
+    first_rows = [line.split("|") for line in section.splitlines()
+                  if line.startswith("| ") and line.split("|")[1].strip() in claims.index]
+    changed = [f[1].strip() for f in first_rows if not f[4].strip().startswith("runs missing")
+               and f[2].strip().split(" (")[0] != f[3].strip()]
+    assert all(f[3].strip() == claims[f[1].strip()] for f in first_rows)
+    summary = [line for line in section.splitlines() if line.startswith("Of the ")]
+    assert len(summary) == 1
+    assert all(f"{c} ({claims[c]} -> " in summary[0] for c in changed)
+    assert ("none differs" in summary[0]) == (not changed)
     t = R.seeds_table(tiny_data, "test")
     assert list(t["seeds"]) == [3, 1, 1, 3, 1]
     tr = [json.loads((tiny_data / d / TEST_STATS).read_text()) for d in ("sweep-nd0", "paper/sweep-nd0-s1", "paper/sweep-nd0-s2")]
