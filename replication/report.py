@@ -41,7 +41,7 @@ from replication import paper as PP
 from replication import sensitivity
 from replication.aggregate import PartValue
 from replication.experiments import Run as RegistryRun
-from replication.experiments import EXPERIMENTS, sweep_runs
+from replication.experiments import EXPERIMENTS, plan, sweep_runs
 from replication.rundir import MANIFEST
 from replication.plotting import (
     PAPER_BLOCK, PAPER_EPISODES, PaperScale, as_markdown, block_size_for, block_sums, data_columns, episode_count, load_run,
@@ -875,6 +875,45 @@ def seeds_table_markdown(df: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+COMPUTE_GROUPS = (
+    "paper family, seed 0", "paper family, other seeds", "pilot", "sensitivity screen", "sensitivity stage 2",
+    "sensitivity ablation", "recon family",
+)
+
+
+def compute_group(run_id: str, experiment: str, seed: int) -> str:
+    """The COMPUTE_GROUPS entry of a run (the paper family at other seeds also serves as the
+    sensitivity study's reference point p12)."""
+    family = EXPERIMENTS[experiment].family if experiment in EXPERIMENTS else "unknown"
+    if family == "paper" and run_id in {r.id for r in plan("pilot")}:
+        return "pilot"
+    if family == "paper":
+        return "paper family, seed 0" if seed == 0 else "paper family, other seeds"
+    if family == "sensitivity":
+        return {"screen": "sensitivity screen", "full": "sensitivity stage 2"}.get(experiment.split("-")[0],
+                                                                                  "sensitivity ablation")
+    return {"recon": "recon family"}.get(family, family)
+
+
+def compute_table(data_dir: str | Path) -> pd.DataFrame:
+    """Training compute of the runs in data/index.json, per group (COMPUTE_GROUPS): runs, episodes
+    trained and core-hours (the manifests' train_wall_seconds, one thread per run, summed over
+    resumes; test episodes are not timed). A total row last."""
+    data_dir = Path(data_dir)
+    index = json.loads((data_dir / "index.json").read_text()) if (data_dir / "index.json").exists() else {}
+    rows = []
+    for rid in index:
+        man = json.loads((data_dir / rid / MANIFEST).read_text())
+        rows.append({"group": compute_group(rid, man["experiment"], man["seed"]), "runs": 1,
+                     "episodes": man["config"]["episodes"], "core-hours": man.get("train_wall_seconds", 0.0) / 3600})
+    df = pd.DataFrame(rows, columns=["group", "runs", "episodes", "core-hours"])
+    order = {g: i for i, g in enumerate(COMPUTE_GROUPS)}
+    out = df.groupby("group", sort=False).sum(numeric_only=True)
+    out = out.loc[sorted(out.index, key=lambda g: order.get(g, len(order)))]
+    out.loc["total"] = out.sum()
+    return out.astype({"runs": int, "episodes": int})
+
+
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:
     tables.mkdir(parents=True, exist_ok=True)
     df.to_csv(tables / f"{name}.csv", index=index, float_format="%.6g", lineterminator="\n")
@@ -959,6 +998,14 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     for family in FAMILIES:
         out += across_seeds_section(data_dir, family, outcomes)
     out += sensitivity.report_section(data_dir)
+    comp = compute_table(data_dir)
+    comp_md = "\n".join(["| group | runs | episodes | core-hours |", "|---|---|---|---|",
+                          *(f"| {g} | {n:,} | {eps:,} | {hours:,.1f} |" for g, n, eps, hours in comp.itertuples())]) + "\n"
+    _write_table(comp, tables, "compute", md=comp_md)
+    out += ["## Compute", "",
+            "Training time of the runs in data/, from their manifests (`train_wall_seconds`: wall-clock time of one "
+            "thread, so it includes the slowdown from any run beside it on the machine; test episodes are not "
+            "timed); `tables/compute.csv`.", "", comp_md]
     figs = sorted((results_dir / "figures").glob("*.png")) if (results_dir / "figures").exists() else []
     if figs:
         out += ["## Figures", ""] + [f"- [{p.stem}](figures/{p.name})" for p in figs] + [""]

@@ -25,7 +25,7 @@ FIGURES = ["fig02_main_episode", "fig03_main_rewards", "fig04_main_T", "fig05_ma
            "fig07_control_episode", "fig08_control_rewards", "fig09_control_T", "fig10_control_Ta", "fig11_control_Tr",
            "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd", "sensitivity_screen", "sensitivity_stage2", "sensitivity_ablation",
            "seeds_paper_main", "seeds_paper_control", "seeds_paper_long", "seeds_paper_sweep"]
-TABLES = ["claims", "readings", "table1_train_last_block", "table2_test"]
+TABLES = ["claims", "readings", "table1_train_last_block", "table2_test", "compute"]
 NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "sensitivity", "seeds"]
 
 
@@ -173,6 +173,26 @@ def test_report_tables_hold_the_data_numbers(built, tiny_data):
     t1 = pd.read_csv(built / "tables" / "table1_train_last_block.csv").set_index("N_d")
     assert t1.loc[3, "episodes"] == f"{n - block + 1}-{n}"
     assert t1.loc[3, "Tr"] == round(last["Tr"].sum() * 1000 / block)
+
+
+def test_compute_table_sums_every_manifest_in_the_index(built, tiny_data):
+    index = json.loads((tiny_data / "index.json").read_text())
+    mans = [json.loads((tiny_data / rid / "manifest.json").read_text()) for rid in index]
+    comp = pd.read_csv(built / "tables" / "compute.csv").set_index("group")
+    assert comp.loc["total", "runs"] == len(index) == comp["runs"].drop("total").sum()
+    assert comp.loc["total", "episodes"] == sum(m["config"]["episodes"] for m in mans)
+    hours = sum(m["train_wall_seconds"] for m in mans) / 3600
+    assert comp.loc["total", "core-hours"] == pytest.approx(hours, rel=1e-5)
+    assert comp.loc["paper family, other seeds", "runs"] == 4  # main and sweep-nd0 at seeds 1, 2
+    assert "## Compute" in (built / "REPORT.md").read_text()
+
+
+def test_compute_groups_follow_the_registry():
+    assert R.compute_group("main", "main", 0) == "paper family, seed 0"
+    assert R.compute_group("paper/main-s1", "main", 1) == "paper family, other seeds"
+    assert R.compute_group("pilot-main-s1000-20k", "main", 1000) == "pilot"
+    assert R.compute_group("sensitivity/screen-p01-nd0-s1", "screen-p01-nd0", 1) == "sensitivity screen"
+    assert R.compute_group("sensitivity/ablate-p12-none-s0", "ablate-p12-none", 0) == "sensitivity ablation"
 
 
 def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built, tiny_data):
