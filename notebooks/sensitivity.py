@@ -103,7 +103,8 @@ P.savefig(fig, RESULTS_DIR, "sensitivity_screen")
 # and 1: dots are seeds, bars their mean. The pre-registered criterion (paper/sensitivity.md)
 # needs, at every seed, in the last 1,000 training episodes and in the 1,000 test episodes,
 # Tr(N_d = 3) >= 2 x Tr(N_d = 0) (dashed line, right) and Ta/T at N_d = 3 <= 0.6 (dashed line,
-# middle). Red: the paper's values (Table 1 and 2).
+# middle). Red: the paper's values (Table 1 and 2). Tr spans 500 to 27,000 across the points, hence
+# the log scale on the left.
 
 # %%
 t2 = S.stage2_table(DATA_DIR)
@@ -125,11 +126,14 @@ for split, (name, dx) in SPLIT.items():
             ax.plot(np.full(len(v), xi + dx), v, "o", color="black", ms=4, zorder=3)
             means.append(v.mean() if len(v) else np.nan)
             if not len(v):
-                ax.text(xi, 0, "not run", ha="center", va="bottom", fontsize=7.5, rotation=90)
+                ax.text(xi, 0.02, "not run", ha="center", va="bottom", fontsize=7.5, rotation=90,
+                        transform=ax.get_xaxis_transform())
         ax.bar(x + dx, np.nan_to_num(means), width=0.38, color=P.COUNT_COLOURS["Tr"] if split == "train" else "0.7",
                label=name)
         ax.plot(x + dx, np.full(len(x), ref), "_", color="red", ms=18, mew=2)
-axes[0].set_ylabel("Tr at N_d = 0 per 1,000 episodes")
+axes[0].set_ylabel("Tr at N_d = 0 per 1,000 episodes (log scale)")
+axes[0].set_yscale("log")
+axes[0].set_ylim(bottom=100)
 axes[1].set_ylabel("Ta/T at N_d = 3")
 axes[1].axhline(S.TA_T_MAX, color="black", ls="--", lw=1)
 axes[1].set_ylim(0, 1.05)
