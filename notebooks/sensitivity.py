@@ -148,6 +148,38 @@ fig.tight_layout()
 P.savefig(fig, RESULTS_DIR, "sensitivity_stage2")
 
 # %% [markdown]
+# ## Stage 2: when Tr rises
+#
+# Tr per 1,000 episodes over training at each stage-2 point (blocks of 1,000 episodes), N_d = 0 and
+# N_d = 3, one line per seed. The dotted line marks the screen's length (25,000 episodes): a point
+# whose N_d = 0 curve is still low there may rise later, which is why the criterion is judged at
+# full length. Red: the paper's Tr at 81,000 episodes (Table 1).
+
+# %%
+ND_COLOURS = {0: "tab:orange", 3: "tab:blue"}
+fig, axes = plt.subplots(1, len(stage2_points), figsize=(3.2 * len(stage2_points), 3.6), sharey=True, squeeze=False)
+for ax, pid in zip(axes[0], stage2_points):
+    curves = 0
+    for nd, colour in ND_COLOURS.items():
+        for s, ls in zip(S.FULL_SEEDS, ("-", "--")):
+            c = S.tr_curve(DATA_DIR, S.full_name(pid, nd), s)
+            if c is not None:
+                ax.plot(c.index / 1000, c.to_numpy(), color=colour, ls=ls, lw=1.2, label=f"N_d = {nd}, seed {s}")
+                curves += 1
+        ax.plot([81], [paper[("train", nd)]["Tr"]], "_", color="red", ms=14, mew=2)
+    ax.axvline(S.SCREEN_EPISODES / 1000, color="0.4", ls=":", lw=1)
+    ax.set_xlim(0, 85)
+    ax.set_title(f"{pid}: {S.POINT[pid].label}", fontsize=8.5)
+    ax.set_xlabel("episodes (thousands)")
+    if not curves:
+        ax.text(0.5, 0.5, "not run", ha="center", transform=ax.transAxes)
+axes[0][0].set_ylabel("Tr per 1,000 episodes")
+axes[0][0].legend(fontsize=7)
+fig.suptitle("Stage 2: Tr over training at N_d = 0 and 3 (dotted: the screen's length; red: the paper at 81,000)", y=1.03)
+fig.tight_layout()
+P.savefig(fig, RESULTS_DIR, "sensitivity_stage2_curves")
+
+# %% [markdown]
 # ## The ablation: deception or extra bodies?
 #
 # N_d = 3 at seed 0 for 81,000 episodes with the deception reward, with deceivers without reward,

@@ -225,24 +225,47 @@ def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
     return Path(data_dir) / Run(experiment, seed).id
 
 
-def run_counts(data_dir: Path, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
-    """(training window, test) counts of a published run, or None if it is not in data/ at the
-    experiment's full length."""
+def run_blocks(data_dir: Path, experiment: str, seed: int):
+    """(compact training log, episodes, folder) of a published run (replication.metrics.blocks: one
+    row per 100 episodes), or None if it is not in data/ at the experiment's full length."""
     import pandas as pd
 
     from replication import rundir as R
+    from replication.experiments import EXPERIMENTS
     from replication.metrics import blocks
 
     d = _run_folder(data_dir, experiment, seed)
     if not (d / R.MANIFEST).exists() or not (d / R.TEST_STATS).exists():
         return None
-    from replication.experiments import EXPERIMENTS
-
     episodes = json.loads((d / R.CONFIG).read_text())["episodes"]
     if episodes != EXPERIMENTS[experiment].episodes:  # a reduced-length run is not part of the study
         return None
     log = pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else blocks(pd.read_csv(d / R.LOG))
+    return log, episodes, d
+
+
+def run_counts(data_dir: Path, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
+    """(training window, test) counts of a published run, or None if it is not in data/ at the
+    experiment's full length."""
+    from replication import rundir as R
+
+    got = run_blocks(data_dir, experiment, seed)
+    if got is None:
+        return None
+    log, episodes, d = got
     return window_counts(log, window, episodes), test_counts(json.loads((d / R.TEST_STATS).read_text()))
+
+
+def tr_curve(data_dir: Path, experiment: str, seed: int, block: int = 1000):
+    """Tr per 1,000 episodes in consecutive blocks of ``block`` training episodes of a published
+    full-length run, indexed by the block's last episode; None if the run is not in data/."""
+    got = run_blocks(data_dir, experiment, seed)
+    if got is None:
+        return None
+    log, _, _ = got
+    key = log["first_episode"] // block
+    g = log.groupby(key)
+    return (g["Tr"].sum() * 1000.0 / g["episodes"].sum()).set_axis((g.size().index + 1) * block).rename_axis("episode")
 
 
 def screen_table(data_dir: Path = Path("data")):
@@ -452,7 +475,8 @@ def report_section(data_dir: Path = Path("data")) -> list[str]:
                        f"{_fmt(means[('train', 3)].Tr)} / {_fmt(means[('test', 3)].Tr)} | "
                        f"{_fmt(means[('train', 3)].ta_over_t, 2)} / {_fmt(means[('test', 3)].ta_over_t, 2)} | {verdict} | "
                        f"{_fmt(paper_distance(means, paper), 2)} |")
-        out += [""]
+        out += ["", "Figures: [sensitivity_stage2](figures/sensitivity_stage2.png) (the criterion's quantities) and "
+                "[sensitivity_stage2_curves](figures/sensitivity_stage2_curves.png) (Tr over training).", ""]
     return out + _selection_lines() + _ablation_lines(data_dir)
 
 

@@ -142,6 +142,23 @@ def test_ablation_at_p12_reads_the_archive_runs():
     assert t.loc["no deceivers", "TaT_test"] == 1.0  # without deceivers every interception is of an attacker
 
 
+def test_tr_curve_is_tr_per_1000_episodes_block_by_block():
+    """At p12 seed 0 (data/sweep-nd0): 81 blocks; the last is the stage-2 training window's Tr, and
+    the blocks' mean is the run's Tr per 1,000 episodes over all its training episodes."""
+    import pandas as pd
+
+    data = Path(__file__).resolve().parents[1] / "data"
+    if not (data / "sweep-nd0").exists():
+        pytest.skip("no published runs")
+    c = S.tr_curve(data, S.full_name("p12", 0), 0)
+    assert list(c.index[:2]) == [1000, 2000] and len(c) == 81
+    train, _ = S.run_counts(data, S.full_name("p12", 0), 0, S.FULL_WINDOW)
+    assert c.iloc[-1] == pytest.approx(train.Tr)
+    log = pd.read_csv(data / "sweep-nd0" / "episodes.csv.gz", usecols=["Tr"])
+    assert c.mean() == pytest.approx(log["Tr"].sum() * 1000 / len(log))
+    assert S.tr_curve(data, S.full_name("p12", 0), 7) is None  # a seed not run
+
+
 def test_a_recorded_decision_is_written_once_and_never_changed(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(S, "REPO_DIR", tmp_path)
     (tmp_path / "paper").mkdir()
