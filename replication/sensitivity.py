@@ -262,10 +262,11 @@ def tr_curve(data_dir: Path, experiment: str, seed: int, block: int = 1000):
     got = run_blocks(data_dir, experiment, seed)
     if got is None:
         return None
-    log, _, _ = got
-    key = log["first_episode"] // block
-    g = log.groupby(key)
-    return (g["Tr"].sum() * 1000.0 / g["episodes"].sum()).set_axis((g.size().index + 1) * block).rename_axis("episode")
+    from replication.metrics import block_totals
+    from replication.plotting import block_sums
+
+    tr = block_sums(block_totals(got[0]), ["Tr"], block)["Tr"] * (1000.0 / block)
+    return tr.set_axis(tr.index * 1000).rename_axis("episode")
 
 
 def screen_table(data_dir: Path = Path("data")):
