@@ -351,10 +351,9 @@ def as_markdown(df: pd.DataFrame, floatfmt="{:,.2f}") -> str:
         return str(v)
 
     cols = [str(df.index.name or "")] + [str(c) for c in df.columns] if df.index.name else [str(c) for c in df.columns]
-    rows = []
-    for idx, row in df.iterrows():
-        cells = [fmt(v) for v in row.tolist()]
-        rows.append(([fmt(idx)] if df.index.name else []) + cells)
+    # itertuples, not iterrows: a row of iterrows is one Series, which turns the int columns of an
+    # all-numeric frame into floats.
+    rows = [[fmt(v) for v in (row if df.index.name else row[1:])] for row in df.itertuples(name=None)]
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
     lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows]
     return "\n".join(lines) + "\n"

@@ -999,9 +999,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
         out += across_seeds_section(data_dir, family, outcomes)
     out += sensitivity.report_section(data_dir)
     comp = compute_table(data_dir)
-    comp_md = "\n".join(["| group | runs | episodes | core-hours |", "|---|---|---|---|",
-                          *(f"| {g} | {n:,} | {eps:,} | {hours:,.1f} |" for g, n, eps, hours in comp.itertuples())]) + "\n"
-    _write_table(comp, tables, "compute", md=comp_md)
+    comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",
             "Training time of the runs in data/, from their manifests (`train_wall_seconds`: wall-clock time of one "
             "thread, so it includes the slowdown from any run beside it on the machine; test episodes are not "

@@ -61,6 +61,14 @@ def test_role_returns_sum_agents_per_role_and_omit_missing_roles():
     assert "deceivers" not in P.role_returns(synthetic_log(5, n_deceivers=0))
 
 
+def test_markdown_table_keeps_int_columns_int_beside_float_columns():
+    df = pd.DataFrame({"runs": [3, 12], "core-hours": [0.25, 1234.5]}, index=pd.Index(["a", "total"], name="group"))
+    assert P.as_markdown(df, "{:,.1f}").splitlines() == [
+        "| group | runs | core-hours |", "|---|---|---|", "| a | 3 | 0.2 |", "| total | 12 | 1,234.5 |"]
+    missing = pd.DataFrame({"x": ["a|b"], "y": [float("nan")]})
+    assert P.as_markdown(missing).splitlines()[2] == "| a\\|b |  |"
+
+
 def test_block_size_and_paper_scale():
     assert P.block_size_for(81_000) == 1000
     assert P.block_size_for(300) == 30
