@@ -301,7 +301,7 @@ def test_tables_across_seeds_give_the_mean_and_an_interval_over_the_seeds(judge_
 def test_the_recon_family_reads_its_own_runs(monkeypatch):
     from replication import experiments as E
 
-    before = E.EXPERIMENTS
+    before = {n: e for n, e in E.EXPERIMENTS.items() if e.family != "recon"}  # the registry before the selection
     recon = {e.name: e for e in E._recon({"point": "p11", "scenario": {"b": -0.3}})}
     monkeypatch.setattr(R, "EXPERIMENTS", {**before, **recon})
     monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
