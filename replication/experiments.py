@@ -15,7 +15,7 @@ Families:
 | recon | recon-main, recon-control, recon-long, recon-sweep-nd{0,1,2,4} at the selected constants | 0-4 (long 0-2) | once paper/selected-constants.json exists |
 
 A long run trains its 121,000 episodes from the start. Its first 81,000 episodes are the main run's
-at the same seed, row for row (data/long and data/main show it), so it could start from the main
+at the same seed, row for row (results/REPORT.md, "Runs that trained the same episodes"), so it could start from the main
 run's final training state; it does not, because that state (replay buffer included) would have to
 outlive the main run's work folder and travel between cluster workers, and long would have to wait
 for main, for a saving of about 8% of the recon plan's compute.

@@ -42,11 +42,13 @@ from replication import sensitivity
 from replication.aggregate import PartValue
 from replication.experiments import Run as RegistryRun
 from replication.experiments import EXPERIMENTS, plan, sweep_runs
-from replication.rundir import MANIFEST
+from replication.overlap import overlap_table
+from replication.overlap import summary as overlap_summary
 from replication.plotting import (
     PAPER_BLOCK, PAPER_EPISODES, PaperScale, as_markdown, block_size_for, block_sums, data_columns, episode_count, load_run,
     load_test_log, n_episodes, role_returns,
 )
+from replication.rundir import MANIFEST
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_DIR = REPO / "paper"
@@ -1004,6 +1006,13 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
             "Training time of the runs in data/, from their manifests (`train_wall_seconds`: wall-clock time of one "
             "thread, so it includes the slowdown from any run beside it on the machine; test episodes are not "
             "timed); `tables/compute.csv`.", "", comp_md]
+    ov = overlap_table(data_dir)
+    ov_md = _write_table(ov, tables, "overlap", index=False,
+                         md=as_markdown(ov.assign(identical=ov["identical"].map({True: "yes", False: "no"})).set_index("shorter")))
+    out += ["## Runs that trained the same episodes", "",
+            "Runs whose settings differ only in their name and length train the same episodes at the same seed, so "
+            "the shorter run's training log must be the start of the longer run's, and runs of equal length must end "
+            "with the same policy (`replication/overlap.py`; `tables/overlap.csv`). " + overlap_summary(ov), "", ov_md]
     figs = sorted((results_dir / "figures").glob("*.png")) if (results_dir / "figures").exists() else []
     if figs:
         out += ["## Figures", ""] + [f"- [{p.stem}](figures/{p.name})" for p in figs] + [""]

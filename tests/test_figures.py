@@ -25,7 +25,7 @@ FIGURES = ["fig02_main_episode", "fig03_main_rewards", "fig04_main_T", "fig05_ma
            "fig07_control_episode", "fig08_control_rewards", "fig09_control_T", "fig10_control_Ta", "fig11_control_Tr",
            "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd", "sensitivity_screen", "sensitivity_stage2", "sensitivity_stage2_curves", "sensitivity_ablation",
            "seeds_paper_main", "seeds_paper_control", "seeds_paper_long", "seeds_paper_sweep"]
-TABLES = ["claims", "readings", "table1_train_last_block", "table2_test", "compute"]
+TABLES = ["claims", "readings", "table1_train_last_block", "table2_test", "compute", "overlap"]
 NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "sensitivity", "seeds"]
 
 
@@ -193,6 +193,13 @@ def test_compute_table_sums_every_manifest_in_the_index(built, tiny_data):
     assert comp.loc["total", "core-hours"] == pytest.approx(hours, rel=1e-5)
     assert comp.loc["paper family, other seeds", "runs"] == 4  # main and sweep-nd0 at seeds 1, 2
     assert "## Compute" in (built / "REPORT.md").read_text()
+
+
+def test_report_lists_the_runs_that_trained_the_same_episodes(built):
+    """The quick main run is the start of the quick long run, and the report says they agree."""
+    text = (built / "REPORT.md").read_text()
+    section = text.split("## Runs that trained the same episodes", 1)[1].split("\n## ", 1)[0]
+    assert "| main | long | episodes | 300 | yes |" in section and "pairs agree byte for byte" in section
 
 
 def test_compute_groups_follow_the_registry():

@@ -137,15 +137,6 @@ def test_finished_but_stale_work_folder_is_trained_again(quick, tmp_path):
     assert status(PAPER["sweep-nd0"], work / "data", quick=True) == "current"
 
 
-def test_long_run_continues_the_main_run():
-    """Same seed and settings: the long run's first 81,000 episodes are the main run's, bit for bit."""
-    if not ((DATA / "main").exists() and (DATA / "long").exists()):
-        pytest.skip("data/ lacks main or long")
-    main = pd.read_csv(DATA / "main" / LOG)
-    long = pd.read_csv(DATA / "long" / LOG)
-    pd.testing.assert_frame_equal(long.iloc[: len(main)], main)
-
-
 @pytest.mark.parametrize("exp", ["main", "control"])
 def test_pilot_table_in_paper_matches_the_published_pilot_runs(exp):
     """paper/pilot.md's test figures are those of data/pilot-<exp>-s1000-20k, as printed there."""
@@ -156,12 +147,3 @@ def test_pilot_table_in_paper_matches_the_published_pilot_runs(exp):
     expected = [f"{stats['T']:,}", f"{stats['Ta']:,}", f"{stats['Ta_over_T']:.2f}", f"{stats['Tr']:,}",
                 f"{stats['lured']:.2f}", f"{stats['deceiver_distance']:.2f}"]
     assert cells == expected
-
-
-def test_the_long_run_begins_as_the_main_run_row_for_row():
-    """Same seed and settings: the first 81,000 episodes of long are main's (experiments.py)."""
-    if not (DATA / "long" / LOG).exists() or not (DATA / "main" / LOG).exists():
-        pytest.skip("no published long and main runs")
-    main, long = pd.read_csv(DATA / "main" / LOG), pd.read_csv(DATA / "long" / LOG)
-    assert len(long) > len(main)
-    pd.testing.assert_frame_equal(long[long["episode"] < len(main)].reset_index(drop=True), main)

@@ -1,0 +1,109 @@
+"""Runs in data/ that trained the same episodes, and whether they agree byte for byte.
+
+Two published runs overlap when their configurations differ only in the experiment's name and the
+number of training episodes. Training does not look ahead to the run's length, so at the same seed
+the shorter run's training log must be, row for row, the first rows of the longer run's: a screen
+run of the sensitivity study (25,000 episodes) is the start of the full-length run at its point,
+and main (81,000) is the start of long (121,000). Runs of equal length must also end with the same
+policy. Such pairs were often trained on other machines, by other commits of the code, at other
+times; their agreement is the archive's evidence that its runs can be made again.
+
+The comparison is made at the finest level both runs keep: the per-episode log (episodes.csv.gz,
+its text lines) where both have one, else the log in blocks of 100 episodes (blocks.csv.gz, or the
+blocks that ``replication.metrics.blocks`` makes of a per-episode log, exactly as a published
+run's blocks are made), over the shorter run's whole blocks.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from replication.metrics import BLOCK, blocks, frame_csv_bytes
+from replication.rundir import BLOCKS, CONFIG, LOG, MANIFEST, POLICY
+
+__all__ = ["compare", "overlap_table", "summary", "training_key"]
+
+COLUMNS = ["shorter", "longer", "level", "compared", "identical", "first difference", "policy", "CPU model", "commit"]
+
+
+def training_key(config: dict) -> str:
+    """A run's config.json without the experiment's name and the episode count, as canonical JSON:
+    runs with the same key (seed included) train the same episodes."""
+    return json.dumps({k: v for k, v in config.items() if k not in ("experiment", "episodes")}, sort_keys=True)
+
+
+def _episode_lines(run: Path) -> list[bytes]:
+    """The per-episode log's lines, header first."""
+    return gzip.decompress((run / LOG).read_bytes()).splitlines()
+
+
+def _block_lines(run: Path) -> list[bytes]:
+    """The log in blocks of ``BLOCK`` episodes as CSV lines, header first."""
+    if (run / BLOCKS).exists():
+        return gzip.decompress((run / BLOCKS).read_bytes()).splitlines()
+    return frame_csv_bytes(blocks(pd.read_csv(run / LOG))).splitlines()
+
+
+def compare(data_dir: Path, shorter: str, longer: str) -> dict:
+    """One row of ``overlap_table``: run ``shorter``'s training log against the start of run
+    ``longer``'s (run ids, folders under ``data_dir``)."""
+    short, long = data_dir / shorter, data_dir / longer
+    ms, ml = (json.loads((r / MANIFEST).read_text()) for r in (short, long))
+    n = ms["config"]["episodes"]
+    if (short / LOG).exists() and (long / LOG).exists():
+        level, a, b, rows, unit = "episodes", _episode_lines(short), _episode_lines(long), n, 1
+    else:
+        level, a, b, rows, unit = f"{BLOCK}-episode blocks", _block_lines(short), _block_lines(long), n // BLOCK, BLOCK
+    a, b = a[: rows + 1], b[: rows + 1]  # header and the shorter run's whole rows
+    diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
+    if diff is None and len(a) != len(b):
+        diff = min(len(a), len(b))
+    same_length = n == ml["config"]["episodes"]
+    policy = ""
+    if same_length:
+        policy = "same" if ms["outputs"][POLICY]["sha256"] == ml["outputs"][POLICY]["sha256"] else "differs"
+    return {
+        "shorter": shorter, "longer": longer,
+        "level": level, "compared": rows * unit, "identical": diff is None,
+        # the first differing row as the first episode it covers (row 0 is the header)
+        "first difference": "" if diff is None else ("header" if diff == 0 else f"episode {(diff - 1) * unit:,}"),
+        "policy": policy,
+        "CPU model": "same" if ms["environment"]["cpu"] == ml["environment"]["cpu"] else "different",
+        "commit": "same" if ms["git"]["commit"] == ml["git"]["commit"] else "different",
+    }
+
+
+def overlap_table(data_dir: str | Path) -> pd.DataFrame:
+    """Every overlapping pair of the runs in data/index.json: each run of a group with the same
+    training key against the group's longest run (ties: the first in the index).
+    Columns ``COLUMNS``; ``compared`` counts episodes; ``policy`` is "same" or "differs" for runs of
+    equal length, else empty; ``CPU model`` and ``commit`` say whether the two manifests' CPU model
+    and git commit are the same."""
+    data_dir = Path(data_dir)
+    index = json.loads((data_dir / "index.json").read_text()) if (data_dir / "index.json").exists() else {}
+    groups: dict[str, list[tuple[int, str]]] = {}
+    for rid in index:
+        cfg = json.loads((data_dir / rid / CONFIG).read_text())
+        groups.setdefault(training_key(cfg), []).append((cfg["episodes"], rid))
+    rows = []
+    for runs in groups.values():
+        longest = max(runs, key=lambda r: r[0])[1]
+        rows += [compare(data_dir, rid, longest) for _, rid in sorted(runs) if rid != longest]
+    return pd.DataFrame(rows, columns=COLUMNS).sort_values("shorter", ignore_index=True)
+
+
+def summary(table: pd.DataFrame) -> str:
+    """The table in one sentence."""
+    if table.empty:
+        return "data/ holds no two runs that trained the same episodes."
+    bad = table[~table["identical"] | (table["policy"] == "differs")]
+    where = (f"; {(table['CPU model'] == 'different').sum()} of them between runs on different CPU models and "
+             f"{(table['commit'] == 'different').sum()} between different commits of the code")
+    if bad.empty:
+        return (f"{len(table)} of {len(table)} pairs agree byte for byte over {table['compared'].sum():,} episodes in all" + where + ".")
+    return (f"{len(bad)} of {len(table)} pairs differ: " + ", ".join(f"{r.shorter} against {r.longer}" for r in bad.itertuples())
+            + where + ".")

@@ -1,0 +1,77 @@
+"""Runs that trained the same episodes agree byte for byte (replication/overlap.py)."""
+
+import gzip
+import json
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
+from replication.overlap import overlap_table, summary, training_key
+from replication.rundir import BLOCKS, LOG
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def test_training_key_ignores_only_the_name_and_the_length():
+    cfg = {"experiment": "main", "episodes": 81_000, "seed": 0, "scenario": {"b": -1.0}, "run": {"n_worlds": 100}}
+    assert training_key(cfg) == training_key({**cfg, "experiment": "long", "episodes": 121_000})
+    assert training_key(cfg) != training_key({**cfg, "scenario": {"b": -0.3}})
+    assert training_key(cfg) != training_key({**cfg, "run": {"n_worlds": 50}})
+
+
+def _copy(quick_data: Path, dest: Path, runs=("main", "long")) -> Path:
+    for r in runs:
+        shutil.copytree(quick_data / r, dest / r)
+    index = json.loads((quick_data / "index.json").read_text())
+    (dest / "index.json").write_text(json.dumps({r: index[r] for r in runs}))
+    return dest
+
+
+def test_the_quick_long_run_begins_as_the_quick_main_run(quick_data, tmp_path):
+    t = overlap_table(_copy(quick_data, tmp_path))
+    assert t[["shorter", "longer", "level", "compared", "identical"]].values.tolist() == [["main", "long", "episodes", 300, True]]
+    assert summary(t).startswith("1 of 1 pairs agree byte for byte over 300 episodes")
+
+
+def test_a_changed_episode_is_found_at_its_episode(quick_data, tmp_path):
+    data = _copy(quick_data, tmp_path)
+    log = pd.read_csv(data / "long" / LOG)
+    log.loc[log["episode"] == 123, "Tr"] += 1
+    (data / "long" / LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
+    row = overlap_table(data).iloc[0]
+    assert not row["identical"] and row["first difference"] == "episode 123"
+    assert summary(overlap_table(data)).startswith("1 of 1 pairs differ: main against long")
+
+
+def test_a_run_kept_in_blocks_is_compared_block_by_block(quick_data, tmp_path):
+    data = _copy(quick_data, tmp_path)
+    full = pd.read_csv(data / "main" / LOG)
+    (data / "main" / BLOCKS).write_bytes(gzip_bytes(frame_csv_bytes(blocks(full))))
+    (data / "main" / LOG).unlink()
+    row = overlap_table(data).iloc[0]
+    assert row["level"] == "100-episode blocks" and row["compared"] == 300 and row["identical"]
+    b = pd.read_csv(data / "main" / BLOCKS)
+    b.loc[2, "return/attacker_0"] += 0.5  # the block of episodes 200-299
+    (data / "main" / BLOCKS).write_bytes(gzip.compress(frame_csv_bytes(b)))
+    row = overlap_table(data).iloc[0]
+    assert not row["identical"] and row["first difference"] == "episode 200"
+
+
+def test_runs_without_a_partner_make_no_pairs(quick_data, tmp_path):
+    t = overlap_table(_copy(quick_data, tmp_path, runs=("main", "control")))
+    assert t.empty and summary(t) == "data/ holds no two runs that trained the same episodes."
+
+
+def test_every_pair_of_published_runs_that_trained_the_same_episodes_agrees():
+    """Across machines and commits: e.g. the first 81,000 episodes of long are main's, and each
+    screen run of the sensitivity study is the start of the full-length run at its point."""
+    if not (DATA / "index.json").exists():
+        pytest.skip("no published data/")
+    t = overlap_table(DATA)
+    if t.empty:
+        pytest.skip("data/ holds no overlapping runs")
+    assert t["identical"].all(), t[~t["identical"]].to_string()
+    assert (t["policy"] != "differs").all(), t[t["policy"] == "differs"].to_string()
