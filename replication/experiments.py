@@ -153,8 +153,9 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivi
 
 def _sensitivity_plan() -> list[Run]:
     """Stage 1 and the ablation at p12 always; stage 2 and the best point's ablation once
-    paper/sensitivity-selection.json names the points. At p12 the full runs are the paper
-    family's main and sweep-nd0 (seed 0 in data/main, data/sweep-nd0; other seeds in
+    paper/sensitivity-selection.json names the points; the ablation without deceiver reward at
+    the selected point once paper/selected-constants.json names one. At p12 the full runs are the
+    paper family's main and sweep-nd0 (seed 0 in data/main, data/sweep-nd0; other seeds in
     data/paper/), and its evade ablation is control."""
     # seed by seed, point by point: every finished pair of runs completes a point at one seed; p12's
     # ablation (one long run) after the first seed, so that it runs beside the second seed's screen
@@ -172,6 +173,9 @@ def _sensitivity_plan() -> list[Run]:
                         runs.append(Run(S.full_name(pid, nd), s))
         best = sel["stage2"][0]
         runs += [Run(S.ablation_name(best, r), s) for r in ("none", "evade") for s in S.ABLATION_SEEDS]
+    extra = S.selected_ablation_point()
+    if extra:  # its evade arm is recon-control at seed 0 (the recon plan's run)
+        runs += [Run(S.ablation_name(extra, "none"), s) for s in S.ABLATION_SEEDS]
     return runs
 
 

@@ -202,6 +202,20 @@ def read_chosen(repo_dir: Path | None = None) -> dict:
         return {}
 
 
+def ablation_points() -> list[str]:
+    """The points of the ablation (paper/sensitivity.md, "Ablation" and the amendment of
+    2026-12-16): p12, the screen's best point once selected, and the point the Selection names."""
+    best = read_selection().get("best")
+    return list(dict.fromkeys(p for p in (ARCHIVE_POINT, best, read_chosen().get("point")) if p))
+
+
+def selected_ablation_point() -> str | None:
+    """The point the Selection names, if the ablation is run there in addition to the original
+    design (neither p12 nor the screen's best point); its evade arm is recon-control at seed 0."""
+    extra = [p for p in ablation_points() if p not in (ARCHIVE_POINT, read_selection().get("best"))]
+    return extra[0] if extra else None
+
+
 def read_selection(repo_dir: Path | None = None) -> dict:
     """The stage-1 selection (written by ``python -m replication.sensitivity select``), or {}."""
     path = (repo_dir or REPO_DIR) / SELECTION_FILE
@@ -222,6 +236,9 @@ def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
         return Path(data_dir) / Run(ARCHIVE_RUNS[e.n_deceivers], seed).id
     if e.name == ablation_name(ARCHIVE_POINT, "evade") and seed == 0:
         return Path(data_dir) / "control"
+    extra = selected_ablation_point()
+    if extra and e.name == ablation_name(extra, "evade") and seed == 0 and "recon-control" in EXPERIMENTS:
+        return Path(data_dir) / Run("recon-control", 0).id
     return Path(data_dir) / Run(experiment, seed).id
 
 
@@ -371,9 +388,8 @@ def ablation_table(data_dir: Path = Path("data"), points=None):
     test counts (T, Ta, Tr, Ta/T; the lured share in the test)."""
     import pandas as pd
 
-    sel = read_selection()
     rows = []
-    for pid in points or [ARCHIVE_POINT, *([sel["best"]] if sel.get("best") else [])]:
+    for pid in points or ablation_points():
         for arm in ABLATION_ARMS:
             c = run_counts(data_dir, ablation_experiment(pid, arm), ABLATION_SEEDS[0], FULL_WINDOW)
             if c is None:

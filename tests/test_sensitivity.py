@@ -108,6 +108,27 @@ def test_choose_takes_the_closest_point_among_those_meeting_the_criterion():
     assert one_seed == {}  # a point is judged only with every seed
 
 
+def test_the_ablation_extends_to_the_selected_point_with_recon_control_as_its_evade_arm(monkeypatch):
+    """paper/sensitivity.md, amendment of 2026-12-16."""
+    from replication import experiments as E
+
+    monkeypatch.setattr(S, "read_selection", lambda: {"stage2": ["p11", "p18"], "best": "p11"})
+    for chosen, extra in (({}, None), ({"point": None}, None), ({"point": "p11"}, None), ({"point": "p12"}, None),
+                          ({"point": "p18", "scenario": S.POINT["p18"].scenario}, "p18")):
+        monkeypatch.setattr(S, "read_chosen", lambda: chosen)
+        assert S.selected_ablation_point() == extra
+        assert S.ablation_points() == list(dict.fromkeys(["p12", "p11", *([chosen["point"]] if chosen.get("point") else [])]))
+        ablations = [r.experiment for r in E.plan("sensitivity") if r.experiment.startswith("ablate-")]
+        assert ablations == ["ablate-p12-none", "ablate-p11-none", "ablate-p11-evade", *([f"ablate-{extra}-none"] if extra else [])]
+    recon = {e.name: e for e in E._recon(S.read_chosen())}
+    monkeypatch.setattr(E, "EXPERIMENTS", {**E.EXPERIMENTS, **recon})
+    assert S._run_folder(Path("d"), "ablate-p18-evade", 0) == Path("d") / "recon" / "recon-control-s0"
+    assert S._run_folder(Path("d"), "ablate-p11-evade", 0) == Path("d") / "sensitivity" / "ablate-p11-evade-s0"
+    arm, control = resolve("ablate-p18-evade"), resolve("recon-control")
+    assert (arm.scenario, arm.maddpg, arm.run, arm.episodes, arm.seed) == (control.scenario, control.maddpg, control.run,
+                                                                          control.episodes, control.seed)
+
+
 def test_recon_family_runs_the_paper_plan_at_the_selected_constants():
     from replication import experiments as E
 
