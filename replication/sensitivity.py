@@ -212,8 +212,8 @@ def ablation_points() -> list[str]:
 def selected_ablation_point() -> str | None:
     """The point the Selection names, if the ablation is run there in addition to the original
     design (neither p12 nor the screen's best point); its evade arm is recon-control at seed 0."""
-    extra = [p for p in ablation_points() if p not in (ARCHIVE_POINT, read_selection().get("best"))]
-    return extra[0] if extra else None
+    point = read_chosen().get("point")
+    return point if point and point not in (ARCHIVE_POINT, read_selection().get("best")) else None
 
 
 def read_selection(repo_dir: Path | None = None) -> dict:
@@ -236,8 +236,9 @@ def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
         return Path(data_dir) / Run(ARCHIVE_RUNS[e.n_deceivers], seed).id
     if e.name == ablation_name(ARCHIVE_POINT, "evade") and seed == 0:
         return Path(data_dir) / "control"
-    extra = selected_ablation_point()
-    if extra and e.name == ablation_name(extra, "evade") and seed == 0 and "recon-control" in EXPERIMENTS:
+    # the selection files are read only for an evade ablation, not for every run the study reads
+    if seed == 0 and e.name.startswith("ablate-") and e.name.endswith("-evade") and "recon-control" in EXPERIMENTS \
+            and e.name == ablation_name(selected_ablation_point() or "", "evade"):
         return Path(data_dir) / Run("recon-control", 0).id
     return Path(data_dir) / Run(experiment, seed).id
 
