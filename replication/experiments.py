@@ -14,6 +14,11 @@ Families:
 | sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity | paper/sensitivity.md |
 | recon | recon-main, recon-control, recon-long, recon-sweep-nd{0,1,2,4} at the selected constants | 0-4 (long 0-2) | once paper/selected-constants.json exists |
 
+Where two experiments differ only in their names, a run of one may be published as the other's
+(``Experiment.shared``, checked at import): the recon family's main and sweep-nd0 at seeds 0-1 are
+the sensitivity study's full-length runs at the selected point, and p12's full-length runs are the
+paper family's main and sweep-nd0.
+
 A long run trains its 121,000 episodes from the start. Its first 81,000 episodes are the main run's
 at the same seed, row for row (results/REPORT.md, "Runs that trained the same episodes"), so it could start from the main
 run's final training state; it does not, because that state (replay buffer included) would have to
@@ -50,6 +55,10 @@ class Experiment:
     log: str = "full"
     """How the published run keeps its training log: "full" (episodes.csv.gz) or "blocks"
     (blocks.csv.gz, 100-episode summaries; replication.rundir)."""
+    shared: tuple[tuple[int, str], ...] = ()
+    """(seed, experiment) pairs: at that seed this experiment's run is published as that
+    experiment's run, which has every setting of this one but the name (checked at import), so it
+    trains the same episodes and is not made twice (``Run.folder``)."""
 
     @property
     def n_deceivers(self) -> int:
@@ -81,6 +90,13 @@ class Run:
         if e.family == "paper" and self.seed == 0:
             return e.name
         return f"{e.family}/{e.name}-s{self.seed}"
+
+    @property
+    def folder(self) -> str:
+        """Where the run's outputs are published under data/: its own ``id``, or the id of the run
+        of another experiment that trains the same episodes (``Experiment.shared``)."""
+        other = dict(self.exp.shared).get(self.seed) if self.episodes is None else None
+        return Run(other, self.seed).id if other else self.id
 
     @property
     def n_episodes(self) -> int:
@@ -130,6 +146,23 @@ RECON_SEEDS = (0, 1, 2, 3, 4)
 RECON_LONG_SEEDS = (0, 1, 2)
 
 
+ARCHIVE_RUNS = {3: "main", 0: "sweep-nd0"}
+"""The paper family's experiments at the archive's constants with N_d = 3 and 0: the sensitivity
+study's reference point p12, and the runs that test the seed-0 verdicts at other seeds."""
+
+
+def _recon_shared(name: str, point: str | None) -> tuple[tuple[int, str], ...]:
+    """The runs of the paper's experiment ``name`` at the selected ``point`` that data/ already
+    holds under another name (paper/aggregation.md, amendment of 2026-12-16): at a stage-2 point,
+    main and sweep-nd0 at the study's full-length seeds are its full-length runs at N_d = 3 and 0;
+    at the archive's constants (p12, or no point), every run the paper family holds."""
+    if point in (None, "", S.ARCHIVE_POINT):
+        seeds = (0, 1, 2) if name in ARCHIVE_RUNS.values() else (0,)
+        return tuple((s, name) for s in seeds)
+    nd = {v: k for k, v in ARCHIVE_RUNS.items()}.get(name)
+    return () if nd is None else tuple((s, S.full_name(point, nd)) for s in S.FULL_SEEDS)
+
+
 def _recon(chosen: dict) -> list[Experiment]:
     """The paper's experiments at the constants the sensitivity study selected (issue of the seeds
     study): recon-<name>, seeds 0-4 (long: 0-2). Empty until paper/selected-constants.json exists;
@@ -143,8 +176,10 @@ def _recon(chosen: dict) -> list[Experiment]:
         if e.same_as:
             continue
         seeds = RECON_LONG_SEEDS if e.name == "long" else RECON_SEEDS
+        shared = tuple((s, x) for s, x in _recon_shared(e.name, chosen.get("point")) if s in seeds)
         out.append(Experiment(f"recon-{e.name}", f"{e.description}, at the {where}", e.episodes,
-                              {**scene, **e.scenario}, e.paper, family="recon", seeds=seeds, log="blocks"))
+                              {**scene, **e.scenario}, e.paper, family="recon", seeds=seeds, log="blocks",
+                              shared=shared))
     return out
 
 
@@ -192,17 +227,12 @@ def _paper_plan() -> list[Run]:
     return sorted(runs, key=lambda r: -r.cost())
 
 
-ARCHIVE_RUNS = {3: "main", 0: "sweep-nd0"}
-"""The paper family's experiments at the archive's constants with N_d = 3 and 0: the sensitivity
-study's reference point p12, and the runs that test the seed-0 verdicts at other seeds."""
-
-
 PLANS = {
     "paper": _paper_plan,
     "pilot": lambda: [Run("main", 1000, 20_000), Run("control", 1000, 20_000)],
     "archive-seeds": lambda: [Run(ARCHIVE_RUNS[nd], s) for s in (1, 2) for nd in (3, 0)],
-    "recon": lambda: sorted((r for e in EXPERIMENTS.values() if e.family == "recon" for r in e.runs()),
-                            key=lambda r: (r.seed, -r.cost())),
+    "recon": lambda: sorted((r for e in EXPERIMENTS.values() if e.family == "recon" for r in e.runs()
+                             if r.folder == r.id), key=lambda r: (r.seed, -r.cost())),
     "sensitivity": _sensitivity_plan,
 }
 
@@ -250,6 +280,10 @@ def _check_registry() -> None:
         make_config(**e.scenario)  # every experiment's scene is valid
         if e.same_as and e.same_as not in EXPERIMENTS:
             raise AssertionError(f"{e.name}: same_as {e.same_as!r} is not an experiment")
+        for seed, other in e.shared:  # a shared run must be the one this run would make
+            mine, theirs = resolve(e.name, seed).to_dict(), resolve(other, seed).to_dict()
+            if {**mine, "experiment": other} != theirs:
+                raise AssertionError(f"{e.name} at seed {seed} is published as {other}, whose settings differ")
 
 
 _check_registry()

@@ -213,7 +213,7 @@ class Data:
 
     def folder(self, exp: str) -> str | None:
         name = family_experiment(exp, self.family)
-        return RegistryRun(name, self.seed).id if name in EXPERIMENTS else None
+        return RegistryRun(name, self.seed).folder if name in EXPERIMENTS else None
 
     def __getitem__(self, exp: str) -> Run | None:
         if exp not in self._runs:
@@ -769,6 +769,22 @@ def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper", data: 
     return out
 
 
+def _shared_note() -> str:
+    """The recon family's runs published under another experiment's name (Experiment.shared), as
+    a clause for the section's opening line."""
+    pairs = [(e.name, s, RegistryRun(e.name, s).folder) for e in EXPERIMENTS.values() if e.family == "recon"
+             for s, _ in e.shared]
+    if not pairs:
+        return ""
+    where = "; ".join(f"{n[len('recon-'):]} at seed {s} is `data/{f}`" for n, s, f in pairs)
+    out = f", except the runs already made with every setting but the name ({where}; paper/aggregation.md, amendment of 2026-12-16)"
+    selecting = sorted({s for _, s, f in pairs if f.startswith("sensitivity/")})
+    if selecting:
+        out += (f". Seeds {', '.join(map(str, selecting))} are the stage-2 seeds that selected these constants, so "
+                "only the other seeds are independent of the selection")
+    return out
+
+
 def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str, Outcome] | None = None) -> list[str]:
     """The REPORT.md section of verdicts across seeds of one family (markdown lines), each claim's
     verdict beside the seed-0 report's (``seed0``: ``evaluate(data_dir)``, the archive's constants at
@@ -779,7 +795,7 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
         chosen = sensitivity.read_chosen()
         out += ["The paper's experiments at the constants that the sensitivity study selected "
                 f"(`paper/selected-constants.json`: {chosen.get('point') or 'no point; the archive constants'}), "
-                "in `data/recon/`.", ""] if chosen else [
+                f"in `data/recon/`{_shared_note()}.", ""] if chosen else [
                 "The sensitivity study has not yet selected its constants (`paper/selected-constants.json` is "
                 "absent), so this family has no runs yet.", ""]
     else:

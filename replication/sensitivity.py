@@ -240,7 +240,7 @@ def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
     if seed == 0 and e.name.startswith("ablate-") and e.name.endswith("-evade") and "recon-control" in EXPERIMENTS \
             and e.name == ablation_name(selected_ablation_point() or "", "evade"):
         return Path(data_dir) / Run("recon-control", 0).id
-    return Path(data_dir) / Run(experiment, seed).id
+    return Path(data_dir) / Run(experiment, seed).folder
 
 
 def run_blocks(data_dir: Path, experiment: str, seed: int):

@@ -305,8 +305,38 @@ def test_the_recon_family_reads_its_own_runs(monkeypatch):
     recon = {e.name: e for e in E._recon({"point": "p11", "scenario": {"b": -0.3}})}
     monkeypatch.setattr(R, "EXPERIMENTS", {**before, **recon})
     monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
-    assert R.Data("d", 1, "recon").folder("main") == "recon/recon-main-s1"
-    assert R.Data("d", 0, "recon").folder("sweep-nd0") == "recon/recon-sweep-nd0-s0"
+    assert R.Data("d", 2, "recon").folder("main") == "recon/recon-main-s2"
+    assert R.Data("d", 0, "recon").folder("control") == "recon/recon-control-s0"
+    assert R.Data("d", 0, "recon").folder("sweep-nd4") == "recon/recon-sweep-nd4-s0"
+    # the seeds of the study's full-length runs at the point: those runs, not trained again
+    assert R.Data("d", 1, "recon").folder("main") == "sensitivity/full-p11-nd3-s1"
+    assert R.Data("d", 0, "recon").folder("sweep-nd0") == "sensitivity/full-p11-nd0-s0"
     assert R.Data("d", 0, "paper").folder("main") == "main" and R.Data("d", 2).folder("main") == "paper/main-s2"
     monkeypatch.setattr(R, "EXPERIMENTS", before)  # before the study's selection: no recon runs
     assert R.Data("d", 0, "recon").folder("main") is None and R.Data("d", 0, "recon")["main"] is None
+
+
+def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_name_agrees(monkeypatch):
+    from replication import experiments as E
+
+    before = {n: e for n, e in E.EXPERIMENTS.items() if e.family != "recon"}
+    point = {e.name: e for e in E._recon({"point": "p14", "scenario": {"c_dprime": -10.0, "b": -0.3}})}
+    archive = {e.name: e for e in E._recon({"point": None, "scenario": {}})}
+    for recon in (point, archive):
+        monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
+        E._check_registry()  # the shared runs' settings agree with the recon runs'
+        planned = {r.id for r in E.plan("recon")}
+        for e in recon.values():
+            for r in e.runs():
+                assert (r.id in planned) == (r.folder == r.id)  # made once: here, or by the plan of its folder
+    monkeypatch.setattr(E, "EXPERIMENTS", {**before, **point})
+    assert {r.id for r in E.plan("recon")} >= {"recon/recon-main-s2", "recon/recon-sweep-nd0-s4", "recon/recon-control-s0",
+                                                 "recon/recon-long-s0", "recon/recon-long-s1"}
+    assert not {"recon/recon-main-s0", "recon/recon-main-s1", "recon/recon-sweep-nd0-s1"} & {r.id for r in E.plan("recon")}
+    monkeypatch.setattr(E, "EXPERIMENTS", {**before, **archive})
+    assert E.Run("recon-control", 0).folder == "control" and E.Run("recon-main", 2).folder == "paper/main-s2"
+    assert E.Run("recon-control", 1).folder == "recon/recon-control-s1"
+    wrong = {e.name: e for e in E._recon({"point": "p14", "scenario": {"b": -0.3}})}  # not p14's scene
+    monkeypatch.setattr(E, "EXPERIMENTS", {**before, **wrong})
+    with pytest.raises(AssertionError, match="settings differ"):
+        E._check_registry()
