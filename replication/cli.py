@@ -105,6 +105,8 @@ def cmd_list(args) -> int:
         if args.family and e.family != args.family:
             continue
         alias = f" (same as {e.same_as})" if e.same_as else ""
+        if e.shared:
+            alias += " (published as " + ", ".join(f"{x} at seed {s}" for s, x in e.shared) + ")"
         seeds = ",".join(map(str, e.seeds))
         print(f"{e.name:<20} {e.episodes:>8,} episodes  seeds {seeds:<5} {e.description}{alias}  [{e.paper}]")
     for name in PLANS:
@@ -163,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_certify)
 
     ls = sub.add_parser("list", help="the experiment registry and its plans")
-    ls.add_argument("--family", default=None, help="only this family (paper, sensitivity)")
+    ls.add_argument("--family", default=None, help="only this family (paper, pilot, sensitivity, recon)")
     ls.set_defaults(func=cmd_list)
     return p
 
