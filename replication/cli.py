@@ -165,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_certify)
 
     ls = sub.add_parser("list", help="the experiment registry and its plans")
-    ls.add_argument("--family", default=None, help="only this family (paper, pilot, sensitivity, recon)")
+    ls.add_argument("--family", default=None, help="only this family (paper, sensitivity, recon)")
     ls.set_defaults(func=cmd_list)
     return p
 
