@@ -43,3 +43,14 @@ def test_the_readme_gives_the_selected_points_test_tr_as_the_data_does(chosen):
     assert m, "README.md lacks the selected point's Tr levels"
     stated = [int(x.replace(",", "")) for x in m.groups()]
     assert stated == [round(t2["Tr0_test"].mean(), -2), round(t2["Tr3_test"].mean(), -2)]
+
+
+def test_the_readme_gives_the_ablation_at_the_selected_point_as_the_data_does(chosen):
+    t = S.ablation_table(ROOT / "data", [chosen["point"]]).set_index("arm")
+    m = re.search(r"no reward at all give test Tr of ([\d,]+) and Ta/T of ([\d.]+), against ([\d,]+) and ([\d.]+) "
+                  r"with the deception reward", readme_answer())
+    assert m, "README.md lacks the ablation at the selected point"
+    tr_none, tat_none, tr_dec, tat_dec = m.groups()
+    assert int(tr_none.replace(",", "")) == round(t.loc["none", "Tr_test"])
+    assert int(tr_dec.replace(",", "")) == round(t.loc["deception", "Tr_test"])
+    assert (float(tat_none), float(tat_dec)) == (round(t.loc["none", "TaT_test"], 2), round(t.loc["deception", "TaT_test"], 2))
