@@ -316,7 +316,7 @@ def test_the_recon_family_reads_its_own_runs(monkeypatch):
     assert R.Data("d", 0, "recon").folder("main") is None and R.Data("d", 0, "recon")["main"] is None
 
 
-def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_name_agrees(monkeypatch):
+def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_name_agrees(monkeypatch, capsys):
     from replication import experiments as E
 
     before = {n: e for n, e in E.EXPERIMENTS.items() if e.family != "recon"}
@@ -333,6 +333,12 @@ def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_na
     assert {r.id for r in E.plan("recon")} >= {"recon/recon-main-s2", "recon/recon-sweep-nd0-s4", "recon/recon-control-s0",
                                                  "recon/recon-long-s0", "recon/recon-long-s1"}
     assert not {"recon/recon-main-s0", "recon/recon-main-s1", "recon/recon-sweep-nd0-s1"} & {r.id for r in E.plan("recon")}
+    from replication.cli import main
+
+    main(["list", "--family", "recon"])
+    listed = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
+    assert "published as full-p14-nd3 at seed 0, full-p14-nd3 at seed 1" in listed["recon-main"]
+    assert "published as" not in listed["recon-control"]
     monkeypatch.setattr(E, "EXPERIMENTS", {**before, **archive})
     assert E.Run("recon-control", 0).folder == "control" and E.Run("recon-main", 2).folder == "paper/main-s2"
     assert E.Run("recon-control", 1).folder == "recon/recon-control-s1"
