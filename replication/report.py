@@ -1000,6 +1000,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
             for r in claims.itertuples()]
     counts = claims["verdict"].value_counts()
     out += ["", "Totals: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in VERDICTS) + ".", ""]
+    out += sensitivity.brief(data_dir)
     out += ["## Claims", ""]
     for cid, o in outcomes.items():
         out += [f"### {cid}", "", f"**Paper.** {statements.get(cid, '(not in paper/claims.md)')}", "",

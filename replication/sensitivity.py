@@ -443,6 +443,31 @@ def _ablation_lines(data_dir: Path) -> list[str]:
     return out + [""]
 
 
+def brief(data_dir: Path = Path("data")) -> list[str]:
+    """The study's answer in two sentences for the top of REPORT.md (empty before the selection):
+    where the criterion holds and fails, the selected point, and the ablation reading per point."""
+    chosen = read_chosen()
+    if not chosen:
+        return []
+    verdicts = chosen.get("stage2", {})
+    held = [pid for pid, v in verdicts.items() if v.get("criterion")]
+    failed = [pid for pid in verdicts if pid not in held]
+    out = (f"**Which constants decide the headline claims** (the pre-registered sensitivity study, [below](#which-constants-decide-the-headline-claims)): "
+           f"the paper's pattern holds at {', '.join(held) or 'no stage-2 point'}"
+           + (f" and fails at {', '.join(failed)}" if failed else "") + "; the recon family runs at "
+           + (f"**{chosen['point']}** ({POINT[chosen['point']].label})." if chosen.get("point") else "the archive's constants."))
+    readings = {}
+    for pid, g in ablation_table(data_dir).groupby("point", sort=False):
+        arms = {r.arm: Counts(r.T_test, r.Ta_test, r.Tr_test) for r in g.itertuples()}
+        if "deception" in arms and "none" in arms:
+            readings[pid] = deception_beyond_bodies(arms["deception"], arms["none"])
+    if readings:
+        beyond = [pid for pid, ok in readings.items() if ok]
+        out += (f" In the ablation (N_d = 3, seed 0, at {', '.join(readings)}) deception is more than extra bodies "
+                f"at {', '.join(beyond) if beyond else 'none of them'}.")
+    return [out, ""]
+
+
 def _fmt(v: float, digits: int = 0) -> str:
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:,.{digits}f}"
 

@@ -205,3 +205,19 @@ def test_the_report_names_the_selection_or_says_plainly_that_there_is_none(monke
     assert line.startswith("**Selection: none.**") and "c' in {1, 2, 5, 10}" in line and "b in {-1, -0.3, -0.05}" in line
     monkeypatch.setattr(S, "read_chosen", lambda: {})
     assert S._selection_lines() == []
+
+
+def test_the_reports_brief_states_where_the_criterion_holds_the_selection_and_the_ablation_reading(monkeypatch):
+    monkeypatch.setattr(S, "read_chosen", lambda: {})
+    assert S.brief() == []  # nothing to say before the selection
+    monkeypatch.setattr(S, "read_chosen", lambda: {"point": "p14", "stage2": {"p12": {"criterion": False},
+                                                                              "p14": {"criterion": True}}})
+    arm = lambda point, name, tr, ta: {"point": point, "arm": name, "T_test": 1_000.0, "Ta_test": ta, "Tr_test": tr}
+    rows = [arm("p12", "deception", 20_000, 400), arm("p12", "none", 19_000, 900),   # Tr 1.05 x: not beyond bodies
+            arm("p14", "deception", 30_000, 300), arm("p14", "none", 10_000, 900)]   # 3 x, Ta/T 0.6 lower: beyond
+    monkeypatch.setattr(S, "ablation_table", lambda data_dir: pd.DataFrame(rows))
+    text = S.brief()[0]
+    assert "holds at p14 and fails at p12" in text and "runs at **p14**" in text
+    assert text.endswith("(N_d = 3, seed 0, at p12, p14) deception is more than extra bodies at p14.")
+    monkeypatch.setattr(S, "read_chosen", lambda: {"point": None, "stage2": {"p12": {"criterion": False}}})
+    assert "holds at no stage-2 point and fails at p12" in S.brief()[0] and "the archive's constants" in S.brief()[0]
