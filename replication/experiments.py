@@ -16,8 +16,8 @@ Families:
 
 Where two experiments differ only in their names, a run of one may be published as the other's
 (``Experiment.shared``, checked at import): the recon family's main and sweep-nd0 at seeds 0-1 are
-the sensitivity study's full-length runs at the selected point, and p12's full-length runs are the
-paper family's main and sweep-nd0.
+the sensitivity study's full-length runs at the selected point. In the same way the study reads
+p12's full-length runs from the paper family's main and sweep-nd0 (``ARCHIVE_RUNS``).
 
 A long run trains its 121,000 episodes from the start. Its first 81,000 episodes are the main run's
 at the same seed, row for row (results/REPORT.md, "Runs that trained the same episodes"), so it could start from the main
