@@ -1000,7 +1000,8 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
             for r in claims.itertuples()]
     counts = claims["verdict"].value_counts()
     out += ["", "Totals: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in VERDICTS) + ".", ""]
-    out += sensitivity.brief(data_dir)
+    ablation = sensitivity.ablation_table(data_dir)  # read once, for the brief and the study's section
+    out += sensitivity.brief(data_dir, ablation)
     out += ["## Claims", ""]
     for cid, o in outcomes.items():
         out += [f"### {cid}", "", f"**Paper.** {statements.get(cid, '(not in paper/claims.md)')}", "",
@@ -1016,7 +1017,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
     for family in FAMILIES:
         out += across_seeds_section(data_dir, family, outcomes)
-    out += sensitivity.report_section(data_dir)
+    out += sensitivity.report_section(data_dir, ablation)
     comp = compute_table(data_dir)
     comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",

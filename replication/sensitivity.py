@@ -414,8 +414,14 @@ def deception_beyond_bodies(deception: Counts, none: Counts) -> bool:
     return all(ablation_parts(deception, none))
 
 
-def _ablation_lines(data_dir: Path) -> list[str]:
-    t = ablation_table(data_dir)
+def ablation_arms(t) -> dict[str, dict[str, Counts]]:
+    """Per point of an ``ablation_table``, its arms' test counts (arm -> Counts)."""
+    return {pid: {r.arm: Counts(r.T_test, r.Ta_test, r.Tr_test) for r in g.itertuples()}
+            for pid, g in t.groupby("point", sort=False)}
+
+
+def _ablation_lines(data_dir: Path, t=None) -> list[str]:
+    t = ablation_table(data_dir) if t is None else t
     out = ["**Ablation** (N_d = 3 at seed 0, test episodes and last 1,000 training episodes; paper/sensitivity.md, "
            "\"Ablation reading\": deception counts as more than extra bodies if test Tr with the deception reward is "
            f"at least {ABLATION_TR_FACTOR:g} x Tr without reward and test Ta/T at least {ABLATION_TA_T_DROP:g} lower; one "
@@ -427,8 +433,7 @@ def _ablation_lines(data_dir: Path) -> list[str]:
         out.append(f"| {r.point} | {r.arm} | {_fmt(r.Tr_train)} / {_fmt(r.Tr_test)} | {_fmt(r.TaT_train, 2)} / "
                    f"{_fmt(r.TaT_test, 2)} | {_fmt(r.lured_test, 2)} |")
     out.append("")
-    for pid, g in t.groupby("point", sort=False):
-        arms = {r.arm: Counts(r.T_test, r.Ta_test, r.Tr_test) for r in g.itertuples()}
+    for pid, arms in ablation_arms(t).items():
         if "deception" in arms and "none" in arms:
             d, n = arms["deception"], arms["none"]
             tr_ok, ta_ok = ablation_parts(d, n)
@@ -443,9 +448,10 @@ def _ablation_lines(data_dir: Path) -> list[str]:
     return out + [""]
 
 
-def brief(data_dir: Path = Path("data")) -> list[str]:
+def brief(data_dir: Path = Path("data"), ablation=None) -> list[str]:
     """The study's answer in two sentences for the top of REPORT.md (empty before the selection):
-    where the criterion holds and fails, the selected point, and the ablation reading per point."""
+    where the criterion holds and fails, the selected point, and the ablation reading per point
+    (``ablation``: the ``ablation_table`` if already read)."""
     chosen = read_chosen()
     if not chosen:
         return []
@@ -456,11 +462,9 @@ def brief(data_dir: Path = Path("data")) -> list[str]:
            f"the paper's pattern holds at {', '.join(held) or 'no stage-2 point'}"
            + (f" and fails at {', '.join(failed)}" if failed else "") + "; the recon family runs at "
            + (f"**{chosen['point']}** ({POINT[chosen['point']].label})." if chosen.get("point") else "the archive's constants."))
-    readings = {}
-    for pid, g in ablation_table(data_dir).groupby("point", sort=False):
-        arms = {r.arm: Counts(r.T_test, r.Ta_test, r.Tr_test) for r in g.itertuples()}
-        if "deception" in arms and "none" in arms:
-            readings[pid] = deception_beyond_bodies(arms["deception"], arms["none"])
+    arms = ablation_arms(ablation_table(data_dir) if ablation is None else ablation)
+    readings = {pid: deception_beyond_bodies(a["deception"], a["none"]) for pid, a in arms.items()
+                if "deception" in a and "none" in a}
     if readings:
         beyond = [pid for pid, ok in readings.items() if ok]
         out += (f" In the ablation (N_d = 3, seed 0, at {', '.join(readings)}) deception is more than extra bodies "
@@ -472,7 +476,7 @@ def _fmt(v: float, digits: int = 0) -> str:
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:,.{digits}f}"
 
 
-def report_section(data_dir: Path = Path("data")) -> list[str]:
+def report_section(data_dir: Path = Path("data"), ablation=None) -> list[str]:
     """The REPORT.md section "Which constants decide the headline claims" (markdown lines)."""
     table = screen_table(data_dir)
     results = {r.point: r for r in (screen_results(table) if len(table) else [])}
@@ -520,7 +524,7 @@ def report_section(data_dir: Path = Path("data")) -> list[str]:
                        f"{_fmt(paper_distance(means, paper), 2)} |")
         out += ["", "Figures: [sensitivity_stage2](figures/sensitivity_stage2.png) (the criterion's quantities) and "
                 "[sensitivity_stage2_curves](figures/sensitivity_stage2_curves.png) (Tr over training).", ""]
-    return out + _selection_lines() + _ablation_lines(data_dir)
+    return out + _selection_lines() + _ablation_lines(data_dir, ablation)
 
 
 def ranges_covered() -> str:
