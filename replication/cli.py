@@ -106,7 +106,11 @@ def cmd_list(args) -> int:
             continue
         alias = f" (same as {e.same_as})" if e.same_as else ""
         if e.shared:
-            alias += " (published as " + ", ".join(f"{x} at seed {s}" for s, x in e.shared) + ")"
+            by_name: dict[str, list[str]] = {}
+            for s, x in e.shared:
+                by_name.setdefault(x, []).append(str(s))
+            alias += " (published as " + ", ".join(
+                f"{x} at seed{'s' if len(ss) > 1 else ''} {', '.join(ss)}" for x, ss in by_name.items()) + ")"
         seeds = ",".join(map(str, e.seeds))
         print(f"{e.name:<20} {e.episodes:>8,} episodes  seeds {seeds:<5} {e.description}{alias}  [{e.paper}]")
     for name in PLANS:

@@ -16,8 +16,9 @@ Families:
 
 Where two experiments differ only in their names, a run of one may be published as the other's
 (``Experiment.shared``, checked at import): the recon family's main and sweep-nd0 at seeds 0-1 are
-the sensitivity study's full-length runs at the selected point. In the same way the study reads
-p12's full-length runs from the paper family's main and sweep-nd0 (``ARCHIVE_RUNS``).
+the sensitivity study's full-length runs at the selected point; the study's full-length runs at
+p12 are the paper family's main and sweep-nd0 (``ARCHIVE_RUNS``), and its evade ablations at p12
+and at the selected point are control and recon-control.
 
 A long run trains its 121,000 episodes from the start. Its first 81,000 episodes are the main run's
 at the same seed, row for row (results/REPORT.md, "Runs that trained the same episodes"), so it could start from the main
@@ -92,11 +93,18 @@ class Run:
         return f"{e.family}/{e.name}-s{self.seed}"
 
     @property
-    def folder(self) -> str:
-        """Where the run's outputs are published under data/: its own ``id``, or the id of the run
-        of another experiment that trains the same episodes (``Experiment.shared``)."""
+    def published_as(self) -> str:
+        """The experiment whose run at this seed holds this run's outputs: this one, or another
+        that trains the same episodes (``Experiment.shared``)."""
         other = dict(self.exp.shared).get(self.seed) if self.episodes is None else None
-        return Run(other, self.seed).id if other else self.id
+        return other or self.experiment
+
+    @property
+    def folder(self) -> str:
+        """Where the run's outputs are published under data/: its own ``id``, or that of the run it
+        is published as."""
+        other = self.published_as
+        return self.id if other == self.experiment else Run(other, self.seed).id
 
     @property
     def n_episodes(self) -> int:
@@ -124,6 +132,27 @@ def _paper() -> list[Experiment]:
     ]
 
 
+ARCHIVE_RUNS = {3: "main", 0: "sweep-nd0"}
+"""The paper family's experiments at the archive's constants with N_d = 3 and 0: the sensitivity
+study's reference point p12, and the runs that test the seed-0 verdicts at other seeds."""
+
+
+def _sensitivity_shared(name: str) -> tuple[tuple[int, str], ...]:
+    """The study's runs that data/ holds under another experiment's name (paper/sensitivity.md,
+    amendments of 2026-12-15 and 2026-12-16): at p12, the full-length runs are the paper family's
+    main and sweep-nd0 at every seed, and the evade ablation is control; at the selected point (if
+    the ablation was extended to it), the evade ablation is recon-control."""
+    nd = {S.full_name(S.ARCHIVE_POINT, k): k for k in ARCHIVE_RUNS}.get(name)
+    if nd is not None:
+        return tuple((s, ARCHIVE_RUNS[nd]) for s in S.FULL_SEEDS)
+    if name == S.ablation_name(S.ARCHIVE_POINT, "evade"):
+        return ((0, "control"),)
+    extra = S.selected_ablation_point()
+    if extra and name == S.ablation_name(extra, "evade"):
+        return ((0, "recon-control"),)
+    return ()
+
+
 def _sensitivity() -> list[Experiment]:
     out = []
     for p in S.POINTS:
@@ -134,21 +163,18 @@ def _sensitivity() -> list[Experiment]:
         for nd in (0, 3):
             out.append(Experiment(S.full_name(p.id, nd), f"full length, {p.label}, N_d = {nd}", S.FULL_EPISODES,
                                   {**p.scenario, "n_deceivers": nd}, "paper/sensitivity.md, stage 2",
-                                  family="sensitivity", seeds=S.FULL_SEEDS, log="blocks"))
+                                  family="sensitivity", seeds=S.FULL_SEEDS, log="blocks",
+                                  shared=_sensitivity_shared(S.full_name(p.id, nd))))
         for reward in ("none", "evade"):
             out.append(Experiment(S.ablation_name(p.id, reward), f"ablation, {p.label}, N_d = 3, deceiver reward {reward}",
                                   S.FULL_EPISODES, {**p.scenario, "n_deceivers": 3, "deceiver_reward": reward},
-                                  "paper/sensitivity.md, ablation", family="sensitivity", seeds=S.ABLATION_SEEDS, log="blocks"))
+                                  "paper/sensitivity.md, ablation", family="sensitivity", seeds=S.ABLATION_SEEDS, log="blocks",
+                                  shared=_sensitivity_shared(S.ablation_name(p.id, reward))))
     return out
 
 
 RECON_SEEDS = (0, 1, 2, 3, 4)
 RECON_LONG_SEEDS = (0, 1, 2)
-
-
-ARCHIVE_RUNS = {3: "main", 0: "sweep-nd0"}
-"""The paper family's experiments at the archive's constants with N_d = 3 and 0: the sensitivity
-study's reference point p12, and the runs that test the seed-0 verdicts at other seeds."""
 
 
 def _recon_shared(name: str, point: str | None) -> tuple[tuple[int, str], ...]:
@@ -198,14 +224,14 @@ def _sensitivity_plan() -> list[Run]:
     runs = [*screen[0], Run(S.ablation_name(S.ARCHIVE_POINT, "none"), 0), *[r for seed in screen[1:] for r in seed]]
     sel = S.read_selection()
     if sel.get("stage2"):
+        paper = set(_paper_plan())
         for pid in [S.ARCHIVE_POINT, *sel["stage2"]]:
             for nd in (0, 3):
                 for s in S.FULL_SEEDS:
-                    if pid == S.ARCHIVE_POINT:  # the archive's own experiments, at every seed
-                        if s != 0:
-                            runs.append(Run(ARCHIVE_RUNS[nd], s))
-                    else:
-                        runs.append(Run(S.full_name(pid, nd), s))
+                    r = Run(S.full_name(pid, nd), s)
+                    r = Run(r.published_as, s)  # p12: the paper family's main and sweep-nd0
+                    if r not in paper:
+                        runs.append(r)
         best = sel["stage2"][0]
         runs += [Run(S.ablation_name(best, r), s) for r in ("none", "evade") for s in S.ABLATION_SEEDS]
     extra = S.selected_ablation_point()

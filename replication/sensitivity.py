@@ -227,19 +227,10 @@ def read_selection(repo_dir: Path | None = None) -> dict:
 
 # ----------------------------------------------------------------- reading the study's runs
 def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
-    from replication.experiments import EXPERIMENTS, Run
+    """The folder under data/ that holds the study's run (``Run.folder``: some of its runs are
+    published under another experiment's name, replication.experiments._sensitivity_shared)."""
+    from replication.experiments import Run
 
-    from replication.experiments import ARCHIVE_RUNS
-
-    e = EXPERIMENTS[experiment]
-    if e.name.startswith("full-" + ARCHIVE_POINT):  # the archive's own runs, at any seed
-        return Path(data_dir) / Run(ARCHIVE_RUNS[e.n_deceivers], seed).id
-    if e.name == ablation_name(ARCHIVE_POINT, "evade") and seed == 0:
-        return Path(data_dir) / "control"
-    # the selection files are read only for an evade ablation, not for every run the study reads
-    if seed == 0 and e.name.startswith("ablate-") and e.name.endswith("-evade") and "recon-control" in EXPERIMENTS \
-            and e.name == ablation_name(selected_ablation_point() or "", "evade"):
-        return Path(data_dir) / Run("recon-control", 0).id
     return Path(data_dir) / Run(experiment, seed).folder
 
 
@@ -448,6 +439,12 @@ def _ablation_lines(data_dir: Path, t=None) -> list[str]:
     return out + [""]
 
 
+def points_that_hold(chosen: dict) -> list[str]:
+    """The stage-2 points at which the pre-registered criterion holds, as recorded in ``chosen``
+    (paper/selected-constants.json)."""
+    return [pid for pid, v in chosen.get("stage2", {}).items() if v.get("criterion")]
+
+
 def brief(data_dir: Path = Path("data"), ablation=None) -> list[str]:
     """The study's answer in two sentences for the top of REPORT.md (empty before the selection):
     where the criterion holds and fails, the selected point, and the ablation reading per point
@@ -455,8 +452,7 @@ def brief(data_dir: Path = Path("data"), ablation=None) -> list[str]:
     chosen = read_chosen()
     if not chosen:
         return []
-    verdicts = chosen.get("stage2", {})
-    held = [pid for pid, v in verdicts.items() if v.get("criterion")]
+    verdicts, held = chosen.get("stage2", {}), points_that_hold(chosen)
     failed = [pid for pid in verdicts if pid not in held]
     out = (f"**Which constants decide the headline claims** (the pre-registered sensitivity study, [below](#which-constants-decide-the-headline-claims)): "
            f"the paper's pattern holds at {', '.join(held) or 'no stage-2 point'}"
@@ -540,8 +536,7 @@ def _selection_lines() -> list[str]:
     chosen = read_chosen()
     if not chosen:
         return []
-    verdicts = chosen.get("stage2", {})
-    held = [pid for pid, v in verdicts.items() if v.get("criterion")]
+    verdicts, held = chosen.get("stage2", {}), points_that_hold(chosen)
     if chosen.get("point"):
         pid = chosen["point"]
         return [f"**Selection.** The paper's pattern holds at {', '.join(held)}; the closest to the paper's Tables 1-2 "

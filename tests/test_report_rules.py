@@ -319,17 +319,22 @@ def test_the_recon_family_reads_its_own_runs(monkeypatch):
 def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_name_agrees(monkeypatch, capsys):
     from replication import experiments as E
 
-    before = {n: e for n, e in E.EXPERIMENTS.items() if e.family != "recon"}
-    point = {e.name: e for e in E._recon({"point": "p14", "scenario": {"c_dprime": -10.0, "b": -0.3}})}
-    archive = {e.name: e for e in E._recon({"point": None, "scenario": {}})}
-    for recon in (point, archive):
-        monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
+    def registry(chosen):  # the whole registry as it is built after that selection
+        monkeypatch.setattr(E.S, "read_chosen", lambda: chosen)
+        return {e.name: e for e in [*E._paper(), *E._sensitivity(), *E._recon(chosen)]}
+
+    point = registry({"point": "p14", "scenario": {"c_dprime": -10.0, "b": -0.3}})
+    archive = registry({"point": None, "scenario": {}})
+    before = {n: e for n, e in point.items() if e.family != "recon"}
+    for reg in (point, archive):
+        recon = {n: e for n, e in reg.items() if e.family == "recon"}
+        monkeypatch.setattr(E, "EXPERIMENTS", reg)
         E._check_registry()  # the shared runs' settings agree with the recon runs'
         planned = {r.id for r in E.plan("recon")}
         for e in recon.values():
             for r in e.runs():
                 assert (r.id in planned) == (r.folder == r.id)  # made once: here, or by the plan of its folder
-    monkeypatch.setattr(E, "EXPERIMENTS", {**before, **point})
+    monkeypatch.setattr(E, "EXPERIMENTS", point)
     assert {r.id for r in E.plan("recon")} >= {"recon/recon-main-s2", "recon/recon-sweep-nd0-s4", "recon/recon-control-s0",
                                                  "recon/recon-long-s0", "recon/recon-long-s1"}
     assert not {"recon/recon-main-s0", "recon/recon-main-s1", "recon/recon-sweep-nd0-s1"} & {r.id for r in E.plan("recon")}
@@ -337,9 +342,9 @@ def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_na
 
     main(["list", "--family", "recon"])
     listed = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
-    assert "published as full-p14-nd3 at seed 0, full-p14-nd3 at seed 1" in listed["recon-main"]
+    assert "published as full-p14-nd3 at seeds 0, 1" in listed["recon-main"]
     assert "published as" not in listed["recon-control"]
-    monkeypatch.setattr(E, "EXPERIMENTS", {**before, **archive})
+    monkeypatch.setattr(E, "EXPERIMENTS", archive)
     assert E.Run("recon-control", 0).folder == "control" and E.Run("recon-main", 2).folder == "paper/main-s2"
     assert E.Run("recon-control", 1).folder == "recon/recon-control-s1"
     wrong = {e.name: e for e in E._recon({"point": "p14", "scenario": {"b": -0.3}})}  # not p14's scene

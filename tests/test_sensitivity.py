@@ -31,6 +31,17 @@ def test_design_varies_the_named_factors_and_p12_is_the_archive():
     assert resolve(S.ablation_name("p05", "none")).scenario.deceiver_reward == "none"
 
 
+def test_p12s_full_runs_and_evade_ablation_are_the_archives_own_runs():
+    """paper/sensitivity.md, amendment of 2026-12-15: p12 is not trained twice."""
+    from replication.experiments import Run
+
+    assert [Run(S.full_name("p12", 3), s).folder for s in S.FULL_SEEDS] == ["main", "paper/main-s1"]
+    assert [Run(S.full_name("p12", 0), s).folder for s in S.FULL_SEEDS] == ["sweep-nd0", "paper/sweep-nd0-s1"]
+    assert Run(S.ablation_name("p12", "evade"), 0).folder == "control"
+    assert Run(S.full_name("p11", 3), 1).folder == "sensitivity/full-p11-nd3-s1"
+    assert S._run_folder(Path("d"), S.full_name("p12", 3), 1) == Path("d") / "paper" / "main-s1"
+
+
 def test_screen_plan_runs_every_point_at_both_deceiver_counts_and_seeds():
     runs = plan("sensitivity")
     screen = [r for r in runs if r.experiment.startswith("screen-")]
@@ -120,8 +131,9 @@ def test_the_ablation_extends_to_the_selected_point_with_recon_control_as_its_ev
         assert S.ablation_points() == list(dict.fromkeys(["p12", "p11", *([chosen["point"]] if chosen.get("point") else [])]))
         ablations = [r.experiment for r in E.plan("sensitivity") if r.experiment.startswith("ablate-")]
         assert ablations == ["ablate-p12-none", "ablate-p11-none", "ablate-p11-evade", *([f"ablate-{extra}-none"] if extra else [])]
-    recon = {e.name: e for e in E._recon(S.read_chosen())}
-    monkeypatch.setattr(E, "EXPERIMENTS", {**E.EXPERIMENTS, **recon})
+    rebuilt = {e.name: e for e in [*E._sensitivity(), *E._recon(S.read_chosen())]}
+    monkeypatch.setattr(E, "EXPERIMENTS", {**E.EXPERIMENTS, **rebuilt})
+    E._check_registry()  # the evade arm at p18 has every setting of recon-control
     assert S._run_folder(Path("d"), "ablate-p18-evade", 0) == Path("d") / "recon" / "recon-control-s0"
     assert S._run_folder(Path("d"), "ablate-p11-evade", 0) == Path("d") / "sensitivity" / "ablate-p11-evade-s0"
     arm, control = resolve("ablate-p18-evade"), resolve("recon-control")
