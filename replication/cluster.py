@@ -125,6 +125,8 @@ def run_on_cluster(todo, cfgs: dict, tests: dict, commands: dict, data_dir: Path
     from distributed import as_completed
     from tqdm import tqdm
 
+    from replication.replicate import _fmt_eta
+
     client, cluster = connect(scheduler)
     try:
         futures = {}
@@ -147,7 +149,7 @@ def run_on_cluster(todo, cfgs: dict, tests: dict, commands: dict, data_dir: Path
             running = sum(len(v) for v in client.processing().values())
             eta = (time.time() - t0) / done * (len(todo) - done)
             bar.set_postfix_str(f"{done} done, {running} running, {len(todo) - done - running} queued, "
-                                f"ETA {eta / 60:.0f} min", refresh=True)
+                                f"ETA {_fmt_eta(eta)}", refresh=True)
         bar.close()
         return 1 if failed else 0
     finally:

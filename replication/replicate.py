@@ -140,6 +140,20 @@ def update_index(data_dir: Path, run_id: str, manifest: dict | None = None) -> N
     atomic_write_json(path, dict(sorted(index.items())))
 
 
+def plan_eta(done: dict[str, int], before: dict[str, int], total: dict[str, int], weight: dict[str, float],
+             seconds: float) -> float | None:
+    """Seconds left in a plan at the rate of this call so far, or None before any work is measured.
+
+    ``done``, ``before`` and ``total``: episodes per run id now, at this call's start (resumed or
+    published work, not in the rate) and in all; ``weight``: work per episode of each run
+    (``Run.cost`` per episode: an N_d = 0 run's episode costs half an N_d = 3 run's)."""
+    def work(episodes: dict[str, int]) -> float:
+        return sum(episodes.get(r, 0) * w for r, w in weight.items())
+
+    rate = (work(done) - work(before)) / max(seconds, 1e-9)
+    return (work(total) - work(done)) / rate if rate > 0 else None
+
+
 def _fmt_eta(seconds: float) -> str:
     m = int(seconds // 60)
     return f"{m // 60} h {m % 60:02d} min" if m >= 60 else f"{m} min"
@@ -216,7 +230,10 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     seen = {r.id: 0 for r in todo}  # episodes done per run (never goes back)
     base = {}
-    bar = tqdm(total=total, unit="ep", desc=f"replicate ({len(todo)} runs, {jobs} at once)", dynamic_ncols=True, smoothing=0.02)
+    weight = {r.id: r.cost() / r.n_episodes for r in todo}
+    # tqdm's own rate and time left would count resumed episodes and weigh every episode alike
+    bar = tqdm(total=total, unit="ep", desc=f"replicate ({len(todo)} runs, {jobs} at once)", dynamic_ncols=True,
+               bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} episodes [{elapsed}{postfix}]")
     try:
         while running or (pending and not stop["flag"]):
             while pending and len(running) < jobs and not stop["flag"]:
@@ -251,8 +268,8 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
                 seen[rid] = max(seen[rid], base[rid], _episodes_done(w))
             bar.n = min(sum(seen.values()), total)
             done_runs = len(todo) - len(pending) - len(running)
-            rate = (bar.n - sum(base.values())) / max(time.time() - t_start, 1e-9)
-            eta = _fmt_eta((total - bar.n) / rate) if rate > 0 else "?"
+            left = plan_eta(seen, base, {r: c.episodes for r, c in cfgs.items()}, weight, time.time() - t_start)
+            eta = "?" if left is None else _fmt_eta(left)
             bar.set_postfix_str(f"{done_runs} done, {len(running)} running, {len(pending)} queued, ETA {eta}", refresh=False)
             bar.refresh()
             for rid in [r for r, (p, *_) in running.items() if p.poll() is not None]:

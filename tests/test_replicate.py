@@ -9,7 +9,7 @@ import pytest
 from conftest import replicate_quick
 
 from replication.experiments import PLANS, plan
-from replication.replicate import QUICK, _run_folders, status, verify
+from replication.replicate import QUICK, _run_folders, plan_eta, status, verify
 from replication.rundir import CONFIG, LOG, MANIFEST, POLICY, PUBLISHED, TEST_STATS, manifest_problems
 
 PAPER = {r.experiment: r for r in plan("paper")}
@@ -147,3 +147,12 @@ def test_pilot_table_in_paper_matches_the_published_pilot_runs(exp):
     expected = [f"{stats['T']:,}", f"{stats['Ta']:,}", f"{stats['Ta_over_T']:.2f}", f"{stats['Tr']:,}",
                 f"{stats['lured']:.2f}", f"{stats['deceiver_distance']:.2f}"]
     assert cells == expected
+
+
+def test_plan_eta_weighs_episodes_by_their_cost_and_leaves_resumed_work_out_of_the_rate():
+    total, weight = {"a": 1000, "b": 1000}, {"a": 2.0, "b": 1.0}  # an episode of a costs two of b
+    # 100 s for 100 episodes of a (200 work units): 2 units/s; left: 1,800 of a's and 1,000 of b's
+    assert plan_eta({"a": 100}, {}, total, weight, 100.0) == pytest.approx(1400.0)
+    # a was resumed at 500: only the 100 episodes since count in the rate, not the 600 done
+    assert plan_eta({"a": 600}, {"a": 500}, total, weight, 100.0) == pytest.approx(900.0)
+    assert plan_eta({"a": 500}, {"a": 500}, total, weight, 100.0) is None  # nothing measured yet
