@@ -778,10 +778,69 @@ def _shared_note() -> str:
         return ""
     where = "; ".join(f"{n[len('recon-'):]} at seed {s} is `data/{f}`" for n, s, f in pairs)
     out = f", except the runs already made with every setting but the name ({where}; paper/aggregation.md, amendment of 2026-12-16)"
-    selecting = sorted({s for _, s, f in pairs if f.startswith("sensitivity/")})
+    selecting = selection_seeds()
     if selecting:
         out += (f". Seeds {', '.join(map(str, selecting))} are the stage-2 seeds that selected these constants, so "
                 "only the other seeds are independent of the selection")
+    return out
+
+
+def _verdict_label(r: dict) -> str:
+    """A claim's verdict across seeds (``across_seeds``), marked if within noise."""
+    return r["verdict"] + (" (within noise)" if r["within_noise"] else "")
+
+
+def _tr_ratio(three, zero) -> str:
+    """Tr at N_d = 3 over Tr at N_d = 0 (sensitivity.Counts), one decimal."""
+    return f"{three.Tr / zero.Tr:.1f}" if zero.Tr else "inf"
+
+
+def selection_seeds() -> list[int]:
+    """The recon family's seeds whose runs are the sensitivity study's own, and so selected its
+    constants (Experiment.shared); empty before the selection, or if it selected no point."""
+    return sorted({s for e in EXPERIMENTS.values() if e.family == "recon" for s, _ in e.shared
+                   if RegistryRun(e.name, s).folder.startswith("sensitivity/")})
+
+
+def held_out_section(data_dir: Path, seeds: list[int], data: dict[int, Data], res: dict[str, dict]) -> list[str]:
+    """The recon family read on the seeds that took no part in the selection (paper/aggregation.md,
+    amendment of 2026-12-16 (b)): the stage-2 criterion per held-out seed, and each claim's verdict
+    across the held-out seeds beside ``res``, its verdict across all ``seeds``. Markdown lines."""
+    selecting = selection_seeds()
+    if not selecting:
+        return []
+    held = [s for s in EXPERIMENTS["recon-main"].seeds if s not in selecting]
+    out = [f"**Seeds that took no part in the selection** (seeds {', '.join(map(str, held))}; "
+           "paper/aggregation.md, amendment of 2026-12-16 (b)). The stage-2 criterion (Tr at N_d = 3 at least "
+           f"{sensitivity.TR_RATIO_MIN:g} x Tr at N_d = 0, and Ta/T at N_d = 3 at most {sensitivity.TA_T_MAX:g}, in the last "
+           f"{sensitivity.FULL_WINDOW:,} training episodes and in the test episodes) on recon-main and recon-sweep-nd0:", ""]
+    rows = sensitivity.held_out_criterion(data_dir, held)
+    if not rows:
+        return out + [f"data/ holds recon-main and recon-sweep-nd0 at none of seeds {', '.join(map(str, held))} yet.", ""]
+    out += ["| seed | Tr3/Tr0 train | Tr3/Tr0 test | Ta/T3 train | Ta/T3 test | criterion |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        tr0, te0, tr3, te3 = r["counts"]
+        out.append(f"| {r['seed']} | {_tr_ratio(tr3, tr0)} | {_tr_ratio(te3, te0)} | {tr3.ta_over_t:.2f} | {te3.ta_over_t:.2f} | "
+                   f"{'holds' if r['holds'] else 'fails'} |")
+    k = sum(r["holds"] for r in rows)
+    label = sensitivity.held_out_label(rows, len(held))
+    out += ["", f"The criterion holds at {k} of the {len(rows)} held-out seeds in data/"
+            + (f": the selection is **{label}**." if label else f" so far (of {len(held)}); the label waits for all of them."), ""]
+    present = [s for s in held if s in seeds]
+    if len(present) < 2:
+        return out + ["Claims on the held-out seeds: they need at least two of them in data/.", ""]
+    mine = across_seeds(data_dir, present, "recon", data)
+    out += [f"Each claim's verdict across the held-out seeds {', '.join(map(str, present))}, beside its verdict across "
+            f"seeds {', '.join(map(str, seeds))} (above):", "", "| claim | all seeds | held-out seeds |", "|---|---|---|"]
+    differ = []
+    for cid in RULES:
+        out.append(f"| {cid} | {_verdict_label(res[cid])} | {_verdict_label(mine[cid])} |")
+        if res[cid]["parts"] and mine[cid]["parts"] and res[cid]["verdict"] != mine[cid]["verdict"]:
+            differ.append(f"{cid} ({res[cid]['verdict']} -> {mine[cid]['verdict']})")
+    testable = sum(bool(res[c]["parts"] and mine[c]["parts"]) for c in RULES)
+    out += ["", f"Of the {testable} claims testable on both, "
+            + (f"{len(differ)} {'differs' if len(differ) == 1 else 'differ'} on the held-out seeds: {'; '.join(differ)}."
+               if differ else "none differs on the held-out seeds."), ""]
     return out
 
 
@@ -816,7 +875,7 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
             "|---|---|---|---|---|---|---|"]
     changed = []
     for cid, r in res.items():
-        label = r["verdict"] + (" (within noise)" if r["within_noise"] else "")
+        label = _verdict_label(r)
         before = seed0[cid].verdict
         if r["parts"] and r["verdict"] != before:
             changed.append(f"{cid} ({before} -> {r['verdict']})")
@@ -831,6 +890,8 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
             + (f"{len(changed)} {'differs' if len(changed) == 1 else 'differ'} from the seed-0 report: {'; '.join(changed)}."
                 if changed
                else "none differs from the seed-0 report.")]
+    if family == "recon":
+        out += [""] + held_out_section(data_dir, seeds, data, res)
     out += ["", f"**Tables 1 and 2 across seeds** (per 1,000 episodes; mean over the seeds at which the run "
             "exists, and the 95% bootstrap interval over them)", ""]
     for split, what in (("train", "Table 1: last training block"), ("test", "Table 2: test episodes")):

@@ -359,6 +359,30 @@ def _seed_means(g) -> dict[tuple[str, int], Counts]:
             for sp in ("train", "test") for nd in (0, 3)}
 
 
+def held_out_criterion(data_dir: Path, seeds) -> list[dict]:
+    """The stage-2 criterion at each of ``seeds`` (the recon family's seeds that took no part in
+    the selection; paper/aggregation.md, amendment of 2026-12-16 (b)) where data/ holds recon-main
+    and recon-sweep-nd0: [{"seed", "counts": (train N_d=0, test N_d=0, train N_d=3, test N_d=3),
+    "holds"}]."""
+    out = []
+    for s in seeds:
+        zero = run_counts(data_dir, "recon-sweep-nd0", s, FULL_WINDOW)
+        three = run_counts(data_dir, "recon-main", s, FULL_WINDOW)
+        if zero is not None and three is not None:
+            counts = (zero[0], zero[1], three[0], three[1])
+            out.append({"seed": s, "counts": counts, "holds": meets_criterion([counts])})
+    return out
+
+
+def held_out_label(rows: list[dict], n_seeds: int) -> str | None:
+    """"confirmed", "partly confirmed" or "not confirmed" once all ``n_seeds`` held-out seeds are
+    in ``rows`` (``held_out_criterion``), else None."""
+    if len(rows) < n_seeds:
+        return None
+    k = sum(r["holds"] for r in rows)
+    return "confirmed" if k == n_seeds else ("partly confirmed" if k else "not confirmed")
+
+
 def choose(verdicts: dict[str, dict]) -> str | None:
     """The selected point (paper/sensitivity.md, "Selection"): the smallest distance D among the
     points where the criterion holds; None if it holds nowhere."""

@@ -351,3 +351,28 @@ def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_na
     monkeypatch.setattr(E, "EXPERIMENTS", {**before, **wrong})
     with pytest.raises(AssertionError, match="settings differ"):
         E._check_registry()
+
+
+def test_the_held_out_seeds_are_read_on_their_own_beside_all_seeds(monkeypatch):
+    """paper/aggregation.md, amendment of 2026-12-16 (b): seeds 0-1 selected the constants."""
+    from replication import sensitivity as S
+
+    c = S.Counts
+    rows = [{"seed": s, "counts": (c(1, 1, 5_000), c(1, 1, 5_000), c(10, 4, tr), c(10, 4, tr)), "holds": tr >= 10_000}
+            for s, tr in ((2, 12_000), (3, 8_000), (4, 11_000))]
+    monkeypatch.setattr(R, "selection_seeds", lambda: [0, 1])
+    monkeypatch.setattr(S, "held_out_criterion", lambda d, seeds: [r for r in rows if r["seed"] in seeds])
+    def verdict(v):
+        return {"verdict": v, "within_noise": False, "parts": [("part", None)], "missing": []}
+
+    everywhere = {cid: verdict("reproduced") for cid in R.RULES}
+    monkeypatch.setattr(R, "across_seeds", lambda d, seeds, family, data: {**everywhere, "M3": verdict("partly")})
+    text = "\n".join(R.held_out_section("d", [0, 1, 2, 3, 4], {}, everywhere))
+    assert "seeds 2, 3, 4" in text and "| 2 | 2.4 | 2.4 | 0.40 | 0.40 | holds |" in text and "| 3 | 1.6 |" in text
+    assert "holds at 2 of the 3 held-out seeds in data/: the selection is **partly confirmed**." in text
+    assert "| M3 | reproduced | partly |" in text and "1 differs on the held-out seeds: M3 (reproduced -> partly)." in text
+    monkeypatch.setattr(S, "held_out_criterion", lambda d, seeds: rows[:1])  # one held-out seed so far
+    text = "\n".join(R.held_out_section("d", [0, 1, 2], {}, everywhere))
+    assert "so far (of 3)" in text and "need at least two" in text
+    monkeypatch.setattr(R, "selection_seeds", lambda: [])  # no selection: nothing is held out
+    assert R.held_out_section("d", [0, 1, 2], {}, everywhere) == []

@@ -233,3 +233,16 @@ def test_the_reports_brief_states_where_the_criterion_holds_the_selection_and_th
     assert text.endswith("(N_d = 3, seed 0, at p12, p14) deception is more than extra bodies at p14.")
     monkeypatch.setattr(S, "read_chosen", lambda: {"point": None, "stage2": {"p12": {"criterion": False}}})
     assert "holds at no stage-2 point and fails at p12" in S.brief()[0] and "the archive's constants" in S.brief()[0]
+
+
+def test_the_held_out_seeds_judge_the_selection_by_the_stage2_criterion(monkeypatch):
+    """paper/aggregation.md, amendment of 2026-12-16 (b)."""
+    zero, good, few = counts(1000, 1000, 5_000), counts(10_000, 4_000, 12_000), counts(10_000, 4_000, 8_000)
+    runs = {("recon-sweep-nd0", 2): zero, ("recon-main", 2): good,  # 12,000 >= 2 x 5,000: holds
+            ("recon-sweep-nd0", 3): zero, ("recon-main", 3): few}   # 8,000 < 10,000: fails
+    monkeypatch.setattr(S, "run_counts", lambda d, e, s, w: (runs[e, s], runs[e, s]) if (e, s) in runs else None)
+    rows = S.held_out_criterion(Path("d"), [2, 3, 4])
+    assert [(r["seed"], r["holds"]) for r in rows] == [(2, True), (3, False)]  # seed 4 is not in data/
+    assert S.held_out_label(rows, 3) is None  # no label before every held-out seed is in
+    assert S.held_out_label(rows, 2) == "partly confirmed"
+    assert S.held_out_label(rows[:1], 1) == "confirmed" and S.held_out_label(rows[1:], 1) == "not confirmed"
