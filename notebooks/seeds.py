@@ -80,7 +80,8 @@ for family in FAMILIES:
         for ax in axes[1]:
             ax.set_xlabel(P.X_LABEL)
         P.floor(*axes.flat[1:])
-        fig.suptitle(f"{exp} run across seeds {', '.join(map(str, runs))}: {FAMILIES[family]}"
+        where = f"across seeds {', '.join(map(str, runs))}" if len(runs) > 1 else f"at seed {next(iter(runs))} only"
+        fig.suptitle(f"{exp} run {where}: {FAMILIES[family]}"
                      + ("" if first.full else f"\n({first.scale.note()})"), y=1.0)
         fig.tight_layout()
         P.savefig(fig, RESULTS_DIR, f"seeds_{family}_{exp}")

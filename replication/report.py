@@ -816,7 +816,7 @@ def held_out_section(data_dir: Path, seeds: list[int], data: dict[int, Data], re
            f"{sensitivity.FULL_WINDOW:,} training episodes and in the test episodes) on recon-main and recon-sweep-nd0:", ""]
     rows = sensitivity.held_out_criterion(data_dir, held)
     if not rows:
-        return out + [f"data/ holds recon-main and recon-sweep-nd0 at none of seeds {', '.join(map(str, held))} yet.", ""]
+        return out + [f"data/ holds recon-main and recon-sweep-nd0 at none of seeds {', '.join(map(str, held))} yet."]
     out += ["| seed | Tr3/Tr0 train | Tr3/Tr0 test | Ta/T3 train | Ta/T3 test | criterion |", "|---|---|---|---|---|---|"]
     for r in rows:
         tr0, te0, tr3, te3 = r["counts"]
@@ -828,7 +828,7 @@ def held_out_section(data_dir: Path, seeds: list[int], data: dict[int, Data], re
             + (f": the selection is **{label}**." if label else f" so far (of {len(held)}); the label waits for all of them."), ""]
     present = [s for s in held if s in seeds]
     if len(present) < 2:
-        return out + ["Claims on the held-out seeds: they need at least two of them in data/.", ""]
+        return out + ["Claims on the held-out seeds: they need at least two of them in data/."]
     mine = across_seeds(data_dir, present, "recon", data)
     out += [f"Each claim's verdict across the held-out seeds {', '.join(map(str, present))}, beside its verdict across "
             f"seeds {', '.join(map(str, seeds))} (above):", "", "| claim | all seeds | held-out seeds |", "|---|---|---|"]
@@ -840,7 +840,7 @@ def held_out_section(data_dir: Path, seeds: list[int], data: dict[int, Data], re
     testable = sum(bool(res[c]["parts"] and mine[c]["parts"]) for c in RULES)
     out += ["", f"Of the {testable} claims testable on both, "
             + (f"{len(differ)} {'differs' if len(differ) == 1 else 'differ'} on the held-out seeds: {'; '.join(differ)}."
-               if differ else "none differs on the held-out seeds."), ""]
+               if differ else "none differs on the held-out seeds.")]
     return out
 
 
