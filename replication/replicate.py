@@ -146,7 +146,7 @@ def plan_eta(done: dict[str, int], before: dict[str, int], total: dict[str, int]
 
     ``done``, ``before`` and ``total``: episodes per run id now, at this call's start (resumed or
     published work, not in the rate) and in all; ``weight``: work per episode of each run
-    (``Run.cost`` per episode: an N_d = 0 run's episode costs half an N_d = 3 run's)."""
+    (``Run.cost`` per episode: an episode with 5 agents, N_d = 0, costs 25/64 of one with 8, N_d = 3)."""
     def work(episodes: dict[str, int]) -> float:
         return sum(episodes.get(r, 0) * w for r, w in weight.items())
 
