@@ -214,6 +214,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
     pending = list(todo)
     running: dict[str, tuple[subprocess.Popen, Path, object, Run]] = {}
     failed: list[str] = []
+    published: set[str] = set()  # the runs this call published (a run stopped by a signal is not one)
     stop = {"flag": False}
     t_start = time.time()
 
@@ -242,6 +243,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
                 state = work_state(work, cfg)
                 if state == "tested":
                     publish(run, work, data_dir)
+                    published.add(run.id)
                     seen[run.id] = base[run.id] = cfg.episodes  # done before this call: not in the rate
                     tqdm.write(f"published {run.id} from {work}")
                     continue
@@ -267,7 +269,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
             for rid, (_, w, _, _) in running.items():
                 seen[rid] = max(seen[rid], base[rid], _episodes_done(w))
             bar.n = min(sum(seen.values()), total)
-            done_runs = len(todo) - len(pending) - len(running)
+            done_runs = len(published)
             left = plan_eta(seen, base, {r: c.episodes for r, c in cfgs.items()}, weight, time.time() - t_start)
             eta = "?" if left is None else _fmt_eta(left)
             bar.set_postfix_str(f"{done_runs} done, {len(running)} running, {len(pending)} queued, ETA {eta}", refresh=False)
@@ -277,6 +279,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
                 log.close()
                 if proc.returncode == 0 and work_state(work, cfgs[rid]) == "tested":
                     publish(run, work, data_dir)
+                    published.add(rid)
                     seen[rid] = cfgs[rid].episodes
                     tqdm.write(f"finished {rid}: {data_dir / rid}")
                 elif not stop["flag"]:
