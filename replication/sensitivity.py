@@ -323,6 +323,14 @@ def paper_reference(repo_dir: Path | None = None) -> dict[tuple[str, int], dict[
     return out
 
 
+def paired_counts(data_dir: Path, zero: str, three: str, seed: int) -> tuple[Counts, ...] | None:
+    """(train N_d=0, test N_d=0, train N_d=3, test N_d=3) counts of experiments ``zero`` and
+    ``three`` at ``seed`` (training window: the last FULL_WINDOW episodes), the argument of
+    ``meets_criterion``; None unless both are in data/ at full length."""
+    a, b = run_counts(data_dir, zero, seed, FULL_WINDOW), run_counts(data_dir, three, seed, FULL_WINDOW)
+    return None if a is None or b is None else (*a, *b)
+
+
 def stage2_table(data_dir: Path = Path("data"), points=None):
     """One row per stage-2 point and seed with all four of its runs published (train window and test)."""
     import pandas as pd
@@ -330,12 +338,11 @@ def stage2_table(data_dir: Path = Path("data"), points=None):
     rows = []
     for pid in points or [ARCHIVE_POINT, *read_selection().get("stage2", [])]:
         for s in FULL_SEEDS:
-            zero = run_counts(data_dir, full_name(pid, 0), s, FULL_WINDOW)
-            three = run_counts(data_dir, full_name(pid, 3), s, FULL_WINDOW)
-            if zero is None or three is None:
+            counts = paired_counts(data_dir, full_name(pid, 0), full_name(pid, 3), s)
+            if counts is None:
                 continue
             row = {"point": pid, "seed": s}
-            for (split, nd), c in ((("train", 0), zero[0]), (("test", 0), zero[1]), (("train", 3), three[0]), (("test", 3), three[1])):
+            for (split, nd), c in zip((("train", 0), ("test", 0), ("train", 3), ("test", 3)), counts):
                 row.update({f"{q}{nd}_{split}": getattr(c, q) for q in ("T", "Ta", "Tr")})
             rows.append(row)
     return pd.DataFrame(rows)
@@ -366,10 +373,8 @@ def held_out_criterion(data_dir: Path, seeds) -> list[dict]:
     "holds"}]."""
     out = []
     for s in seeds:
-        zero = run_counts(data_dir, "recon-sweep-nd0", s, FULL_WINDOW)
-        three = run_counts(data_dir, "recon-main", s, FULL_WINDOW)
-        if zero is not None and three is not None:
-            counts = (zero[0], zero[1], three[0], three[1])
+        counts = paired_counts(data_dir, "recon-sweep-nd0", "recon-main", s)
+        if counts is not None:
             out.append({"seed": s, "counts": counts, "holds": meets_criterion([counts])})
     return out
 
