@@ -270,6 +270,13 @@ def fmt(v: float, digits: int = 0) -> str:
     return f"{v:,.{digits}f}"
 
 
+def _stat_digits(values) -> int:
+    """Decimals for one row of statistics: none when every value is whole or at least 100 in size
+    (counts, episodes, ranks), else 3 (shares, correlations, indicator means)."""
+    vs = [float(v) for v in values if v is not None and not np.isnan(v)]
+    return 0 if all(v.is_integer() or abs(v) >= 100 for v in vs) else 3
+
+
 def early_peak_then_fall(run: Run, col: str) -> tuple[bool, float, float, float]:
     """Part of M2/M3: the maximum over (0, 30k] lies after the first block and before 25k, and the
     mean over (25k, 30k] is at least 10% below it. Returns (holds, peak, peak at (thousands), late mean)."""
@@ -882,9 +889,10 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
         if not r["parts"]:
             out.append(f"| {cid} | {label} | {before} | runs missing at seed {', '.join(map(str, r['missing']))} | | | |")
         for i, (text, a) in enumerate(r["parts"]):
-            vals = ", ".join(fmt(v, 3) for v in a.values)
+            d = _stat_digits([*a.values, a.mean, *a.ci])
+            vals = ", ".join(fmt(v, d) for v in a.values)
             out.append(f"| {cid if i == 0 else ''} | {label if i == 0 else ''} | {before if i == 0 else ''} | {text} | "
-                       f"{vals} | {fmt(a.mean, 3)} [{fmt(a.ci[0], 3)}, {fmt(a.ci[1], 3)}] | {a.n_hold}/{a.n} |")
+                       f"{vals} | {fmt(a.mean, d)} [{fmt(a.ci[0], d)}, {fmt(a.ci[1], d)}] | {a.n_hold}/{a.n} |")
     testable = sum(bool(r["parts"]) for r in res.values())
     out += ["", f"Of the {testable} claims testable at every seed here, "
             + (f"{len(changed)} {'differs' if len(changed) == 1 else 'differ'} from the seed-0 report: {'; '.join(changed)}."

@@ -80,3 +80,13 @@ def test_missing_seed_results_are_refused():
     with pytest.raises(ValueError):
         A.across_seeds([P(True, 1.0), P(None)])
     assert math.isinf(P(True).low)
+
+
+def test_per_seed_statistics_print_counts_whole_and_shares_to_three_decimals():
+    from replication.report import _stat_digits
+    assert _stat_digits([75_000.0, 80_000.0, 77_500.0]) == 0      # episodes
+    assert _stat_digits([12.0, 8.0, 10.0]) == 0                    # ranks
+    assert _stat_digits([2_212.167, 1_504.333]) == 0               # counts per 1,000 episodes
+    assert _stat_digits([1.0, 0.0, 0.5]) == 3                      # an indicator's mean
+    assert _stat_digits([0.082, 0.109]) == 3                       # shares
+    assert _stat_digits([12.0, 8.0, math.nan]) == 0
