@@ -5,7 +5,7 @@ import math
 import pytest
 
 from replication import aggregate as A
-from replication.report import RULES
+from replication.report import RULES, _stat_digits
 
 P = A.PartValue
 
@@ -83,7 +83,6 @@ def test_missing_seed_results_are_refused():
 
 
 def test_per_seed_statistics_print_counts_whole_and_shares_to_three_decimals():
-    from replication.report import _stat_digits
     assert _stat_digits([75_000.0, 80_000.0, 77_500.0]) == 0      # episodes
     assert _stat_digits([12.0, 8.0, 10.0]) == 0                    # ranks
     assert _stat_digits([2_212.167, 1_504.333]) == 0               # counts per 1,000 episodes
