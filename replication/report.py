@@ -210,12 +210,15 @@ class Data:
     def __init__(self, data_dir: Path, seed: int = 0, family: str = "paper"):
         self.dir, self.seed, self.family = Path(data_dir), seed, family
         self._runs: dict[str, Run | None] = {}
+        self.reads: list[str] = []
+        """Every experiment asked for, in order (``reads_of`` tells which ones a claim's rule reads)."""
 
     def folder(self, exp: str) -> str | None:
         name = family_experiment(exp, self.family)
         return RegistryRun(name, self.seed).folder if name in EXPERIMENTS else None
 
     def __getitem__(self, exp: str) -> Run | None:
+        self.reads.append(exp)
         if exp not in self._runs:
             folder = self.folder(exp)
             try:
@@ -752,28 +755,61 @@ def seed_data(data_dir: Path, seeds: list[int], family: str = "paper") -> dict[i
     return {s: Data(data_dir, s, family) for s in seeds}
 
 
+def planned_seeds(exp: str, family: str = "paper") -> frozenset[int]:
+    """The seeds at which the plans run the paper's experiment ``exp`` (main, control, long, ...) in
+    ``family``: the registry's seeds of the experiment, and for the archive's constants also the
+    archive-seeds plan's (main and sweep-nd0 at seeds 1-2)."""
+    name = family_experiment(exp, family)
+    if name not in EXPERIMENTS:
+        return frozenset()
+    return frozenset(EXPERIMENTS[name].seeds) | {r.seed for r in plan("archive-seeds") if r.experiment == name}
+
+
+def reads_of(fn: Callable[[Data], Outcome], d: Data) -> tuple[Outcome, set[str]]:
+    """A claim's outcome on ``d`` and the experiments its rule read to get it."""
+    start = len(d.reads)
+    return fn(d), set(d.reads[start:])
+
+
 def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper", data: dict[int, Data] | None = None) -> dict[str, dict]:
-    """Per claim, its verdict across ``seeds`` (paper/aggregation.md): {"verdict", "within_noise",
-    "parts": [(text, PartAcrossSeeds)], "seeds", "missing"}; "not testable" if a run is missing at
-    a seed ("missing" then names the seeds)."""
+    """Per claim, its verdict across the ``seeds`` at which the plans run every experiment its rule
+    reads (paper/aggregation.md, with its amendment (c) of 2026-12-16): {"verdict", "within_noise",
+    "parts": [(text, PartAcrossSeeds)], "seeds" (those judged), "missing"}. "not testable" if a
+    planned run is missing at one of them ("missing" then names the seeds), or if fewer than two
+    seeds remain ("missing" empty)."""
     from replication.aggregate import across_seeds as part_across, claim_verdict
 
     data = data or seed_data(data_dir, seeds, family)
-    per_seed = {s: evaluate(data_dir, s, family, data[s]) for s in seeds}
     out = {}
-    for cid in RULES:
-        outcomes = [per_seed[s][cid] for s in seeds]
-        missing = [s for s, o in zip(seeds, outcomes) if any(p is None for _, p in o.parts)]
-        if missing:
-            out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": seeds, "missing": missing}
+    for cid, (_, fn) in RULES.items():
+        read = {s: reads_of(fn, data[s]) for s in seeds}
+        judged = [s for s in seeds if all(s in planned_seeds(e, family) for e in read[s][1])]
+        outcomes = [read[s][0] for s in judged]
+        missing = [s for s, o in zip(judged, outcomes) if any(p is None for _, p in o.parts)]
+        if missing or len(judged) < 2:
+            out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": judged, "missing": missing}
             continue
         parts = [(text, part_across([o.part_values()[i] for o in outcomes])) for i, (text, _) in enumerate(outcomes[0].parts)]
         if RULES[cid][1] is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
             verdict, noise = ("reproduced" if all(a.n_hold == a.n for _, a in parts) else "not testable"), False
         else:
             verdict, noise = claim_verdict(cid, [a for _, a in parts])
-        out[cid] = {"verdict": verdict, "within_noise": noise, "parts": parts, "seeds": seeds, "missing": []}
+        out[cid] = {"verdict": verdict, "within_noise": noise, "parts": parts, "seeds": judged, "missing": []}
     return out
+
+
+def _untestable_reason(r: dict) -> str:
+    """Why a claim is not testable across seeds (``across_seeds``), for its table row."""
+    if r["missing"]:
+        return f"runs missing at seed {', '.join(map(str, r['missing']))}"
+    if not r["seeds"]:
+        return "its runs are planned at none of these seeds"
+    return f"its runs are planned at seed {r['seeds'][0]} only of these"
+
+
+def _seeds_holding(a, r: dict, seeds: list[int]) -> str:
+    """A part's "seeds holding" cell; names the claim's seeds where they are not all of ``seeds``."""
+    return f"{a.n_hold}/{a.n}" + ("" if r["seeds"] == seeds else f" (seeds {', '.join(map(str, r['seeds']))})")
 
 
 def _shared_note() -> str:
@@ -887,14 +923,14 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
         if r["parts"] and r["verdict"] != before:
             changed.append(f"{cid} ({before} -> {r['verdict']})")
         if not r["parts"]:
-            out.append(f"| {cid} | {label} | {before} | runs missing at seed {', '.join(map(str, r['missing']))} | | | |")
+            out.append(f"| {cid} | {label} | {before} | {_untestable_reason(r)} | | | |")
         for i, (text, a) in enumerate(r["parts"]):
             d = _stat_digits([*a.values, a.mean, *a.ci])
             vals = ", ".join(fmt(v, d) for v in a.values)
             out.append(f"| {cid if i == 0 else ''} | {label if i == 0 else ''} | {before if i == 0 else ''} | {text} | "
-                       f"{vals} | {fmt(a.mean, d)} [{fmt(a.ci[0], d)}, {fmt(a.ci[1], d)}] | {a.n_hold}/{a.n} |")
+                       f"{vals} | {fmt(a.mean, d)} [{fmt(a.ci[0], d)}, {fmt(a.ci[1], d)}] | {_seeds_holding(a, r, seeds)} |")
     testable = sum(bool(r["parts"]) for r in res.values())
-    out += ["", f"Of the {testable} claims testable at every seed here, "
+    out += ["", f"Of the {testable} claims testable here (each at every seed whose plan runs all of its experiments), "
             + (f"{len(changed)} {'differs' if len(changed) == 1 else 'differ'} from the seed-0 report: {'; '.join(changed)}."
                 if changed
                else "none differs from the seed-0 report.")]

@@ -216,13 +216,13 @@ def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built
     assert "Seeds 0, 1, 2;" in section
     claims = pd.read_csv(built / "tables" / "claims.csv").set_index("claim_id")["verdict"]
     c1 = claims["C1"]
-    assert f"| C1 | not testable | {c1} | runs missing at seed 1, 2 |" in section  # control at seed 0 only
+    assert f"| C1 | not testable | {c1} | its runs are planned at seed 0 only of these |" in section  # control at seed 0 only
     rows = [line for line in section.splitlines() if line.startswith("| M4 |")]
     assert len(rows) == 1 and rows[0].split("|")[3].strip() == claims["M4"]
     assert rows[0].split("|")[7].strip().endswith("/3")
     first_rows = [line.split("|") for line in section.splitlines()
                   if line.startswith("| ") and line.split("|")[1].strip() in claims.index]
-    changed = [f[1].strip() for f in first_rows if not f[4].strip().startswith("runs missing")
+    changed = [f[1].strip() for f in first_rows if not f[4].strip().startswith(("runs missing", "its runs are planned"))
                and f[2].strip().split(" (")[0] != f[3].strip()]
     assert all(f[3].strip() == claims[f[1].strip()] for f in first_rows)
     summary = [line for line in section.splitlines() if line.startswith("Of the ")]

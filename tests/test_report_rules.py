@@ -206,10 +206,14 @@ def test_a_missing_run_makes_its_claims_not_testable(judge):
 # ----------------------------------------------------------------------------- across seeds
 @pytest.fixture
 def judge_seeds(monkeypatch):
-    """judge_seeds({seed: runs}) -> {claim: (verdict, within noise)} across the seeds."""
+    """judge_seeds({seed: runs}, planned={experiment: seeds}) -> {claim: (verdict, within noise)}
+    across the seeds; the plans run every experiment at every seed given, unless ``planned`` says
+    otherwise (judge_seeds.last holds the full result)."""
     from replication.experiments import Run as RegistryRun
 
-    def run(by_seed):
+    def run(by_seed, planned=None):
+        planned = planned or {}
+        monkeypatch.setattr(R, "planned_seeds", lambda exp, family="paper": frozenset(planned.get(exp, by_seed)))
         folders = {RegistryRun(exp, s).id: data for s, runs in by_seed.items() for exp, data in runs.items()}
 
         def load(data_dir, folder):
@@ -220,7 +224,7 @@ def judge_seeds(monkeypatch):
         monkeypatch.setattr(R, "load_run", load)
         monkeypatch.setattr(R, "load_test_log", lambda data_dir, folder: pd.DataFrame(
             {"T": np.ones(200, int), "Ta": np.zeros(200, int), "Tr": np.ones(200, int), "lured": np.full(200, folders[folder][1]["lured"])}))
-        res = R.across_seeds("synthetic", sorted(by_seed))
+        res = run.last = R.across_seeds("synthetic", sorted(by_seed))
         return {cid: (r["verdict"], r["within_noise"]) for cid, r in res.items()}
 
     return run
@@ -245,6 +249,30 @@ def test_a_run_missing_at_one_seed_makes_its_claims_not_testable(judge_seeds):
     partial = {k: v for k, v in runs.items() if k != "long"}
     verdicts = judge_seeds({0: runs, 1: partial})
     assert verdicts["L2"] == ("not testable", False) and verdicts["M4"] == ("reproduced", False)
+    assert judge_seeds.last["L2"]["missing"] == [1]
+
+
+def test_a_claim_is_judged_on_the_seeds_at_which_the_plan_runs_all_of_its_experiments(judge_seeds):
+    # the plan runs long at seeds 0-1 only: the long-run claims are judged there, the rest at 0-2
+    runs = paper_like()
+    partial = {k: v for k, v in runs.items() if k != "long"}
+    verdicts = judge_seeds({0: runs, 1: runs, 2: partial}, planned={"long": (0, 1)})
+    assert verdicts["L2"] == ("reproduced", False) and judge_seeds.last["L2"]["seeds"] == [0, 1]
+    assert verdicts["M4"] == ("reproduced", False) and judge_seeds.last["M4"]["seeds"] == [0, 1, 2]
+    # a run the plan makes at one of the seeds only leaves its claims untestable, with none missing
+    verdicts = judge_seeds({0: runs, 1: partial, 2: partial}, planned={"long": (0,)})
+    assert verdicts["L2"] == ("not testable", False)
+    assert judge_seeds.last["L2"]["seeds"] == [0] and judge_seeds.last["L2"]["missing"] == []
+
+
+def test_the_plans_run_long_at_three_recon_seeds_and_the_archive_constants_at_three_for_two_runs():
+    from replication.experiments import EXPERIMENTS
+
+    assert R.planned_seeds("main") == R.planned_seeds("sweep-nd0") == {0, 1, 2}
+    assert R.planned_seeds("control") == R.planned_seeds("long") == {0}
+    if "recon-long" in EXPERIMENTS:  # once the sensitivity study has selected its constants
+        assert R.planned_seeds("long", "recon") == {0, 1, 2}
+        assert R.planned_seeds("main", "recon") == R.planned_seeds("control", "recon") == {0, 1, 2, 3, 4}
 
 
 # ----------------------------------------------------------------------------- compact logs
