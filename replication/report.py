@@ -790,7 +790,7 @@ def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper", data: 
             out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": judged, "missing": missing}
             continue
         parts = [(text, part_across([o.part_values()[i] for o in outcomes])) for i, (text, _) in enumerate(outcomes[0].parts)]
-        if RULES[cid][1] is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
+        if fn is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
             verdict, noise = ("reproduced" if all(a.n_hold == a.n for _, a in parts) else "not testable"), False
         else:
             verdict, noise = claim_verdict(cid, [a for _, a in parts])
