@@ -78,6 +78,29 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_add_test_outputs(args) -> int:
+    from tqdm import tqdm
+
+    from replication.evaluate import add_test_outputs
+    from replication.replicate import INDEX, _run_folders, update_index
+
+    target = Path(args.target)
+    if (target / "manifest.json").exists():
+        runs, root = [target], target.parent if (target.parent / INDEX).exists() else None
+    else:
+        runs, root = _run_folders(target)[0], target
+    if not runs:
+        raise ConfigError(f"{target}: no run folders")
+    done = {"added": 0, "present": 0}
+    for run in tqdm(runs, desc="test-phase outputs", unit="run", disable=args.no_progress):
+        what = add_test_outputs(run)
+        done[what] += 1
+        if what == "added" and root is not None and (root / INDEX).exists():
+            update_index(root, str(run.relative_to(root)))
+    print(f"test-phase outputs added to {done['added']} run(s), already present in {done['present']}")
+    return 0
+
+
 def cmd_replicate(args) -> int:
     from replication.replicate import replicate
 
@@ -145,6 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--episodes", type=int, default=1, help="how many episodes")
     r.add_argument("--first", type=int, default=0, help="index of the first episode (selects start states)")
     r.set_defaults(func=cmd_render)
+
+    a = sub.add_parser("add-test-outputs", help="add test_reach.csv.gz and test_trajectories.json to published runs "
+                       "that predate them (only where a replay reproduces the test log byte for byte)")
+    a.add_argument("target", nargs="?", default="data", help="a data folder or one run folder (default data/)")
+    a.add_argument("--no-progress", action="store_true", help="no progress bar")
+    a.set_defaults(func=cmd_add_test_outputs)
 
     rep = sub.add_parser("replicate", help="run every experiment that data/ lacks or holds stale")
     rep.add_argument("--jobs", type=int, default=1, help="experiments run at once (one core each)")

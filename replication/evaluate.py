@@ -5,6 +5,12 @@
 ``test_episodes.csv.gz`` (the per-episode log, same columns as training) and ``test_stats.json``
 (T, Ta, Ta/T, Tr summed over the test episodes, plus mean returns per role). A run whose test
 episodes are already recorded is sealed: testing it again writes into another folder (``out``).
+With them it writes ``test_reach.csv.gz`` (per test episode: Tr and the first step at which an
+attacker touches a target; replication.metrics.decompose_tr) and ``test_trajectories.json`` (the
+positions of the first ``RENDER_EPISODES`` episodes of the rendering stream, from which the episode
+figures and animations are drawn, so that results/ never re-simulates a policy).
+``add_test_outputs`` adds those two files to a published run that predates them: it replays the
+run's test episodes and writes them only if the replay equals the recorded test log byte for byte.
 ``render`` writes a GIF and an MP4 of test episodes, never into the run folder.
 """
 
@@ -15,13 +21,16 @@ from pathlib import Path
 import numpy as np
 
 from replication import rundir as R
-from replication.env.render import render_frame, save_animation
-from replication.metrics import frame_csv_bytes, gzip_bytes, summarize
+from replication.env.render import render_frame, save_animation, snapshot
+from replication.metrics import frame_csv_bytes, gzip_bytes, reach_frame, summarize
 from replication.provenance import atomic_write_bytes, atomic_write_json
 from replication.rollout import play, play_test_episodes
+from replication.env.world import BattlefieldEnv
 from replication.rundir import RunError, load_run
 
 RENDER_DIR = Path("scratch/render")
+RENDER_EPISODES = 1
+"""Episodes of the rendering stream whose positions a tested run records (episode seeds 0, ...)."""
 
 
 def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> dict:
@@ -39,14 +48,83 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
         raise RunError(f"--out {dest} is a file, not a folder")
     cfg, policy = load_run(run_dir)
     with R.lock(dest, "folder"):
-        log = play_test_episodes(cfg, policy, episodes)
+        log, reach = play_test_episodes(cfg, policy, episodes)
         stats = summarize(log)
         atomic_write_bytes(dest / R.TEST_LOG, gzip_bytes(frame_csv_bytes(log)))
         atomic_write_json(dest / R.TEST_STATS, stats)
+        _write_extras(dest, cfg, policy, reach)
         if in_place:
             R.write_manifest(run_dir, cfg, {"test": {"episodes": episodes,
                                                      "command": f"python -m replication test {run_dir} --episodes {episodes}"}})
     return stats
+
+
+def _write_extras(dest: Path, cfg, policy, reach) -> None:
+    atomic_write_bytes(dest / R.TEST_REACH, gzip_bytes(frame_csv_bytes(reach_frame(reach))))
+    atomic_write_json(dest / R.TRAJECTORIES, {
+        "stream": "rendering stream: start states from SeedSequence([seed, 7, episode_seed]), one episode each",
+        "units": "positions and radii in world units; positions[step][agent] = [x, y], step 0 = the reset",
+        "episodes": [trajectory(cfg, policy, k) for k in range(RENDER_EPISODES)]})
+
+
+def _plain(v):
+    v = v.item() if hasattr(v, "item") else v
+    return None if isinstance(v, float) and np.isnan(v) else v
+
+
+def trajectory(cfg, policy, episode_seed: int = 0) -> dict:
+    """One noise-free episode of the rendering stream: the landmarks, agent names, roles and radii,
+    the positions after the reset and after every step, and the episode's log row (None for an
+    empty value)."""
+    positions, snap = [], {}
+
+    def watch(env):
+        snap.update(snapshot(env, 0))
+        positions.append([p for _, p, _ in snap["agents"]])
+
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 7, episode_seed]))
+    log = play(cfg, policy, 1, rng, n_worlds=1, on_step=watch)
+    probe = BattlefieldEnv(cfg.scenario, n_worlds=1, seed=None)
+    return {"episode_seed": episode_seed, "names": list(probe.names), "roles": [r for r, _, _ in snap["agents"]],
+            "radii": [a for _, _, a in snap["agents"]], "landmarks": snap["landmarks"], "positions": positions,
+            "log": {k: _plain(v) for k, v in log.iloc[0].items()}}
+
+
+def add_test_outputs(run_dir: Path) -> str:
+    """Add test_reach.csv.gz and test_trajectories.json to a published, tested run that lacks them.
+
+    The run's test episodes are played again with its final policy; the files are written only if
+    the replayed test log equals test_episodes.csv.gz byte for byte (the same code and numeric
+    platform as the run's), and the manifest then lists them, with how they were made. Returns
+    "added" or "present"; RunError if the replay differs (nothing is written)."""
+    import json
+
+    from replication.provenance import code_version, sha256_file
+
+    run_dir = Path(run_dir)
+    if not R.is_tested(run_dir):
+        raise RunError(f"{run_dir}: holds no tested run")
+    if all((run_dir / f).exists() for f in R.TEST_EXTRAS):
+        return "present"
+    cfg, policy = load_run(run_dir)
+    with R.lock(run_dir):
+        manifest = R.read_json(run_dir / R.MANIFEST, "manifest")
+        episodes = manifest["test"]["episodes"]
+        log, reach = play_test_episodes(cfg, policy, episodes)
+        if gzip_bytes(frame_csv_bytes(log)) != (run_dir / R.TEST_LOG).read_bytes():
+            raise RunError(f"{run_dir}: the replayed test episodes differ from {R.TEST_LOG}; its test-phase outputs "
+                           "can be added only with code and a numeric platform that reproduce the run")
+        _write_extras(run_dir, cfg, policy, reach)
+        for name in R.TEST_EXTRAS:
+            manifest["outputs"][name] = {"sha256": sha256_file(run_dir / name), "bytes": (run_dir / name).stat().st_size}
+        manifest["outputs"] = dict(sorted(manifest["outputs"].items()))
+        manifest["test_outputs_added"] = {
+            "files": list(R.TEST_EXTRAS), "code_version": code_version(),
+            "command": f"python -m replication add-test-outputs {run_dir}",
+            "check": f"the replayed {episodes} test episodes equal {R.TEST_LOG} byte for byte"}
+        atomic_write_json(run_dir / R.MANIFEST, manifest)
+    json.loads((run_dir / R.MANIFEST).read_text())
+    return "added"
 
 
 def record_episodes(run_dir: Path, worlds: int = 1, episode_seed: int = 0):

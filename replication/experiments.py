@@ -13,6 +13,7 @@ Families:
 | pilot | main and control at 20,000 episodes | 1000 | none (paper/pilot.md) |
 | sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity | paper/sensitivity.md |
 | recon | recon-main, recon-control, recon-long, recon-sweep-nd{0,1,2,4} at the selected constants | 0-4 (long 0-2) | once paper/selected-constants.json exists |
+| mechanism | sweep-pXX-nd{1,2,4} at the step-1 points (with the sensitivity family's full-pXX-nd{0,3} and ablate-p14-none) | 0-1 | paper/mechanism.md |
 
 Where two experiments differ only in their names, a run of one may be published as the other's
 (``Experiment.shared``, checked at import): the recon family's main and sweep-nd0 at seeds 0-1 are
@@ -32,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from replication import mechanism as M
 from replication import sensitivity as S
 from replication.env.config import ConfigError, make_config
 from replication.maddpg import MADDPGConfig
@@ -209,7 +211,16 @@ def _recon(chosen: dict) -> list[Experiment]:
     return out
 
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(S.read_chosen())]}
+def _mechanism() -> list[Experiment]:
+    """Step 3 of paper/mechanism.md: the rest of the deceiver sweep at each step-1 point (planned
+    only at the points paper/mechanism-step1.json names)."""
+    return [Experiment(M.sweep_name(pid, nd), f"sweep, {S.POINT[pid].label}, N_d = {nd}", S.FULL_EPISODES,
+                       {**S.POINT[pid].scenario, "n_deceivers": nd}, "paper/mechanism.md, step 3",
+                       family="mechanism", seeds=M.SEEDS, log="blocks")
+            for pid in M.step1_points() for nd in M.SWEEP_NDS]
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(S.read_chosen()), *_mechanism()]}
 
 
 def _sensitivity_plan() -> list[Run]:
@@ -240,6 +251,16 @@ def _sensitivity_plan() -> list[Run]:
     return runs
 
 
+def _mechanism_plan() -> list[Run]:
+    """paper/mechanism.md: step 4's no-reward ablation at p14, seeds 1-4; step 1, point by point
+    (N_d = 3 then 0, seeds 0-1); step 3's sweeps at the points paper/mechanism-step1.json names."""
+    runs = [Run(S.ablation_name(M.ABLATION_POINT, "none"), s) for s in M.ABLATION_SEEDS]
+    runs += [Run(S.full_name(pid, nd), s) for pid in M.step1_points() for nd in (3, 0) for s in M.SEEDS]
+    runs += [Run(M.sweep_name(pid, nd), s) for pid in M.read_step1().get("sweep_points", [])
+             for nd in M.SWEEP_NDS for s in M.SEEDS]
+    return runs
+
+
 def plan(name: str) -> list[Run]:
     """The runs of a plan in the order they start (see PLANS)."""
     if name not in PLANS:
@@ -260,6 +281,7 @@ PLANS = {
     "recon": lambda: sorted((r for e in EXPERIMENTS.values() if e.family == "recon" for r in e.runs()
                              if r.folder == r.id), key=lambda r: (r.seed, -r.cost())),
     "sensitivity": _sensitivity_plan,
+    "mechanism": _mechanism_plan,
 }
 
 

@@ -38,6 +38,9 @@ RECIPES = {
     "defenders-near-targets": ("main", {"defender_spawn": "near_targets"}),
 }
 FILES = (R.CONFIG, R.LOG, R.POLICY, R.TEST_LOG, R.TEST_STATS)
+EXTRAS_KEY = "main-test-extras"
+"""Fingerprint of the main recipe's test-phase extras (R.TEST_EXTRAS), kept apart from ``main`` so
+that code which adds them leaves the older fingerprints, and the runs they certify, as they were."""
 
 
 def recipe_command(family: str, out: Path, python: str = sys.executable) -> list[str]:
@@ -47,9 +50,16 @@ def recipe_command(family: str, out: Path, python: str = sys.executable) -> list
             "--no-progress", "--test-episodes", str(RECIPE_TEST_EPISODES), *[a for k, v in sets.items() for a in ("--set", f"{k}={v}")]]
 
 
-def digest_of(run_dir: Path) -> str:
-    lines = "".join(f"{name} {sha256_file(Path(run_dir) / name)}\n" for name in FILES)
+def digest_of(run_dir: Path, files=FILES) -> str:
+    lines = "".join(f"{name} {sha256_file(Path(run_dir) / name)}\n" for name in files)
     return hashlib.sha256(lines.encode()).hexdigest()
+
+
+def extras_digest(run_dir: Path) -> str | None:
+    """Digest of a recipe's test-phase extras, or None where the code that ran it wrote none."""
+    if not all((Path(run_dir) / f).exists() for f in R.TEST_EXTRAS):
+        return None
+    return digest_of(run_dir, R.TEST_EXTRAS)
 
 
 def run_recipe(family: str, out: Path) -> str:
@@ -76,6 +86,7 @@ def fingerprints(families=None) -> dict[str, str]:
             out[fam] = run_recipe(fam, Path(tmp) / fam)
             if fam == "main":
                 out["main-blocks"] = sha256_file(Path(tmp) / "main-published" / R.BLOCKS)
+                out[EXTRAS_KEY] = extras_digest(Path(tmp) / fam)
     return out
 
 
@@ -100,6 +111,8 @@ def _baseline(commit: str, families) -> tuple[str, dict[str, str]]:
                 if res.returncode != 0:
                     raise RuntimeError(f"recipe {fam} failed at commit {commit}: {res.stderr.strip()[-500:]}")
                 fps[fam] = digest_of(out)
+                if fam == "main" and extras_digest(out):
+                    fps[EXTRAS_KEY] = extras_digest(out)
                 if fam == "main":  # the compact log, where that commit can make one
                     pub = Path(tmp) / "main-published"
                     res = subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; "

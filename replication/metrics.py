@@ -50,6 +50,7 @@ class EpisodeStats:
         self.contacts = np.zeros((E, N), dtype=np.int64)
         self.lured = np.zeros(E)
         self.dec_dist = np.zeros(E)
+        self.first_reach = np.zeros(E, dtype=np.int64)  # 0 = no attacker-target contact yet
         self.steps = 0
         roles = np.array(env.roles)
         inactive = INACTIVE_TERMS[env.cfg.deceiver_reward]
@@ -71,6 +72,7 @@ class EpisodeStats:
         if self.env.n_dec:
             self.dec_dist += info["deceiver_nearest_defender"].mean(axis=1)
         self.steps += 1
+        self.first_reach[(self.first_reach == 0) & (np.asarray(info["Tr"]) > 0)] = self.steps
 
     def columns(self) -> dict[str, np.ndarray]:
         env, E = self.env, self.env.n_worlds
@@ -85,6 +87,12 @@ class EpisodeStats:
         cols["lured"] = self.lured / self.steps
         cols["deceiver_distance"] = self.dec_dist / self.steps if env.n_dec else np.full(E, np.nan)
         return cols
+
+    def reach(self) -> dict[str, np.ndarray]:
+        """Per episode: ``Tr`` and ``first_reach``, the first step (1 to episode_len) at which an
+        attacker touches a target (0 if none does). Not part of the log's columns."""
+        return {"episode": np.arange(self.first, self.first + self.env.n_worlds), "Tr": self.counts[2].copy(),
+                "first_reach": self.first_reach.copy()}
 
     def csv(self, header: bool) -> str:
         """The batch as CSV text (floats with 6 significant digits)."""
@@ -106,6 +114,33 @@ def summarize(log: pd.DataFrame) -> dict:
     if log["deceiver_distance"].notna().any():
         out["deceiver_distance"] = float(log["deceiver_distance"].mean())
     return out
+
+
+def reach_frame(reach: pd.DataFrame) -> pd.DataFrame:
+    """The test-phase reach table as written (``test_reach.csv.gz``): episode, Tr, first_reach
+    (empty where no attacker reached a target)."""
+    out = reach[["episode", "Tr"]].copy()
+    out["first_reach"] = reach["first_reach"].where(reach["first_reach"] > 0).astype("Int64")
+    return out
+
+
+def decompose_tr(reach: pd.DataFrame) -> dict:
+    """Tr of a set of episodes as a product (paper/mechanism.md, "Decomposition").
+
+    ``reach``: one row per episode with columns Tr and first_reach (NaN or 0 where no attacker
+    touched a target). Returns episodes; ``reach_share``, the share of episodes in which an attacker
+    reaches a target; ``first_step``, the mean first step at which one does (over those episodes);
+    ``dwell``, mean Tr per reaching episode (attacker-target pair-steps); and ``Tr_per_1000`` =
+    1000 x reach_share x dwell, which equals 1000 x Tr / episodes."""
+    fr = pd.to_numeric(reach["first_reach"], errors="coerce").fillna(0).to_numpy()
+    tr = reach["Tr"].to_numpy(float)
+    hit = fr > 0
+    n, k = len(fr), int(hit.sum())
+    share = k / n if n else float("nan")
+    dwell = float(tr[hit].mean()) if k else 0.0
+    return {"episodes": n, "reached": k, "reach_share": share,
+            "first_step": float(fr[hit].mean()) if k else float("nan"),
+            "dwell": dwell, "Tr_per_1000": 1000.0 * share * dwell}
 
 
 def is_count(column: str) -> bool:

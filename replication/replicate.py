@@ -71,6 +71,8 @@ def status(run: Run, data_dir: Path, quick: bool) -> str:
     if "test" not in m:
         return "stale: no test episodes"
     missing = [f for f in R.published_files(d) if not (d / f).exists()]
+    if missing and set(missing) <= set(R.TEST_EXTRAS):
+        return "incomplete: no test-phase outputs"
     if missing:
         return f"stale: missing {', '.join(missing)}"
     return "current"
@@ -181,6 +183,12 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
     todo = []
     for run in runs:
         st = status(run, data_dir, quick)
+        if st.startswith("incomplete") and not dry_run:  # a replay adds them (replication.evaluate)
+            from replication.evaluate import add_test_outputs
+
+            add_test_outputs(Path(data_dir) / run.id)
+            update_index(data_dir, run.id)
+            st = status(run, data_dir, quick)
         if st != "current" or len(runs) <= 12:
             print(f"  {run.id:<34} {st}")
         if st != "current":

@@ -19,11 +19,12 @@ from replication.seeding import seed_streams
 
 
 def play(cfg: RunConfig, policy: Policy, episodes: int, rng: np.random.Generator, n_worlds: int = 100,
-         on_step: Callable[[BattlefieldEnv], None] | None = None) -> pd.DataFrame:
+         on_step: Callable[[BattlefieldEnv], None] | None = None, reach: list | None = None) -> pd.DataFrame:
     """Play ``episodes`` noise-free episodes; returns the per-episode log (replication.metrics).
 
     ``on_step(env)`` is called after the first batch's reset and after each of its steps (used to
-    record frames)."""
+    record positions). If ``reach`` is a list, each batch's ``EpisodeStats.reach()`` table is
+    appended to it."""
     parts = []
     done = 0
     while done < episodes:
@@ -40,10 +41,16 @@ def play(cfg: RunConfig, policy: Policy, episodes: int, rng: np.random.Generator
             if watch:
                 watch(env)
         parts.append(pd.DataFrame(stats.columns()))
+        if reach is not None:
+            reach.append(pd.DataFrame(stats.reach()))
         done += E
     return pd.concat(parts, ignore_index=True)
 
 
-def play_test_episodes(cfg: RunConfig, policy: Policy, episodes: int) -> pd.DataFrame:
-    """The run's test episodes (Table 2 protocol): start states from its own ``test`` stream."""
-    return play(cfg, policy, episodes, np.random.default_rng(seed_streams(cfg.seed)["test"]))
+def play_test_episodes(cfg: RunConfig, policy: Policy, episodes: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The run's test episodes (Table 2 protocol): start states from its own ``test`` stream.
+    Returns the per-episode log and the reach table (``EpisodeStats.reach``: episode, Tr,
+    first_reach)."""
+    reach: list = []
+    log = play(cfg, policy, episodes, np.random.default_rng(seed_streams(cfg.seed)["test"]), reach=reach)
+    return log, pd.concat(reach, ignore_index=True)

@@ -14,6 +14,8 @@ and when finished:
     episodes.csv.gz           the per-episode log (columns: replication.metrics)
     policy.safetensors        the final actors (``replication.load_policy``)
     test_episodes.csv.gz      the test episodes' log, and test_stats.json their statistics
+    test_reach.csv.gz         per test episode: Tr and the first step an attacker reaches a target
+    test_trajectories.json    positions of the rendered test episodes (the figures draw these)
     manifest.json             provenance and sha256 of every output; written last
 A published run (data/) may hold blocks.csv.gz, the log in blocks of 100 episodes, instead of
 episodes.csv.gz (replication.metrics.blocks); its manifest then records the full log's sha256.
@@ -38,6 +40,7 @@ from safetensors.torch import load_file, save_file
 from replication.env.config import ConfigError
 from replication.env.world import BattlefieldEnv
 from replication.learner import THREADS, Learner
+from replication.numerics import describe, platform_id
 from replication.policy import Policy, policy_info, save_policy as _save_policy
 from replication.provenance import (atomic_write_json, certificates, code_version, environment, equivalent_versions,
                                     git_state, sha256_file)
@@ -45,6 +48,10 @@ from replication.runconfig import RunConfig
 
 CONFIG, PARTIAL_LOG, LOG, POLICY, MANIFEST = "config.json", "episodes.partial.csv", "episodes.csv.gz", "policy.safetensors", "manifest.json"
 TEST_LOG, TEST_STATS, BLOCKS = "test_episodes.csv.gz", "test_stats.json", "blocks.csv.gz"
+TEST_REACH, TRAJECTORIES = "test_reach.csv.gz", "test_trajectories.json"
+TEST_EXTRAS = (TEST_REACH, TRAJECTORIES)
+"""Test-phase outputs beside the test log: per test episode the first step at which an attacker
+reaches a target, and the positions of the rendered episodes (replication.evaluate)."""
 CKPT, CKPT_TMP, CKPT_OLD = "checkpoint", "checkpoint.tmp", "checkpoint.old"
 PROGRESS, LOCK = "progress.json", ".lock"
 REPLAY = "replay"
@@ -53,8 +60,8 @@ BUFFER_ARRAYS = ("obs", "act", "rew", "done")
 CKPT_FORMAT = 2
 WORK_FILES = (PARTIAL_LOG, PROGRESS, LOCK)
 """Files of an unfinished run that are never outputs."""
-PUBLISHED = {"full": (CONFIG, LOG, POLICY, TEST_LOG, TEST_STATS, MANIFEST),
-             "blocks": (CONFIG, BLOCKS, POLICY, TEST_LOG, TEST_STATS, MANIFEST)}
+PUBLISHED = {"full": (CONFIG, LOG, POLICY, TEST_LOG, TEST_STATS, *TEST_EXTRAS, MANIFEST),
+             "blocks": (CONFIG, BLOCKS, POLICY, TEST_LOG, TEST_STATS, *TEST_EXTRAS, MANIFEST)}
 """The files of a published run, by how its training log is kept."""
 
 
@@ -174,6 +181,7 @@ def write_manifest(run_dir: Path, cfg: RunConfig, extra: dict, command: list[str
         + "".join(f" --set {k}={v}" for k, v in overrides_of(cfg).items()),
         "threads": THREADS,
         "environment": environment(),
+        "numeric_platform": old.get("numeric_platform") or {**describe(THREADS), "id": platform_id(describe(THREADS))},
         **_certification(old.get("code_version", code_version())),
         **{k: v for k, v in old.items() if k in ("train_wall_seconds", "updates", "transitions", "test")},
         **extra,

@@ -37,7 +37,7 @@ def test_quick_pipeline_runs_every_experiment_end_to_end(quick):
         assert list(log["episode"]) == list(range(n))
         stats = json.loads((data / exp / TEST_STATS).read_text())
         assert stats["episodes"] == QUICK["test_episodes"]
-    assert "verified 35 files in 7 run(s) under scratch/quick/data/: OK" in proc.stdout
+    assert "verified 49 files in 7 run(s) under scratch/quick/data/: OK" in proc.stdout
 
 
 def test_second_call_finds_everything_current_and_trains_nothing(quick):

@@ -150,7 +150,7 @@ def test_verify_works_on_one_run_and_on_a_data_folder(tested_run, tmp_path, caps
     data.mkdir()
     run = copy(tested_run, data, "main")
     assert verify(run) == 0
-    assert "verified 5 files in 1 run(s)" in capsys.readouterr().out
+    assert "verified 7 files in 1 run(s)" in capsys.readouterr().out
     assert verify(data) == 1  # no index yet
     assert "index.json: missing" in capsys.readouterr().out
     from replication.replicate import update_index

@@ -40,25 +40,48 @@ def _disc(img: np.ndarray, cx: float, cy: float, r: float, colour, alpha: float 
         patch[:] = patch * (1 - ring)
 
 
-def render_frame(env, world: int = 0, size: int = 600, extent: float = 1.3) -> np.ndarray:
-    """RGB frame (size, size, 3) uint8 of one world of a BattlefieldEnv (y axis points up)."""
+def snapshot(env, world: int = 0) -> dict:
+    """The drawable state of one world of a BattlefieldEnv: ``landmarks``, a list of
+    [kind, [x, y], radius] in drawing order (forests underneath), and ``agents``, a list of
+    [role, [x, y], radius]; positions and radii in world units."""
     s = env.state
+    lm, ls = s.landmark_pos[world], env.landmark_size
+    kinds = [("obstacle", env.sl_obstacle), ("target", env.sl_target), ("forest", env.sl_forest)]
+    landmarks = [[kind, [float(p[0]), float(p[1])], float(r)]
+                 for kind, sl in sorted(kinds, key=lambda k: k[0] != "forest") for p, r in zip(lm[sl], ls[sl])]
+    agents = [[role, [float(p[0]), float(p[1])], float(r)] for role, p, r in zip(env.roles, s.agent_pos[world], env.size)]
+    return {"landmarks": landmarks, "agents": agents}
+
+
+def draw_frame(landmarks, agents, size: int = 600, extent: float = 1.3) -> np.ndarray:
+    """RGB frame (size, size, 3) uint8 of a world given as ``snapshot`` gives it (y axis points up)."""
     img = np.ones((size, size, 3))
     scale = size / (2 * extent)
 
     def px(p):
         return (p[0] + extent) * scale, (extent - p[1]) * scale
 
-    lm, ls = s.landmark_pos[world], env.landmark_size
-    kinds = [("obstacle", env.sl_obstacle), ("target", env.sl_target), ("forest", env.sl_forest)]
-    for kind, sl in sorted(kinds, key=lambda k: k[0] != "forest"):  # forests underneath
-        for p, r in zip(lm[sl], ls[sl]):
-            x, y = px(p)
-            _disc(img, x, y, max(r * scale, 3.0), COLOURS[kind], alpha=0.8 if kind == "forest" else 1.0, edge=kind != "forest")
-    for role, p, r in zip(env.roles, s.agent_pos[world], env.size):
+    for kind, p, r in landmarks:
+        x, y = px(p)
+        _disc(img, x, y, max(r * scale, 3.0), COLOURS[kind], alpha=0.8 if kind == "forest" else 1.0, edge=kind != "forest")
+    for role, p, r in agents:
         x, y = px(p)
         _disc(img, x, y, r * scale, COLOURS[role])
     return (np.clip(img, 0, 1) * 255).astype(np.uint8)
+
+
+def render_frame(env, world: int = 0, size: int = 600, extent: float = 1.3) -> np.ndarray:
+    """RGB frame (size, size, 3) uint8 of one world of a BattlefieldEnv (y axis points up)."""
+    snap = snapshot(env, world)
+    return draw_frame(snap["landmarks"], snap["agents"], size, extent)
+
+
+def trajectory_frames(trajectory: dict, size: int = 600, extent: float = 1.3) -> list[np.ndarray]:
+    """The frames of a recorded episode (one entry of ``test_trajectories.json``: its landmarks,
+    agent roles and radii, and ``positions``, (steps + 1, N, 2) in world units)."""
+    roles, radii = trajectory["roles"], trajectory["radii"]
+    return [draw_frame(trajectory["landmarks"], [[r, p, a] for r, p, a in zip(roles, step, radii)], size, extent)
+            for step in trajectory["positions"]]
 
 
 def save_animation(frames: Iterable[np.ndarray], path: str | Path, seconds_per_frame: float = FRAME_SECONDS) -> Path:
