@@ -1,8 +1,10 @@
 # Build, test and replication entry points.
 #
 #   make test                 install the locked environment into .venv, run the tests (fast tier, ~3 min)
+#   make test-foreign         the fast tier under another CPU's kernels (ATEN_CPU_CAPABILITY=avx2 MKL_CBWR=AVX2)
 #   make test-slow / test-all the slow tier (signals, cross-process determinism, figure rebuilds) / both
-#   make replicate            all experiments, then the figures (JOBS=N; QUICK=1: reduced, into scratch/quick)
+#   make replicate            every run of the archive (check, train what is missing or stale), then the figures
+#                             (PLAN="recon ..." narrows it; JOBS=N; QUICK=1: reduced, into scratch/quick)
 #   make sensitivity          the pre-registered sensitivity study (paper/sensitivity.md; JOBS=N), resumable
 #   make seeds                seeds 1-2 at the archive's constants, and the recon family (seeds 0-4) once selected
 #   make figures              rebuild the figures from the saved runs
@@ -48,7 +50,7 @@ TORCH_FIND_LINKS ?= $(if $(wildcard /opt/wheels/torch-*.whl),/opt/wheels,https:/
 UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2 \
 	--find-links $(TORCH_FIND_LINKS) --custom-compile-command "make lock" $(LOCK_FLAGS) $(REQS)
 
-.PHONY: help venv deps test test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check \
+.PHONY: help venv deps test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check \
 	lint-docker docker-test clean distclean
 
 help:
@@ -73,6 +75,10 @@ $(VENV)/.installed: $(VENV)/.deps-installed pyproject.toml
 test: venv
 	$(VPY) -m pytest -q -m "not slow" tests
 
+# On an AVX-512 machine, AVX2 kernels in ATen and MKL stand in for a reader's CPU without AVX-512.
+test-foreign: venv
+	ATEN_CPU_CAPABILITY=avx2 MKL_CBWR=AVX2 $(VPY) -m pytest -q -m "not slow" tests
+
 test-slow: venv
 	$(VPY) -m pytest -q -m slow tests
 
@@ -84,7 +90,7 @@ DATA ?= $(if $(QUICK),scratch/quick/data,data)
 RESULTS ?= $(if $(QUICK),scratch/quick/results,results)
 
 replicate: venv
-	$(VPY) -m replication replicate $(if $(JOBS),--jobs $(JOBS)) $(if $(QUICK),--quick)
+	$(VPY) -m replication replicate $(if $(JOBS),--jobs $(JOBS)) $(if $(QUICK),--quick) $(foreach p,$(PLAN),--plan $(p))
 	$(MAKE) figures DATA=$(DATA) RESULTS=$(RESULTS)
 
 # the screen, its recorded selection, stage 2 and the ablation, the recorded choice; each step

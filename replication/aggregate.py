@@ -50,6 +50,37 @@ class PartAcrossSeeds:
     n: int
     holds: bool
     within_noise: bool
+    low: float = -math.inf
+    """The part's bounds (its statistic holds for low <= mean <= high), as in ``PartValue``."""
+    high: float = math.inf
+    indicator: bool = False
+
+    @property
+    def margin(self) -> float | None:
+        """How far the mean lies from the threshold, in half-widths of its 95% interval, positive on
+        the side where the part holds (paper/mechanism.md, step 5); None for an indicator part; inf
+        where the interval is a point."""
+        bounds = [b for b in (self.low, self.high) if math.isfinite(b)]
+        if self.indicator or not bounds:
+            return None
+        inside = self.low <= self.mean <= self.high
+        dist = min(abs(self.mean - b) for b in bounds)
+        half = (self.ci[1] - self.ci[0]) / 2
+        signed = dist if inside else -dist
+        return signed / half if half > 0 else math.copysign(math.inf, signed) if signed else 0.0
+
+    @property
+    def seeds_to_flip(self) -> int:
+        """The fewest seeds whose outcome would have to change for the part's holding to change under
+        the 60% rule (at least 1)."""
+        need = math.ceil(SEED_SHARE * self.n - 1e-9)
+        return max(self.n_hold - need + 1, 1) if self.holds else max(need - self.n_hold, 1)
+
+    @property
+    def fragile(self) -> bool:
+        """|margin| < 1, or one seed's outcome would change the part's holding."""
+        m = self.margin
+        return (m is not None and abs(m) < 1) or self.seeds_to_flip <= 1
 
 
 def _passes(v: float, p: PartValue) -> bool:
@@ -84,30 +115,37 @@ def across_seeds(parts: list[PartValue]) -> PartAcrossSeeds:
     if parts[0].value is None:  # an indicator part
         values = tuple(float(bool(p.holds)) for p in parts)
         mean = float(np.mean(values))
-        return PartAcrossSeeds(values, mean, interval(values), n_hold, n, holds=enough, within_noise=0 < n_hold < n)
+        return PartAcrossSeeds(values, mean, interval(values), n_hold, n, holds=enough, within_noise=0 < n_hold < n,
+                               indicator=True)
     values = tuple(float(p.value) for p in parts)
     mean = float(np.mean(values))
     lo, hi = interval(values)
     bounds = [b for b in (parts[0].low, parts[0].high) if math.isfinite(b)]
     noise = any(lo <= b <= hi for b in bounds) and lo < hi
     return PartAcrossSeeds(values, mean, (lo, hi), n_hold, n, holds=bool(_passes(mean, parts[0]) and enough),
-                           within_noise=noise)
+                           within_noise=noise, low=parts[0].low, high=parts[0].high)
+
+
+def _verdict_of(claim: str, held: tuple[bool, ...]) -> str:
+    if all(held):
+        return "reproduced"
+    return "partly" if PARTLY[claim](held) else "not reproduced"
+
+
+def deciding_parts(claim: str, parts: list[PartAcrossSeeds]) -> list[int]:
+    """Indices of the parts that decide a claim's verdict: flipping one alone changes it."""
+    held = tuple(p.holds for p in parts)
+    verdict = _verdict_of(claim, held)
+    return [i for i in range(len(parts))
+            if _verdict_of(claim, tuple(not h if j == i else h for j, h in enumerate(held))) != verdict]
 
 
 def claim_verdict(claim: str, parts: list[PartAcrossSeeds]) -> tuple[str, bool]:
     """(verdict, within noise) of a claim from its parts across seeds."""
-    held = tuple(p.holds for p in parts)
-    if all(held):
-        verdict = "reproduced"
-    elif PARTLY[claim](held):
-        verdict = "partly"
-    else:
-        verdict = "not reproduced"
-    # a part decides the verdict if flipping it changes the verdict
-    deciding = []
-    for i, p in enumerate(parts):
-        flipped = tuple(not h if j == i else h for j, h in enumerate(held))
-        other = "reproduced" if all(flipped) else ("partly" if PARTLY[claim](flipped) else "not reproduced")
-        if other != verdict:
-            deciding.append(p)
-    return verdict, any(p.within_noise for p in deciding)
+    verdict = _verdict_of(claim, tuple(p.holds for p in parts))
+    return verdict, any(parts[i].within_noise for i in deciding_parts(claim, parts))
+
+
+def fragile(claim: str, parts: list[PartAcrossSeeds]) -> bool:
+    """Whether a claim's verdict is fragile (paper/mechanism.md, step 5): a part that decides it is."""
+    return any(parts[i].fragile for i in deciding_parts(claim, parts))

@@ -6,10 +6,17 @@ sha256 of each output file (config, log, policy, test log, test statistics; for 
 compact log too). The same recipes run through the command line give the same digests
 (``recipe_command``), so they can be computed for any earlier commit.
 
-data/certified.json records the fingerprints and every code version certified to produce them.
-A change of code that keeps every fingerprint is certified by ``python -m replication certify``
-and leaves data/ current; a change that alters one makes data/ stale. ``certify --baseline-commit
-C`` runs the recipes with commit C's own code and, when they agree, certifies C's code version.
+Fingerprints hold on one numeric platform only (replication.numerics): another CPU, kernel
+setting or BLAS rounds differently, and training amplifies it. data/certified.json therefore keys
+them by platform ("platforms": platform id -> fingerprints, the platform, how they were made), and
+names a reference commit. On a platform without a record, the reference is computed on the machine
+at hand with the reference commit's own code (a git worktree) and cached outside the repository
+(``reference``): the check then means "this checkout behaves like the code that made data/, here".
+
+data/certified.json also lists every code version certified to give the fingerprints. A change of
+code that keeps them is certified by ``python -m replication certify`` and leaves data/ current; a
+change that alters one makes data/ stale. ``certify --baseline-commit C`` runs the recipes with
+commit C's own code and, when they agree, certifies C's code version.
 """
 
 from __future__ import annotations
@@ -19,10 +26,12 @@ import json
 import subprocess
 import sys
 import tempfile
+from contextlib import contextmanager
 from datetime import date
 from pathlib import Path
 
 from replication import rundir as R
+from replication.numerics import describe, platform_id
 from replication.provenance import CERTIFICATES, REPO_DIR, atomic_write_json, certificates, code_version, git_state, sha256_file
 
 RECIPE_EPISODES = 60
@@ -94,56 +103,154 @@ def fingerprint_id(fps: dict[str, str]) -> str:
     return hashlib.sha256(json.dumps(fps, sort_keys=True).encode()).hexdigest()
 
 
-def _baseline(commit: str, families) -> tuple[str, dict[str, str]]:
-    """(code version, fingerprints) of commit ``commit``, computed with its own code (a git worktree)."""
+@contextmanager
+def worktree(commit: str):
+    """A temporary git worktree of ``commit`` (its own code), removed on exit."""
     with tempfile.TemporaryDirectory() as tmp:
         tree = Path(tmp) / "tree"
         subprocess.run(["git", "worktree", "add", "--detach", str(tree), commit], cwd=REPO_DIR, check=True, capture_output=True)
         try:
-            cv = subprocess.run([sys.executable, "-c", "from replication.provenance import code_version; print(code_version())"],
-                                cwd=tree, check=True, capture_output=True, text=True).stdout.strip()
-            fps = {}
-            for fam in families:
-                out = Path(tmp) / fam
-                res = subprocess.run(recipe_command(fam, out), cwd=tree, capture_output=True, text=True)
-                if res.returncode == 2 and ("unknown" in res.stderr or "must be one of" in res.stderr):
-                    continue  # the family's settings did not exist at that commit
-                if res.returncode != 0:
-                    raise RuntimeError(f"recipe {fam} failed at commit {commit}: {res.stderr.strip()[-500:]}")
-                fps[fam] = digest_of(out)
-                if fam == "main" and extras_digest(out):
-                    fps[EXTRAS_KEY] = extras_digest(out)
-                if fam == "main":  # the compact log, where that commit can make one
-                    pub = Path(tmp) / "main-published"
-                    res = subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; "
-                                          "from replication.rundir import publish; "
-                                          "publish(Path(sys.argv[1]), Path(sys.argv[2]), 'blocks')", str(out), str(pub)],
-                                         cwd=tree, capture_output=True, text=True)
-                    if res.returncode == 0:
-                        fps["main-blocks"] = sha256_file(pub / R.BLOCKS)
+            yield tree
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPO_DIR, capture_output=True)
+
+
+def _baseline(commit: str, families) -> tuple[str, dict[str, str]]:
+    """(code version, fingerprints) of commit ``commit``, computed with its own code (a git worktree)."""
+    with worktree(commit) as tree, tempfile.TemporaryDirectory() as tmp:
+        cv = subprocess.run([sys.executable, "-c", "from replication.provenance import code_version; print(code_version())"],
+                            cwd=tree, check=True, capture_output=True, text=True).stdout.strip()
+        fps = {}
+        for fam in families:
+            out = Path(tmp) / fam
+            res = subprocess.run(recipe_command(fam, out), cwd=tree, capture_output=True, text=True)
+            if res.returncode == 2 and ("unknown" in res.stderr or "must be one of" in res.stderr):
+                continue  # the family's settings did not exist at that commit
+            if res.returncode != 0:
+                raise RuntimeError(f"recipe {fam} failed at commit {commit}: {res.stderr.strip()[-500:]}")
+            fps[fam] = digest_of(out)
+            if fam == "main" and extras_digest(out):
+                fps[EXTRAS_KEY] = extras_digest(out)
+            if fam == "main":  # the compact log, where that commit can make one
+                pub = Path(tmp) / "main-published"
+                res = subprocess.run([sys.executable, "-c", "import sys; from pathlib import Path; "
+                                      "from replication.rundir import publish; "
+                                      "publish(Path(sys.argv[1]), Path(sys.argv[2]), 'blocks')", str(out), str(pub)],
+                                     cwd=tree, capture_output=True, text=True)
+                if res.returncode == 0:
+                    fps["main-blocks"] = sha256_file(pub / R.BLOCKS)
     return cv, fps
 
 
+def train_at_commit(commit: str, argv: list[str], out: Path) -> Path:
+    """Run ``python -m replication train ARGV --out OUT`` with commit ``commit``'s own code; the
+    run folder ``out`` (NoReference where the history lacks the commit)."""
+    if not has_commit(commit):
+        raise NoReference(f"commit {commit} is not in this checkout's git history (an exported tarball?); "
+                          "the reference cannot be computed here. Use a git clone of the repository with its history.")
+    with worktree(commit) as tree:
+        res = subprocess.run([sys.executable, "-m", "replication", "train", *argv, "--out", str(out), "--no-progress"],
+                             cwd=tree, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"training at commit {commit} failed: {res.stderr.strip()[-500:]}")
+    return out
+
+
+REFERENCE_COMMIT_KEY = "reference_commit"
+"""certified.json: the commit whose own code computes the reference on a platform without a record."""
+CACHE_ENV = "REPLICATION_CACHE"
+
+
+def cache_dir() -> Path:
+    """Where references computed on this machine are kept: $REPLICATION_CACHE, else
+    $XDG_CACHE_HOME/replication, else ~/.cache/replication (outside the repository)."""
+    import os
+
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "replication"
+
+
+def has_commit(commit: str, repo_dir: Path | None = None) -> bool:
+    """Whether the repository's git history holds ``commit`` (False without git or history)."""
+    try:
+        res = subprocess.run(["git", "cat-file", "-e", f"{commit}^{{commit}}"], cwd=repo_dir or REPO_DIR, capture_output=True)
+    except OSError:
+        return False
+    return res.returncode == 0
+
+
+class NoReference(RuntimeError):
+    """The reference for this platform is neither recorded nor computable here."""
+
+
+def reference(pid: str | None = None, compute: bool = True, cert: dict | None = None) -> tuple[dict[str, str], str]:
+    """The fingerprints that this checkout must give on numeric platform ``pid`` (default: this
+    machine's), and where they come from: the platform's record in data/certified.json; else a
+    reference computed earlier on this machine (cached under ``cache_dir()``, keyed by platform and
+    commit); else, with ``compute``, the recipes run now with the reference commit's own code (a git
+    worktree) and cached. NoReference where none of these is possible (no git history, as in an
+    exported tarball)."""
+    cert = certificates() if cert is None else cert
+    pid = pid or platform_id()
+    rec = cert.get("platforms", {}).get(pid)
+    if rec:
+        return dict(rec["fingerprints"]), f"data/certified.json, platform {pid}"
+    commit = cert.get(REFERENCE_COMMIT_KEY)
+    if not commit:
+        raise NoReference("data/certified.json names no reference commit")
+    path = cache_dir() / "fingerprints" / pid / f"{commit}.json"
+    if path.exists():
+        return json.loads(path.read_text()), f"computed on this machine with commit {commit[:10]} ({path})"
+    if not compute:
+        raise NoReference(f"no reference for platform {pid} recorded or cached")
+    if not has_commit(commit):
+        raise NoReference(f"platform {pid} has no record in data/certified.json, and its reference cannot be computed: "
+                          f"that needs commit {commit} in the git history (this checkout has none). Use a git clone "
+                          "of the repository with its history.")
+    print(f"computing the reference fingerprints of platform {pid} with commit {commit[:10]}'s own code "
+          "(a few minutes; cached)", file=sys.stderr)
+    _, fps = _baseline(commit, list(RECIPES))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, fps)
+    return fps, f"computed on this machine with commit {commit[:10]} ({path})"
+
+
+def platform_record(fps: dict[str, str], how: str) -> dict:
+    return {"platform": describe(), "fingerprints": fps, "date": date.today().isoformat(), "how": how}
+
+
 def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: Path = REPO_DIR / "data") -> int:
-    """Compute the fingerprints and certify this checkout's code version (see module docstring)."""
+    """Compute the fingerprints on this numeric platform and certify this checkout's code version
+    if they equal the platform's reference (see ``reference``; a platform without a record gains
+    one, computed with the reference commit's code). ``reset`` starts a new certificate with this
+    platform's fingerprints only (data/ then goes stale)."""
     now = fingerprints()
     cert = certificates()
-    old = cert.get("fingerprints", {})
-    changed = sorted(f for f in old if f in now and old[f] != now[f])
-    missing = sorted(f for f in old if f not in now)
-    if (changed or missing) and not reset:
-        print(f"fingerprints changed: {', '.join(changed + missing)}. This code does not reproduce the "
-              f"certified runs; data/ is stale. Use --reset to start a new certificate.", file=sys.stderr)
-        return 1
-    if changed or missing:
-        cert = {}
+    pid = platform_id()
     git = git_state()
-    cert["fingerprints"] = now
+    if not reset:
+        try:
+            old, source = reference(pid, cert=cert)
+        except NoReference as err:
+            print(f"certify: {err}", file=sys.stderr)
+            return 1
+        changed = sorted(f for f in old if f in now and old[f] != now[f])
+        missing = sorted(f for f in old if f not in now)
+        if changed or missing:
+            print(f"fingerprints changed on platform {pid}: {', '.join(changed + missing)} (reference: {source}). "
+                  "This code does not reproduce the certified runs; data/ is stale. Use --reset to start a new certificate.",
+                  file=sys.stderr)
+            return 1
+        platforms = cert.setdefault("platforms", {})
+        if pid not in platforms or set(now) - set(platforms[pid]["fingerprints"]):
+            how = platforms.get(pid, {}).get("how") or f"equal to the reference ({source})"
+            platforms[pid] = platform_record(now, how)
+    else:
+        cert = {"platforms": {pid: platform_record(now, "computed with this code")}, REFERENCE_COMMIT_KEY: git["commit"]}
     versions = cert.setdefault("code_versions", {})
     entry = {"date": date.today().isoformat(), "on_commit": git["commit"], "dirty": git["dirty"],
-             "fingerprint": fingerprint_id(now), "how": "fingerprints computed with this code"}
+             "fingerprint": fingerprint_id(now), "how": f"fingerprints computed with this code on platform {pid}"}
     versions.setdefault(code_version(), entry)
     if baseline_commit:
         cv, fps = _baseline(baseline_commit, list(RECIPES))
@@ -155,11 +262,12 @@ def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: P
         versions[cv] = {"date": date.today().isoformat(), "on_commit": git["commit"], "dirty": git["dirty"],
                         "fingerprint": fingerprint_id({f: now[f] for f in fps}),
                         "how": f"fingerprints of {', '.join(sorted(fps))} computed with commit {baseline_commit}'s own "
-                               "code equal this code's"}
+                               f"code equal this code's on platform {pid}"}
         print(f"certified code version {cv[:12]} of commit {baseline_commit}")
         stamp_manifests(data_dir, cv, versions[cv])
     atomic_write_json(REPO_DIR / CERTIFICATES, cert)
-    print(f"certified code version {code_version()[:12]}; fingerprints: " + ", ".join(f"{k} {v[:12]}" for k, v in now.items()))
+    print(f"certified code version {code_version()[:12]} on platform {pid}; fingerprints: "
+          + ", ".join(f"{k} {v[:12]}" for k, v in now.items()))
     return 0
 
 

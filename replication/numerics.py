@@ -11,7 +11,6 @@ of the per-platform test fixtures).
 
 from __future__ import annotations
 
-import hashlib
 import os
 import platform
 import re
@@ -76,13 +75,14 @@ _VENDORS = {"GenuineIntel": "intel", "AuthenticAMD": "amd", "0x41": "arm", "0x61
 
 def platform_id(p: dict | None = None) -> str:
     """A readable, stable name of a numeric platform, e.g.
-    ``x86_64-intel-avx512-mkl-2024.2-torch2.13.0-numpy2.4.6-t1-m3f9c2a``: architecture, vendor,
-    kernel capability, BLAS, overrides (``cbwr_avx2``, ``aten_avx2``), torch, numpy, threads, and a
-    short hash of the CPU model (two CPUs of one vendor and capability may still round apart)."""
+    ``x86_64-intel-avx512-mkl_2024.2-torch2.13.0-numpy2.4.6-t1``: architecture, vendor, kernel
+    capability, BLAS, overrides (``cbwr_avx2``, ``aten_avx2``), torch, numpy, threads. The CPU
+    model is recorded (``describe``) but not part of the name: virtual machines report one CPU
+    under several model strings, and the kernels are chosen by the capability and the BLAS's code
+    path, which the name holds."""
     p = p or describe()
     vendor = _VENDORS.get(p["cpu_vendor"], re.sub(r"[^a-z0-9]+", "", p["cpu_vendor"].lower()) or "unknown")
     parts = [p["arch"], vendor, p["torch_cpu_capability"].lower(), p["blas"].lower()]
     parts += [f"{'cbwr' if k == 'MKL_CBWR' else 'aten'}_{v.lower()}" for k, v in sorted(p["overrides"].items())]
     parts += [f"torch{p['torch'].split('+')[0]}", f"numpy{p['numpy']}", f"t{p['threads']}"]
-    parts.append("m" + hashlib.sha256(p["cpu_model"].encode()).hexdigest()[:6])
     return "-".join(re.sub(r"[^A-Za-z0-9._]+", "_", x) for x in parts)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 from dataclasses import dataclass, field
@@ -777,7 +778,7 @@ def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper", data: 
     "parts": [(text, PartAcrossSeeds)], "seeds" (those judged), "missing"}. "not testable" if a
     planned run is missing at one of them ("missing" then names the seeds), or if fewer than two
     seeds remain ("missing" empty)."""
-    from replication.aggregate import across_seeds as part_across, claim_verdict
+    from replication.aggregate import across_seeds as part_across, claim_verdict, fragile
 
     data = data or seed_data(data_dir, seeds, family)
     out = {}
@@ -787,14 +788,17 @@ def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper", data: 
         outcomes = [read[s][0] for s in judged]
         missing = [s for s, o in zip(judged, outcomes) if any(p is None for _, p in o.parts)]
         if missing or len(judged) < 2:
-            out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": judged, "missing": missing}
+            out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": judged, "missing": missing,
+                        "fragile": False}
             continue
         parts = [(text, part_across([o.part_values()[i] for o in outcomes])) for i, (text, _) in enumerate(outcomes[0].parts)]
         if fn is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
-            verdict, noise = ("reproduced" if all(a.n_hold == a.n for _, a in parts) else "not testable"), False
+            verdict, noise, weak = ("reproduced" if all(a.n_hold == a.n for _, a in parts) else "not testable"), False, False
         else:
             verdict, noise = claim_verdict(cid, [a for _, a in parts])
-        out[cid] = {"verdict": verdict, "within_noise": noise, "parts": parts, "seeds": judged, "missing": []}
+            weak = fragile(cid, [a for _, a in parts])
+        out[cid] = {"verdict": verdict, "within_noise": noise, "parts": parts, "seeds": judged, "missing": [],
+                    "fragile": weak}
     return out
 
 
@@ -826,6 +830,16 @@ def _shared_note() -> str:
         out += (f". Seeds {', '.join(map(str, selecting))} are the stage-2 seeds that selected these constants, so "
                 "only the other seeds are independent of the selection")
     return out
+
+
+def _margin(a) -> str:
+    """A part's margin (aggregate.PartAcrossSeeds.margin) as a table cell."""
+    m = a.margin
+    if m is None:
+        return "(indicator)"
+    if math.isinf(m):
+        return "+inf" if m > 0 else "-inf"
+    return f"{m:+.1f}"
 
 
 def _verdict_label(r: dict) -> str:
@@ -914,8 +928,8 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
     out += [f"Seeds {', '.join(map(str, seeds))}; rules in `paper/aggregation.md` (a part holds if its seed mean "
             "passes and it holds in at least 60% of the seeds; 95% bootstrap interval over seeds). \"seed-0 "
             "report\": the verdict in the section Verdicts (the archive's constants, seed 0).", "",
-            "| claim | verdict | seed-0 report | part | per seed | mean [95% CI] | seeds holding |",
-            "|---|---|---|---|---|---|---|"]
+            "| claim | verdict | seed-0 report | part | per seed | mean [95% CI] | seeds holding | margin | seeds to flip |",
+            "|---|---|---|---|---|---|---|---|---|"]
     changed = []
     for cid, r in res.items():
         label = _verdict_label(r)
@@ -923,17 +937,23 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
         if r["parts"] and r["verdict"] != before:
             changed.append(f"{cid} ({before} -> {r['verdict']})")
         if not r["parts"]:
-            out.append(f"| {cid} | {label} | {before} | {_untestable_reason(r)} | | | |")
+            out.append(f"| {cid} | {label} | {before} | {_untestable_reason(r)} | | | | | |")
         for i, (text, a) in enumerate(r["parts"]):
             d = _stat_digits([*a.values, a.mean, *a.ci])
             vals = ", ".join(fmt(v, d) for v in a.values)
-            out.append(f"| {cid if i == 0 else ''} | {label if i == 0 else ''} | {before if i == 0 else ''} | {text} | "
-                       f"{vals} | {fmt(a.mean, d)} [{fmt(a.ci[0], d)}, {fmt(a.ci[1], d)}] | {_seeds_holding(a, r, seeds)} |")
+            shown = label + (" **fragile**" if r.get("fragile") else "")
+            out.append(f"| {cid if i == 0 else ''} | {shown if i == 0 else ''} | {before if i == 0 else ''} | {text} | "
+                       f"{vals} | {fmt(a.mean, d)} [{fmt(a.ci[0], d)}, {fmt(a.ci[1], d)}] | {_seeds_holding(a, r, seeds)} | "
+                       f"{_margin(a)} | {a.seeds_to_flip} |")
     testable = sum(bool(r["parts"]) for r in res.values())
     out += ["", f"Of the {testable} claims testable here (each at every seed whose plan runs all of its experiments), "
             + (f"{len(changed)} {'differs' if len(changed) == 1 else 'differ'} from the seed-0 report: {'; '.join(changed)}."
                 if changed
                else "none differs from the seed-0 report.")]
+    weak = [cid for cid, r in res.items() if r.get("fragile")]
+    out += ["", "**Fragile verdicts** (paper/mechanism.md, step 5: a deciding part lies less than one half-width of its "
+            "95% interval from its threshold, or one seed's outcome would change it; margin in those half-widths, "
+            "positive on the side where the part holds): " + (", ".join(weak) if weak else "none") + "."]
     if family == "recon":
         out += [""] + held_out_section(data_dir, seeds, data, res)
     out += ["", f"**Tables 1 and 2 across seeds** (per 1,000 episodes; mean over the seeds at which the run "
@@ -1123,6 +1143,9 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     for family in FAMILIES:
         out += across_seeds_section(data_dir, family, outcomes)
     out += sensitivity.report_section(data_dir, ablation)
+    from replication.mechanism_report import section as mechanism_section
+
+    out += mechanism_section(data_dir)
     comp = compute_table(data_dir)
     comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",

@@ -1,4 +1,8 @@
-"""The code identity: this checkout's code is certified to reproduce data/, by its fingerprints."""
+"""The code identity: this checkout's code behaves like the code that made data/, on this machine.
+
+The fingerprints are compared with this numeric platform's reference: its record in
+data/certified.json, or (on a platform without one) the recipes run here with the reference
+commit's own code. The check never skips for the platform."""
 
 import json
 from pathlib import Path
@@ -24,8 +28,30 @@ def test_this_code_is_certified():
     assert P.code_version() in CERT.get("code_versions", {}), "this code version is not in data/certified.json"
 
 
-def test_fingerprints_equal_the_certified_ones(now):
-    assert now == CERT["fingerprints"], "the code no longer reproduces the certified runs"
+def test_fingerprints_equal_this_platforms_reference(now):
+    ref, source = F.reference()
+    assert {k: now.get(k) for k in ref} == ref, f"the code no longer reproduces the certified runs here (reference: {source})"
+
+
+def test_the_platform_that_made_data_has_a_record_and_the_reference_commit_exists():
+    from replication.numerics import platform_id
+
+    made = {platform_id(json.loads(m.read_text())["numeric_platform"]) for m in (REPO / "data").rglob(R.MANIFEST)}
+    assert made <= set(CERT["platforms"]), made - set(CERT["platforms"])
+    assert len(CERT[F.REFERENCE_COMMIT_KEY]) == 40
+
+
+def test_a_platform_without_a_record_uses_a_cached_reference_or_says_why_it_has_none(tmp_path, monkeypatch):
+    monkeypatch.setenv(F.CACHE_ENV, str(tmp_path))
+    cert = {"platforms": {}, F.REFERENCE_COMMIT_KEY: "0" * 40}
+    with pytest.raises(F.NoReference, match="git history"):  # a commit this history lacks, as in a tarball
+        F.reference("some-other-cpu", cert=cert)
+    with pytest.raises(F.NoReference, match="recorded or cached"):
+        F.reference("some-other-cpu", compute=False, cert=cert)
+    cached = tmp_path / "fingerprints" / "some-other-cpu" / f"{'0' * 40}.json"
+    cached.parent.mkdir(parents=True)
+    cached.write_text(json.dumps({"main": "ab"}))
+    assert F.reference("some-other-cpu", cert=cert)[0] == {"main": "ab"}
 
 
 def test_every_published_run_was_made_by_a_certified_code_version():
@@ -41,7 +67,10 @@ def test_recipes_are_deterministic_and_tell_families_apart(now):
 
 def test_certify_refuses_when_a_fingerprint_changes(monkeypatch, tmp_path, now):
     (tmp_path / "data").mkdir()
-    (tmp_path / P.CERTIFICATES).write_text(json.dumps({"fingerprints": {**now, "main": "0" * 64}, "code_versions": {"x": {}}}))
+    from replication.numerics import platform_id
+
+    (tmp_path / P.CERTIFICATES).write_text(json.dumps({"platforms": {platform_id(): {"fingerprints": {**now, "main": "0" * 64}}},
+                                                       "code_versions": {"x": {}}, F.REFERENCE_COMMIT_KEY: "0" * 40}))
     monkeypatch.setattr(F, "REPO_DIR", tmp_path)
     monkeypatch.setattr(F, "certificates", lambda: P.certificates(tmp_path))
     monkeypatch.setattr(F, "fingerprints", lambda families=None: dict(now))
