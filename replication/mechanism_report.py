@@ -60,6 +60,63 @@ def mechanism_verdict(rows: list[dict]) -> tuple[str, int, int]:
     return ("partly supported" if 3 * k >= 2 * len(primary) else "not supported"), k, len(primary)
 
 
+def step1_record(data_dir: Path) -> dict:
+    """Step 1's outcome as paper/mechanism-step1.json records it: the verdict, each point's
+    criterion, the distance D of the points where it holds, and ``sweep_points``: up to
+    mechanism.MAX_SWEEPS of those (the selected point excepted), smallest D first. ValueError while
+    a step-1 run is missing."""
+    rows = step1_rows(data_dir)
+    if any(r["criterion"] is None for r in rows):
+        raise ValueError("step 1 is incomplete: runs missing at " + ", ".join(r["point"] for r in rows if r["criterion"] is None))
+    holding = [r["point"] for r in rows if r["criterion"]]
+    verdicts = S.stage2_verdicts(S.stage2_table(data_dir, holding), S.paper_reference()) if holding else {}
+    order = sorted((verdicts[p]["distance"], p) for p in holding if p in M.sweep_candidates())
+    verdict, k, n = mechanism_verdict(rows)
+    return {"rule": "paper/mechanism.md, steps 1 and 3", "verdict": verdict, "agreeing": k, "judged": n,
+            "criterion": {r["point"]: r["criterion"] for r in rows},
+            "distance": {p: verdicts[p]["distance"] for p in holding},
+            "sweep_points": [p for _, p in order[:M.MAX_SWEEPS]]}
+
+
+def record_step1(data_dir: Path = Path("data"), repo_dir: Path | None = None) -> int:
+    """Write paper/mechanism-step1.json (once; a second call must find the same record). 0 on
+    success, 1 if step 1 is incomplete or the recorded outcome differs."""
+    import json
+    from datetime import date
+
+    path = (repo_dir or M.REPO_DIR) / M.STEP1_FILE
+    try:
+        rec = step1_record(data_dir)
+    except ValueError as err:
+        print(f"record-step1: {err}")
+        return 1
+    if path.exists():
+        old = json.loads(path.read_text())
+        same = {k: v for k, v in old.items() if k != "date"} == rec
+        print(f"{path} already records step 1" + ("" if same else "; the runs now give a different outcome"))
+        return 0 if same else 1
+    from replication.provenance import atomic_write_json
+
+    atomic_write_json(path, {**rec, "date": date.today().isoformat()})
+    print(f"recorded step 1 in {path}: mechanism {rec['verdict']}; step 3 sweeps {', '.join(rec['sweep_points']) or 'no point'}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m replication.mechanism_report",
+                                description="The mechanism study (paper/mechanism.md): print its report section, "
+                                            "or record step 1's outcome once its runs are in data/.")
+    p.add_argument("command", choices=("section", "record-step1"))
+    p.add_argument("--data", default="data")
+    args = p.parse_args(argv)
+    if args.command == "record-step1":
+        return record_step1(Path(args.data))
+    print("\n".join(section(Path(args.data))))
+    return 0
+
+
 # ----------------------------------------------------------------- step 2
 def decomposition(folder: Path, window: int = S.FULL_WINDOW) -> dict:
     """Tr as a product in a published run: {"test": decompose_tr of its test episodes, "train": the
@@ -119,6 +176,24 @@ def decomposition_table(data_dir: Path, pid: str | None, seeds=None) -> pd.DataF
                 row[f"train_{k}"] = float(np.mean([p["train"][k] for p in parts]))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def sweep_frame(data_dir: Path, pid: str | None) -> pd.DataFrame:
+    """Long form of a sweep, one row per N_d and seed with the run in data/: Tr and Ta/T in the last
+    1,000 training episodes and in test, and the test decomposition (reach share, first step, dwell)."""
+    rows = []
+    for nd, exp in sweep_experiments(pid).items():
+        for s in sweep_seeds(pid):
+            got = S.run_counts(data_dir, exp, s, S.FULL_WINDOW)
+            d = Path(data_dir) / Run(exp, s).folder
+            if got is None or not (d / R.TEST_REACH).exists():
+                continue
+            dec = decompose_tr(pd.read_csv(d / R.TEST_REACH))
+            rows.append({"N_d": nd, "seed": s, "Tr_train": got[0].Tr, "Tr_test": got[1].Tr,
+                         "TaT_train": got[0].ta_over_t, "TaT_test": got[1].ta_over_t, "reach_share": dec["reach_share"],
+                         "first_step": dec["first_step"], "dwell": dec["dwell"]})
+    return pd.DataFrame(rows, columns=["N_d", "seed", "Tr_train", "Tr_test", "TaT_train", "TaT_test", "reach_share",
+                                       "first_step", "dwell"])
 
 
 # ----------------------------------------------------------------- step 3
@@ -328,3 +403,7 @@ def _step4_lines(data_dir: Path) -> list[str]:
     weak = any(p.fragile for p in parts)
     out += ["", f"**Ablation across seeds {', '.join(map(str, seeds))}: {verdict}**" + (" (fragile)" if weak else "") + ".", ""]
     return out
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,168 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # What raises Tr: the mechanism and ablation study
+#
+# The pre-registered study of `paper/mechanism.md`, read from `data/` by
+# `replication.mechanism_report`. Counts per 1,000 episodes. Four figures: the deceiver sweeps
+# beside the paper's Tables 1-2; Tr split into reach share and dwell; step 1's test of the
+# mechanism (c' + c'' <= 0); the ablation at p14 across seeds. Dots are seeds; bars or bands are
+# 95% bootstrap intervals of the mean over seeds (`scipy.stats.bootstrap`, as in the report).
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+
+from replication import mechanism as M
+from replication import mechanism_report as MR
+from replication import plotting as P
+from replication import sensitivity as S
+from replication.aggregate import interval
+
+P.style()
+DATA_DIR, RESULTS_DIR = P.params()
+PAPER = MR.paper_sweep_tr()
+SWEEPS = {pid: MR.sweep_frame(DATA_DIR, pid) for pid in MR.sweep_points()}
+NAMES = {None: "archive's constants (p12), seed 0"}
+
+
+def name(pid):
+    return NAMES.get(pid) or f"{pid}, seeds {', '.join(map(str, MR.sweep_seeds(pid)))}"
+
+
+def mean_ci(values):
+    values = list(values)
+    lo, hi = interval(values) if len(values) > 1 else (values[0], values[0])
+    return float(np.mean(values)), lo, hi
+
+
+# %% [markdown]
+# ## The deceiver sweeps beside the paper's
+#
+# The paper's Tr grows at each step to N_d = 3 and falls at 4 (its Tables 1 and 2). A step at the
+# first deceiver to a level that stays flat is a different shape, whatever its Tr3/Tr0.
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+colours = ["0.45", "tab:blue", "tab:green", "tab:purple", "tab:brown"]
+for ax, split, what in zip(axes, ("train", "test"), ("last 1,000 training episodes (Table 1)", "1,000 test episodes (Table 2)")):
+    ax.plot(range(5), [PAPER[split][k] for k in range(5)], "D-", color=P.PAPER_COLOUR, label="paper (reported)")
+    for colour, (pid, frame) in zip(colours, SWEEPS.items()):
+        if not len(frame) or frame["N_d"].nunique() < 5:
+            continue
+        stats = [mean_ci(frame.loc[frame["N_d"] == k, f"Tr_{split}"]) for k in range(5)]
+        m = [s[0] for s in stats]
+        ax.errorbar(np.arange(5) + 0.04, m, yerr=[[s[0] - s[1] for s in stats], [s[2] - s[0] for s in stats]],
+                    fmt="o-", color=colour, capsize=3, label=name(pid))
+        ax.scatter(frame["N_d"] + 0.12, frame[f"Tr_{split}"], s=9, color=colour, alpha=0.5)
+    ax.set_xticks(range(5))
+    ax.set_xlabel("deceivers N_d")
+    ax.set_title(what, fontsize=10)
+axes[0].set_ylabel("Tr per 1,000 episodes")
+axes[0].legend(fontsize=8, loc="lower right")
+fig.suptitle("Tr by number of deceivers: mean over seeds with 95% interval (dots: seeds)", fontsize=11)
+P.savefig(fig, RESULTS_DIR, "mechanism_sweeps")
+
+# %% [markdown]
+# ## Tr as reach share x dwell (test episodes)
+#
+# Tr per 1,000 episodes = 1,000 x (share of episodes in which an attacker reaches a target) x
+# (mean Tr in those episodes). The left panel says whether attackers get through at all, the
+# right how long they stay once there.
+
+# %%
+fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+for colour, (pid, frame) in zip(colours, SWEEPS.items()):
+    if not len(frame):
+        continue
+    for ax, col in zip(axes, ("reach_share", "first_step", "dwell")):
+        stats = [mean_ci(frame.loc[frame["N_d"] == k, col]) for k in sorted(frame["N_d"].unique())]
+        ks = sorted(frame["N_d"].unique())
+        ax.errorbar(np.array(ks) + 0.04, [s[0] for s in stats], yerr=[[s[0] - s[1] for s in stats], [s[2] - s[0] for s in stats]],
+                    fmt="o-", color=colour, capsize=3, label=name(pid))
+        ax.scatter(frame["N_d"] + 0.12, frame[col], s=9, color=colour, alpha=0.5)
+for ax, title in zip(axes, ("share of episodes with attacker-target contact", "first step of contact (of 25)",
+                            "dwell: Tr per reaching episode")):
+    ax.set_title(title, fontsize=10)
+    ax.set_xticks(range(5))
+    ax.set_xlabel("deceivers N_d")
+axes[0].legend(fontsize=8)
+P.savefig(fig, RESULTS_DIR, "mechanism_decomposition")
+
+# %% [markdown]
+# ## Step 1: does c' + c'' <= 0 predict the pattern?
+#
+# Tr3/Tr0 in the test episodes per point and seed, against c' + c''. The stage-2 criterion needs
+# at least 2 (dashed line) at every seed, in training too, with Ta/T at N_d = 3 at most 0.6.
+# Filled markers: the criterion holds at the point; open: it fails; grey crosses: runs missing.
+
+# %%
+rows = MR.step1_rows(DATA_DIR)
+fig, ax = plt.subplots(figsize=(8, 4.5))
+markers = {-0.05: "s", -0.3: "o", -1.0: "^"}
+offset = {-0.05: -0.45, -0.3: 0.0, -1.0: 0.45}  # points that share c' + c'' side by side, by b
+for r in rows:
+    x = r["c_prime"] + r["c_dprime"] + offset[r["b"]] + (0.9 if r["secondary"] else 0.0)
+    for s, p in r["pairs"].items():
+        if p is None:
+            ax.scatter(x, 0.5, marker="x", color="0.6", s=20)
+            if s == 0:
+                ax.annotate(r["point"], (x, 0.5), xytext=(-6, -12), textcoords="offset points", fontsize=7, color="0.5")
+            continue
+        tr0, te0, tr3, te3 = p
+        y = S.tr_ratio(te3.Tr, te0.Tr)
+        face = "tab:red" if r["criterion"] else "none"
+        ax.scatter(x + (s - 0.5) * 0.15, y, marker=markers[r["b"]], facecolors=face, edgecolors="tab:red", s=40)
+        if s == 0:
+            ax.annotate(r["point"], (x, y), xytext=(-6, 7), textcoords="offset points", fontsize=7)
+ax.axhline(S.TR_RATIO_MIN, ls="--", color="0.4", lw=1)
+ax.axvline(0.0, ls=":", color="0.6", lw=1)
+ax.set_yscale("log")
+ax.set_yticks([0.5, 1, 2, 4, 8])
+ax.set_yticklabels(["runs\nmissing", "1", "2", "4", "8"])
+ax.set_ylim(0.4, 10)
+ax.set_xlabel("c' + c''  (a step on a target pays c'; one interception costs c''); secondary points shifted right")
+ax.set_ylabel("test Tr3 / Tr0")
+handles = [plt.Line2D([], [], marker=m, ls="", color="tab:red", label=f"b = {b:g}") for b, m in markers.items()]
+ax.legend(handles=handles, fontsize=8, loc="upper right")
+verdict, k, n = MR.mechanism_verdict(rows)
+ax.set_title(f"Step 1: mechanism {verdict} ({k} of {n} reward-only points agree)", fontsize=10)
+P.savefig(fig, RESULTS_DIR, "mechanism_step1")
+
+# %% [markdown]
+# ## Step 4: the ablation at p14 across seeds
+#
+# Test Tr and Ta/T for N_d = 3 with the deception reward, deceivers without reward, deceivers that
+# only evade, and no deceivers. If deception did more than add bodies, the deception arm would
+# beat the no-reward arm on Tr (by 1.5 x) and on Ta/T (by 0.1 lower).
+
+# %%
+counts = MR.ablation_counts(DATA_DIR)
+fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+for ax, (what, get) in zip(axes, (("Tr per 1,000 test episodes", lambda c: c.Tr), ("Ta/T (test)", lambda c: c.ta_over_t))):
+    for i, (arm, by_seed) in enumerate(counts.items()):
+        vals = [get(c) for c in by_seed.values() if not (arm == "no deceivers" and what.startswith("Ta"))]
+        if not vals:
+            continue
+        m, lo, hi = mean_ci(vals)
+        ax.bar(i, m, color=colours[i % len(colours)], alpha=0.35)
+        ax.errorbar(i, m, yerr=[[m - lo], [hi - m]], color="k", capsize=4)
+        ax.scatter(i + 0.12 + 0.05 * np.arange(len(vals)), vals, s=12, color="k")
+    ax.set_xticks(range(len(counts)))
+    ax.set_xticklabels([f"{a}\n({len(b)} seeds)" for a, b in counts.items()], fontsize=8)
+    ax.set_title(what, fontsize=10)
+verdict, parts, seeds = MR.ablation_verdict(counts)
+fig.suptitle(f"Ablation at {M.ABLATION_POINT}, N_d = 3: " + (verdict if verdict else "waiting for the no-reward arm at seeds 1-4"),
+             fontsize=11)
+P.savefig(fig, RESULTS_DIR, "mechanism_ablation")

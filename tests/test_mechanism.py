@@ -1,0 +1,111 @@
+"""The mechanism and ablation study (paper/mechanism.md): its design, its rules on known numbers,
+and the decomposition of Tr on the published runs."""
+
+import json
+import math
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from replication import mechanism as M
+from replication import mechanism_report as MR
+from replication import rundir as R
+from replication.aggregate import PartValue, across_seeds
+from replication.experiments import plan
+from replication.metrics import decompose_tr
+from replication.sensitivity import Counts
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO / "data"
+
+
+def test_the_prediction_follows_c_prime_plus_c_dprime_and_b():
+    assert M.predicted("p14") is True and M.predicted("p18") is True   # c' + c'' = 0 and -10
+    assert M.predicted("p12") is False and M.predicted("p10") is False  # c' + c'' = 5 > 0
+    assert M.predicted("p13") is None                                 # b = -0.05: no prediction
+
+
+def test_step_one_runs_the_points_the_pre_registration_lists():
+    text = (REPO / "paper" / "mechanism.md").read_text()
+    assert M.step1_points() == ("p02", "p03", "p05", "p06", "p08", "p09", "p15", "p17", "p19", "p20", "p21")
+    for pid in M.step1_points():
+        assert pid in text
+    runs = plan("mechanism")
+    assert [r.id for r in runs[:4]] == [f"sensitivity/ablate-p14-none-s{s}" for s in (1, 2, 3, 4)]
+    assert runs[4].id == "sensitivity/full-p02-nd3-s0" and len(runs) == 4 + 4 * len(M.step1_points())
+
+
+def test_tr_is_reach_share_times_dwell():
+    reach = pd.DataFrame({"Tr": [0, 10, 30, 0, 20], "first_reach": [None, 4, 2, None, 10]})
+    d = decompose_tr(reach)
+    assert d["reach_share"] == 0.6 and d["dwell"] == 20.0 and d["first_step"] == pytest.approx(16 / 3)
+    assert d["Tr_per_1000"] == pytest.approx(1000 * reach["Tr"].mean())
+
+
+def test_the_published_decomposition_multiplies_back_to_the_test_statistics():
+    for run in ("main", "sweep-nd0", "recon/recon-sweep-nd0-s3"):
+        stats = json.loads((DATA / run / R.TEST_STATS).read_text())
+        d = MR.decomposition(DATA / run)["test"]
+        assert d["episodes"] == stats["episodes"]
+        assert d["Tr_per_1000"] == pytest.approx(1000 * stats["Tr"] / stats["episodes"], rel=1e-12)
+        reach = pd.read_csv(DATA / run / R.TEST_REACH)
+        assert ((reach["Tr"] > 0) == reach["first_reach"].notna()).all()  # reached iff any contact
+        assert reach["first_reach"].dropna().between(1, 25).all()
+
+
+def test_the_shape_criterion_on_the_papers_tables_and_on_a_step():
+    paper = MR.paper_sweep_tr()
+    assert MR.shape(paper["train"])["holds"] and MR.shape(paper["test"])["holds"]
+    step = {0: 9000.0, 1: 22000.0, 2: 22500.0, 3: 24000.0, 4: 23000.0}  # rises, but the first deceiver gives 87%
+    s = MR.shape(step)
+    assert s["rises"] and not s["graded"] and s["falls_at_4"] and not s["holds"]
+    assert s["first_share"] == pytest.approx(13000 / 15000)
+    flat = {0: 20000.0, 1: 19000.0, 2: 21000.0, 3: 20500.0, 4: 20000.0}
+    assert not MR.shape(flat)["rises"]
+
+
+def test_the_mechanism_verdict_counts_the_reward_only_points():
+    def rows(agree, n=13, secondary_disagree=0):
+        out = [{"agrees": i < agree, "criterion": True, "secondary": False} for i in range(n)]
+        return out + [{"agrees": False, "criterion": True, "secondary": True}] * secondary_disagree
+
+    assert MR.mechanism_verdict(rows(13, secondary_disagree=3))[0] == "supported"
+    assert MR.mechanism_verdict(rows(9))[0] == "partly supported"  # 9 of 13 >= two thirds
+    assert MR.mechanism_verdict(rows(8))[0] == "not supported"
+    assert MR.mechanism_verdict([{"agrees": None, "criterion": None, "secondary": False}])[0] == "not yet testable"
+
+
+def test_the_ablation_reading_across_seeds():
+    def counts(tr_dec, tr_none, tat_dec, tat_none):
+        return {"deception": {s: Counts(1000.0, 1000.0 * tat_dec[s], tr_dec[s]) for s in range(5)},
+                "none": {s: Counts(1000.0, 1000.0 * tat_none[s], tr_none[s]) for s in range(5)}}
+
+    five = lambda v: [v] * 5  # noqa: E731
+    beyond = counts(five(30000.0), [10000.0, 12000.0, 9000.0, 11000.0, 10000.0], five(0.2), [0.5, 0.45, 0.55, 0.5, 0.6])
+    assert MR.ablation_verdict(beyond)[0] == "deception beyond bodies"
+    bodies = counts(five(24000.0), [26900.0, 25000.0, 23000.0, 24000.0, 22000.0], [0.3, 0.32, 0.25, 0.28, 0.4], five(0.17))
+    assert MR.ablation_verdict(bodies)[0] == "bodies, not deception"
+    mixed = counts(five(30000.0), five(10000.0), five(0.3), five(0.3))
+    assert MR.ablation_verdict(mixed)[0] == "mixed"
+    one_seed = {"deception": {0: Counts(1.0, 1.0, 1.0)}, "none": {0: Counts(1.0, 1.0, 1.0)}}
+    assert MR.ablation_verdict(one_seed)[0] is None
+
+
+def test_margins_and_seeds_to_flip():
+    holds = across_seeds([PartValue(True, v, low=0.1) for v in (0.30, 0.32, 0.28, 0.31, 0.29)])
+    assert holds.holds and holds.margin > 1 and holds.seeds_to_flip == 3 and not holds.fragile  # 5 hold, 3 needed
+    close = across_seeds([PartValue(v >= 0.1, v, low=0.1) for v in (0.09, 0.13, 0.11, 0.12, 0.07)])
+    assert close.holds and abs(close.margin) < 1 and close.seeds_to_flip == 1 and close.fragile
+    fails = across_seeds([PartValue(False, v, high=0.6) for v in (0.8, 0.9, 0.85)])
+    assert not fails.holds and fails.margin < -1 and fails.seeds_to_flip == 2
+    flag = across_seeds([PartValue(h) for h in (True, True, False, True, True)])
+    assert flag.margin is None and flag.seeds_to_flip == 2
+    point = across_seeds([PartValue(True, 0.3, high=0.6)] * 3)
+    assert point.margin == math.inf
+
+
+def test_step_one_record_waits_for_every_run(tmp_path):
+    assert MR.record_step1(DATA, repo_dir=tmp_path) in (0, 1)
+    if any(r["criterion"] is None for r in MR.step1_rows(DATA)):
+        assert not (tmp_path / M.STEP1_FILE).exists()
