@@ -114,6 +114,7 @@ bench: venv
 	$(VPY) -m replication.bench env
 	$(VPY) -m replication.bench train
 	$(VPY) -m replication.bench checkpoint
+	$(VPY) -m replication.bench kernels
 
 # --- lock ----------------------------------------------------------------------
 # uv keeps the pins of an existing output file, so both targets compile into a

@@ -93,7 +93,7 @@ def print_env(res: dict) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m replication.bench", description=__doc__.splitlines()[0])
-    p.add_argument("what", choices=["env", "train", "checkpoint"])
+    p.add_argument("what", choices=["env", "train", "checkpoint", "kernels"])
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     p.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run, noisier)")
     args = p.parse_args(argv)
@@ -103,6 +103,11 @@ def main(argv=None) -> int:
     if args.what == "env":
         res = bench_env(steps=50 if args.quick else 200, repeats=2 if args.quick else 5)
         print_env(res)
+    elif args.what == "kernels":
+        from replication.kernel_bench import bench_kernels, print_kernels
+
+        res = bench_kernels(rounds=2 if args.quick else 5, repeats=5 if args.quick else 20)
+        print_kernels(res)
     elif args.what == "checkpoint":
         from replication.checkpoint_bench import bench_checkpoint, print_checkpoint
 

@@ -1,0 +1,429 @@
+"""Rerun a published run on this machine and compare it with data/: ``python -m replication
+reproduce RUN [--episodes N | --quick]``.
+
+The rule is paper/aggregation.md, "Amendment, 2026-12-18: the reproduction check". In short:
+
+- The full form trains the run's own configuration (its config.json) for its whole length, plays
+  as many test episodes as the published run did, and compares every output with the published
+  file by sha256. The quick form (``--quick``: the first ``QUICK_EPISODES``; ``--episodes N``)
+  trains only the first N episodes, plays no test episodes, and compares the first N rows of the
+  published training log (or the 100-episode blocks that cover them) line for line with the
+  rerun's. A run's first N episodes do not depend on how many episodes follow (a batch of
+  ``n_worlds`` episodes draws its start states from the run's one stream), so N must be a whole
+  number of batches and of blocks.
+- Whatever the platform, it sets the rerun's statistics beside those of every seed of the run's
+  experiment in data/ (``seeds_of``), and judges each with the 95% Student t prediction interval
+  of the seeds' values (``prediction_interval``, ``judge``).
+
+Units: Tr is attacker-target contacts (pair-steps) per 1,000 episodes; Ta/T is the share of
+defender-attacking contacts made on attackers (a number in [0, 1]); episode numbers start at 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+import json
+import math
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, TextIO
+
+from replication import rundir as R
+from replication.env.config import ConfigError
+from replication.rundir import RunError, RunFileError
+from replication.runconfig import RunConfig
+
+QUICK_EPISODES = 10_000
+"""Training episodes of ``--quick``."""
+WINDOW = 1_000
+"""Training episodes at the end of the trained length over which Tr and Ta/T are taken (fewer if
+the trained length is shorter)."""
+LEVEL = 0.95
+"""Coverage of the prediction interval."""
+ROUNDING = 1e-9
+"""Allowance for floating-point rounding at each end of an interval, relative to max(1, |mean|)."""
+STEP = 100
+"""The trained length must be a multiple of this (the published block size, replication.metrics.BLOCK)."""
+DATA_PLATFORM = "the runs in data/ were made on Intel Xeon CPUs with AVX-512"
+"""What is known of the numeric platform of a published run whose manifest does not record it."""
+
+EXIT_AGREES, EXIT_OUTSIDE = 0, 1
+
+
+# ----------------------------------------------------------------- the interval rule
+@dataclass(frozen=True)
+class Interval:
+    """The 95% prediction interval for one new value, from ``n`` seeds' values with mean ``mean``
+    and sample standard deviation ``sd`` (denominator n - 1), in the statistic's own unit."""
+
+    n: int
+    mean: float
+    sd: float
+    lo: float
+    hi: float
+
+
+def prediction_interval(values, level: float = LEVEL) -> Interval:
+    """mean +- t_{(1+level)/2, n-1} * sd * sqrt(1 + 1/n) of ``values`` (n >= 2, all finite): the
+    Student t prediction interval for one more draw from the distribution the values were drawn
+    from, assumed normal. ValueError for fewer than two values."""
+    from scipy.stats import t
+
+    xs = [float(v) for v in values]
+    n = len(xs)
+    if n < 2:
+        raise ValueError(f"a prediction interval needs at least 2 values, got {n}")
+    mean = math.fsum(xs) / n
+    sd = math.sqrt(math.fsum((x - mean) ** 2 for x in xs) / (n - 1))
+    half = float(t.ppf((1 + level) / 2, n - 1)) * sd * math.sqrt(1 + 1 / n)
+    return Interval(n, mean, sd, mean - half, mean + half)
+
+
+def within(y: float, iv: Interval) -> bool:
+    """Whether ``y`` lies in the interval, with ``ROUNDING`` of allowance at each end."""
+    eps = ROUNDING * max(1.0, abs(iv.mean))
+    return iv.lo - eps <= y <= iv.hi + eps
+
+
+def judge(y: float, seeds: dict[int, float]) -> tuple[Interval | None, bool]:
+    """(interval, within?) of the rerun's value ``y`` against the seeds' values (seed -> value).
+
+    An undefined value (NaN: Ta/T with T = 0) is within only if the rerun's and every seed's are
+    undefined; otherwise the interval is made from the seeds where the value is defined (at least
+    two are needed, else it is None and the value is outside), and an undefined ``y`` is outside."""
+    defined = [v for v in seeds.values() if math.isfinite(v)]
+    if not math.isfinite(y) and not defined:
+        return None, True
+    iv = prediction_interval(defined) if len(defined) >= 2 else None
+    return iv, bool(iv is not None and math.isfinite(y) and within(y, iv))
+
+
+# ----------------------------------------------------------------- the published run and its seeds
+def published_run(run: Path) -> tuple[RunConfig, dict]:
+    """(configuration, manifest) of the published run in ``run``, after checking that it is one:
+    a finished, tested run whose files all match its manifest (RunError / RunFileError otherwise)."""
+    from replication.experiments import EXPERIMENTS
+
+    d = Path(run)
+    if not d.is_dir():
+        raise RunFileError(f"{d}: no such run folder")
+    if not R.is_finished(d):
+        raise RunFileError(f"{d}: not a published run (no {R.MANIFEST}, or training unfinished)")
+    missing = [n for n in (R.CONFIG, R.POLICY, R.TEST_LOG, R.TEST_STATS) if not (d / n).exists()]
+    if not (d / R.LOG).exists() and not (d / R.BLOCKS).exists():
+        missing.append(f"{R.LOG} or {R.BLOCKS}")
+    if missing:
+        raise RunFileError(f"{d}: not a published run (no {', '.join(missing)})")
+    problems = R.manifest_problems(d)
+    if problems:
+        raise RunFileError(f"{d}: disagrees with its manifest: " + "; ".join(problems[:3])
+                           + (f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""))
+    cfg = R.read_config(d)
+    if cfg.experiment not in EXPERIMENTS:
+        raise ConfigError(f"{d}: its experiment {cfg.experiment!r} is not in the registry; this code cannot train it")
+    return cfg, R.read_json(d / R.MANIFEST, "manifest")
+
+
+def _setting_key(cfg: dict) -> str:
+    """The configuration without its experiment name and seed, canonically."""
+    return json.dumps({k: v for k, v in cfg.items() if k not in ("experiment", "seed")}, sort_keys=True)
+
+
+def _normal_config(path: Path) -> dict | None:
+    """A config.json rebuilt through RunConfig (defaults filled in), or None if unreadable."""
+    try:
+        return RunConfig.from_dict(json.loads(path.read_text())).to_dict()
+    except (OSError, ValueError, ConfigError):
+        return None
+
+
+def seeds_of(run: Path, data_dir: Path = Path("data")) -> dict[int, Path]:
+    """Seed -> folder of every published run in ``data_dir`` whose configuration equals that of
+    ``run`` in every setting but the seed and the experiment's name (a run published under another
+    experiment's name, replication.experiments.Experiment.shared, trains the same episodes), one
+    folder per seed; ``run`` itself is one of them, wherever it is. For a registered experiment
+    these are the registry's ``Run.folder`` of its seeds, and any other seed data/ holds (the
+    paper family's sweep-nd0 at seeds 1-2, from the archive-seeds plan)."""
+    run = Path(run)
+    own = _normal_config(run / R.CONFIG)
+    if own is None:
+        raise RunFileError(f"{run / R.CONFIG}: missing or not a valid run configuration")
+    key = _setting_key(own)
+    found = {own["seed"]: run}
+    mine = run.resolve()
+    data_dir = Path(data_dir)
+    if data_dir.is_dir():
+        for cfg_path in sorted(data_dir.rglob(R.CONFIG)):
+            d = cfg_path.parent
+            if d.resolve() == mine or not (d / R.MANIFEST).exists() or not (d / R.TEST_STATS).exists():
+                continue
+            if not ((d / R.BLOCKS).exists() or (d / R.LOG).exists()):
+                continue
+            cfg = _normal_config(cfg_path)
+            if cfg is not None and _setting_key(cfg) == key:
+                found.setdefault(cfg["seed"], d)
+    return dict(sorted(found.items()))
+
+
+# ----------------------------------------------------------------- statistics
+def window_of(episodes: int) -> tuple[int, int]:
+    """(first, last) episode of the statistics' training window in a log of ``episodes`` episodes:
+    the last ``WINDOW`` of them (all, if fewer)."""
+    w = min(WINDOW, episodes)
+    return episodes - w, episodes - 1
+
+
+def log_blocks(run: Path):
+    """The training log of a run folder in 100-episode blocks (replication.metrics.blocks)."""
+    import pandas as pd
+
+    from replication.metrics import blocks
+
+    d = Path(run)
+    return pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else blocks(pd.read_csv(d / R.LOG))
+
+
+def statistics(run: Path, episodes: int, test: bool, compact=None) -> dict[str, float]:
+    """The reported statistics of a run folder: Tr per 1,000 episodes and Ta/T over the training
+    window of the first ``episodes`` episodes (``window_of``), and with ``test`` the same two over
+    its test episodes (test_stats.json). ``compact``: its block log, if already read."""
+    from replication.sensitivity import test_counts, window_counts
+
+    compact = log_blocks(run) if compact is None else compact
+    a, b = window_of(episodes)
+    c = window_counts(compact[compact["first_episode"] < episodes], b - a + 1, episodes)
+    out = {}
+    if test:
+        tc = test_counts(json.loads((Path(run) / R.TEST_STATS).read_text()))
+        out["test Tr per 1,000 episodes"] = tc.Tr
+        out["test Ta/T"] = tc.ta_over_t
+    out[f"Tr per 1,000 episodes, training episodes {a:,}-{b:,}"] = c.Tr
+    out[f"Ta/T, training episodes {a:,}-{b:,}"] = c.ta_over_t
+    return out
+
+
+# ----------------------------------------------------------------- byte comparison
+def _lines(data: bytes) -> list[str]:
+    return data.decode().splitlines()
+
+
+def _blocks_bytes(run: Path) -> bytes:
+    """The compact log of a run folder's full log, in the byte form replication.rundir.publish writes."""
+    import pandas as pd
+
+    from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
+
+    return gzip_bytes(frame_csv_bytes(blocks(pd.read_csv(Path(run) / R.LOG))))
+
+
+def compare_files(published: Path, rerun: Path, manifest: dict) -> list[tuple[str, bool]]:
+    """(file, identical?) for every output the published manifest lists, by sha256: the rerun's
+    own file, or for blocks.csv.gz the blocks of its full log; and for a run kept in blocks, its
+    full log against the sha256 the manifest records for it."""
+    import hashlib
+
+    from replication.provenance import sha256_file
+
+    rerun = Path(rerun)
+    out = []
+    for name, rec in sorted(manifest["outputs"].items()):
+        if name == R.BLOCKS:
+            mine = hashlib.sha256(_blocks_bytes(rerun)).hexdigest()
+        else:
+            mine = sha256_file(rerun / name) if (rerun / name).exists() else None
+        out.append((name, mine == rec.get("sha256")))
+    full = (manifest.get("log") or {}).get("full", {}).get(R.LOG)
+    if full:
+        out.append((f"{R.LOG} (full log; sha256 in the manifest)", sha256_file(rerun / R.LOG) == full.get("sha256")))
+    return out
+
+
+def compare_prefix(published: Path, rerun: Path, episodes: int) -> tuple[bool, str]:
+    """Whether the rerun's log of its first ``episodes`` episodes equals the published log's first
+    rows line for line: the per-episode rows (episodes.csv.gz), or for a run kept in blocks the
+    blocks that cover them (blocks.csv.gz; ``episodes`` a multiple of 100). Returns (identical,
+    what was compared, or where the first difference is)."""
+    published, rerun = Path(published), Path(rerun)
+    if (published / R.LOG).exists():
+        rows, what = episodes, f"the first {episodes:,} rows of {R.LOG}"
+        mine = _lines(gzip.decompress((rerun / R.LOG).read_bytes()))
+        theirs = _lines(gzip.decompress((published / R.LOG).read_bytes()))
+        label = lambda i: f"the row of episode {i:,}"
+    else:
+        if episodes % STEP:
+            raise ConfigError(f"--episodes must be a multiple of {STEP} to compare blocks, got {episodes}")
+        rows = episodes // STEP
+        what = f"the first {rows:,} blocks of {R.BLOCKS} (episodes 0-{episodes - 1:,})"
+        mine = _lines(gzip.decompress(_blocks_bytes(rerun)))
+        theirs = _lines(gzip.decompress((published / R.BLOCKS).read_bytes()))
+        label = lambda i: f"the block of episodes {i * STEP:,}-{i * STEP + STEP - 1:,}"
+    if len(mine) != rows + 1:
+        raise RunError(f"{rerun}: its log holds {len(mine) - 1:,} rows, not {rows:,}")
+    if len(theirs) < rows + 1:
+        return False, f"{published} holds only {len(theirs) - 1:,} rows"
+    if mine[0] != theirs[0]:
+        return False, "the logs' columns differ"
+    for i in range(1, rows + 1):
+        if mine[i] != theirs[i]:
+            return False, f"first difference in {label(i - 1)} ({what})"
+    return True, what
+
+
+# ----------------------------------------------------------------- training
+def train_rerun(cfg: RunConfig, out: Path, test_episodes: int, progress: bool) -> float:
+    """Train ``cfg`` into the new or empty folder ``out`` and, if ``test_episodes``, play that many
+    test episodes; returns the training wall time in seconds."""
+    from replication.evaluate import test_run
+    from replication.train import Interrupted, prepare_run_dir
+
+    trainer = prepare_run_dir(cfg, out, resume=False)
+    try:
+        trainer.train(progress=progress)
+    except Interrupted:  # nothing to resume: the rerun's folder is scratch
+        raise KeyboardInterrupt from None
+    if test_episodes:
+        test_run(out, test_episodes)
+    return trainer.wall_seconds
+
+
+# ----------------------------------------------------------------- the command
+@dataclass
+class Row:
+    statistic: str
+    rerun: float
+    seeds: dict[int, float]
+    interval: Interval | None
+    within: bool
+
+
+def _fmt(name: str, v: float) -> str:
+    if not math.isfinite(v):
+        return "n/a"
+    return f"{v:.3f}" if "Ta/T" in name else f"{v:,.1f}"
+
+
+def _platform_line(manifest: dict) -> tuple[str | None, str]:
+    rec = manifest.get("numeric_platform")
+    if isinstance(rec, dict) and rec.get("id"):
+        return rec["id"], rec["id"] + (" (inferred from its manifest's environment)" if rec.get("inferred") else "")
+    cpu = (manifest.get("environment") or {}).get("cpu")
+    return None, f"not recorded in its manifest ({DATA_PLATFORM}{f'; its CPU: {cpu}' if cpu else ''})"
+
+
+def format_table(rows: list[Row]) -> list[str]:
+    """The statistics as an aligned text table: statistic | rerun | seeds' values | interval | within?"""
+    body = [["statistic", "rerun", "seeds' values", "interval (95% prediction)", "within?"]]
+    for r in rows:
+        seeds = ", ".join(f"s{s} {_fmt(r.statistic, v)}" for s, v in r.seeds.items())
+        iv = "n/a" if r.interval is None else f"[{_fmt(r.statistic, r.interval.lo)}, {_fmt(r.statistic, r.interval.hi)}]"
+        body.append([r.statistic, _fmt(r.statistic, r.rerun), seeds, iv, "yes" if r.within else "no"])
+    widths = [max(len(row[k]) for row in body) for k in range(5)]
+    lines = [" | ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in body]
+    lines.insert(1, "-+-".join("-" * w for w in widths))
+    return lines
+
+
+def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_dir: Path = Path("data"),
+              out: Path | None = None, progress: bool = True, stream: TextIO | None = None,
+              train: Callable[[RunConfig, Path, int, bool], float] | None = None) -> int:
+    """Rerun the published run in ``run`` and report (module docstring); returns the exit status:
+    ``EXIT_AGREES`` (0) if byte-identical or within the seeds' spread, ``EXIT_OUTSIDE`` (1)
+    otherwise. Bad input raises ConfigError or RunError before anything is trained.
+
+    ``episodes``/``quick``: the quick form, trained for ``episodes`` (or ``QUICK_EPISODES``)
+    episodes; ``data_dir``: where the seeds are looked up; ``out``: keep the rerun there (a new or
+    empty folder; default a temporary folder, removed after); ``train``: the training function
+    (default ``train_rerun``); ``stream``: where the report goes (default standard output)."""
+    from replication.learner import THREADS
+    from replication.numerics import describe, platform_id
+    from replication.provenance import code_version, equivalent_versions
+
+    run = Path(run)
+    cfg, manifest = published_run(run)
+    length = cfg.episodes
+    partial = quick or episodes is not None
+    n = (QUICK_EPISODES if episodes is None else episodes) if partial else length
+    flag = "--quick" if episodes is None else "--episodes"
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {n}")
+    if n > length:
+        raise ConfigError(f"{flag}: {n:,} episodes is beyond the run's length ({length:,} episodes)")
+    step = math.lcm(STEP, cfg.run.n_worlds)
+    if partial and n % step:
+        raise ConfigError(f"{flag} must be a multiple of {step} (whole blocks of {STEP} and batches of "
+                          f"{cfg.run.n_worlds} episodes), got {n:,}")
+    seeds = seeds_of(run, data_dir)
+    if len(seeds) < 2:
+        raise RunError(f"{run}: {data_dir} holds {len(seeds)} seed(s) of this run's configuration "
+                       f"({', '.join(str(p) for p in seeds.values())}); the spread needs at least 2")
+    test_episodes = 0 if partial else int((manifest.get("test") or {}).get("episodes")
+                                          or json.loads((run / R.TEST_STATS).read_text())["episodes"])
+    rcfg = dataclasses.replace(cfg, episodes=n) if partial else cfg
+    seed_values = {s: statistics(d, n, test=not partial) for s, d in seeds.items()}
+
+    here = platform_id(describe(THREADS))
+    theirs, theirs_text = _platform_line(manifest)
+    train = train or train_rerun
+    what = (f"the first {n:,} of its {length:,} training episodes, no test episodes" if partial
+            else f"all {length:,} training episodes and {test_episodes:,} test episodes")
+    print(f"reproduce: training {cfg.experiment} seed {cfg.seed} ({what}) on this machine ...", file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory(prefix="replication-reproduce-") as tmp:
+        dest = Path(out) if out is not None else Path(tmp) / "rerun"
+        t0 = time.time()
+        seconds = train(rcfg, dest, test_episodes, progress)
+        wall = time.time() - t0
+        if partial:
+            same, detail = compare_prefix(run, dest, n)
+        else:
+            files = compare_files(run, dest, manifest)
+            same = all(ok for _, ok in files)
+            differ = [f for f, ok in files if not ok]
+            detail = (f"{len(files)} files compared by sha256" if same
+                      else f"differ: {', '.join(differ)}; identical: {', '.join(f for f, ok in files if ok) or 'none'}")
+        mine = statistics(dest, n, test=not partial)
+
+    rows = []
+    for name, y in mine.items():
+        vals = {s: v[name] for s, v in seed_values.items()}
+        iv, ok = judge(y, vals)
+        rows.append(Row(name, y, vals, iv, ok))
+    spread_ok = all(r.within for r in rows)
+
+    cv_theirs, cv_mine = manifest.get("code_version"), code_version()
+    if cv_theirs == cv_mine:
+        code = f"the same ({cv_mine[:12]})"
+    elif cv_theirs in equivalent_versions(cv_mine):
+        code = f"published {str(cv_theirs)[:12]}, this checkout {cv_mine[:12]} (certified to give the same bytes)"
+    else:
+        code = f"published {str(cv_theirs)[:12]}, this checkout {cv_mine[:12]} (not certified equivalent: bytes may differ)"
+    if same:
+        verdict = f"byte-identical: {detail}"
+    elif theirs is None:
+        verdict = f"not byte-identical (the published run's platform is not recorded; this machine: {here}): {detail}"
+    elif theirs != here:
+        verdict = f"not byte-identical (platform differs: published {theirs}, this machine {here}): {detail}"
+    else:
+        verdict = f"not byte-identical (on the same numeric platform): {detail}"
+
+    stream = stream or sys.stdout
+    p = lambda s="": print(s, file=stream)
+    p(f"run: {run} ({cfg.experiment}, seed {cfg.seed}, {length:,} episodes)")
+    p(f"rerun: {what}; {seconds:,.0f} s training, {wall:,.0f} s in all" + (f"; kept in {out}" if out is not None else ""))
+    p(f"numeric platform, published run: {theirs_text}")
+    p(f"numeric platform, this machine:  {here}")
+    p(f"code version: {code}")
+    p(verdict)
+    p()
+    p(f"seeds in {data_dir}: " + ", ".join(f"s{s} {d}" for s, d in seeds.items()))
+    for line in format_table(rows):
+        p(line)
+    p()
+    if spread_ok:
+        p("agrees with the seeds' spread")
+    else:
+        p("outside the seeds' spread" + (" (but byte-identical to the published run: it agrees)" if same else ""))
+    return EXIT_AGREES if same or spread_ok else EXIT_OUTSIDE
