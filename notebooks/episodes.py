@@ -19,10 +19,13 @@
 # red discs are defenders (dark red: the commander), small blue discs attackers, small green
 # discs deceivers, dark blue dots targets, the black disc the obstacle, light green discs forests.
 #
-# The episode is the first one of the rendering stream (episode seed 0), not a chosen one. GIF and
-# MP4 of the same episode go to `RESULTS/episodes/`; the strips below show six of its 26 frames.
-# Claims M7 and C5 are judged in the report by luring measures over all test episodes, since a
-# single picture cannot carry them.
+# The episode is the first one of the rendering stream (episode seed 0), not a chosen one. Its
+# frames are drawn from the agent and landmark positions recorded in
+# `DATA/<experiment>/test_trajectories.json` when the run was tested; no policy is played here, so
+# the figures and animations depend only on `DATA/`. The numbers in each title are that episode's
+# log row, recorded in the same file. GIF and MP4 of the episode go to `RESULTS/episodes/`; the
+# strips below show six of its 26 frames. Claims M7 and C5 are judged in the report by luring
+# measures over all test episodes, since a single picture cannot carry them.
 
 # %%
 from pathlib import Path
@@ -33,8 +36,8 @@ from matplotlib.patches import Patch
 
 from replication import plotting as P
 from replication.env.render import COLOURS, FRAME_SECONDS
-from replication.env.render import save_animation
-from replication.evaluate import record_episodes
+from replication.env.render import save_animation, trajectory_frames
+from replication.rundir import TRAJECTORIES, read_config, read_json
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
@@ -46,11 +49,17 @@ LEGEND = [Patch(color=COLOURS[k], label=label) for k, label in (
 
 
 def episode(exp):
-    """Animations of the episode, its frames and its one-row log."""
-    cfg, log, frames = record_episodes(Path(DATA_DIR) / exp, worlds=1, episode_seed=EPISODE_SEED)
+    """Animations of the recorded episode, its frames, its log row (an empty value as NaN) and the
+    run's configuration."""
+    run = Path(DATA_DIR) / exp
+    cfg = read_config(run)
+    recorded = read_json(run / TRAJECTORIES, "recorded test episodes")["episodes"]
+    trajectory = next(t for t in recorded if t["episode_seed"] == EPISODE_SEED)
+    frames = trajectory_frames(trajectory)
+    row = {k: float("nan") if v is None else v for k, v in trajectory["log"].items()}
     out = Path(RESULTS_DIR) / "episodes"
-    paths = [save_animation(frames[0], out / f"{cfg.experiment}_episode{EPISODE_SEED}.{ext}") for ext in ("gif", "mp4")]
-    return paths, frames[0], log.iloc[0], cfg
+    paths = [save_animation(frames, out / f"{cfg.experiment}_episode{EPISODE_SEED}.{ext}") for ext in ("gif", "mp4")]
+    return paths, frames, row, cfg
 
 
 def strip(exp, fig_no, what):

@@ -1115,12 +1115,19 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     out += [f"Built by `python -m replication.report --data {data_dir} --results {results_dir}` from the runs in "
             f"`{data_dir}/` and the paper's numbers in `paper/reported_tables.csv` and `paper/reported_figures.csv`. "
             "Each verdict follows the rule printed beside it; the rules are fixed in `replication/report.py`.", ""]
+    from replication.summary import summary
+
+    brief_lines = summary(data_dir)
+    (results_dir / "SUMMARY.md").write_text("\n".join(brief_lines) + "\n")
+    out += brief_lines
     if reduced:
         out += ["> **Reduced-length data.** Some runs are shorter than the paper's. Their rules are applied on a "
                 "rescaled time axis and their verdicts check the pipeline only; they are no evidence for or "
                 "against the paper.", ""]
     out += ["| run | episodes | seed | code version |", "|---|---|---|---|", *_provenance(data_dir), ""]
-    out += ["## Verdicts", "", "| claim | verdict | data | parts holding |", "|---|---|---|---|"]
+    out += ["## Verdicts at seed 0, the archive's constants", "",
+            "One run per setting, as the paper reports; the verdicts across seeds below supersede these.", "",
+            "| claim | verdict | data | parts holding |", "|---|---|---|---|"]
     out += [f"| [{r.claim_id}](#{r.claim_id.lower()}) | {r.verdict} | {r.data} | {r.parts_holding} |"
             for r in claims.itertuples()]
     counts = claims["verdict"].value_counts()

@@ -1,8 +1,11 @@
 """Figures and report: block sums, verdict rules, and the whole build on tiny trainings.
 
-The end-to-end test runs ``python -m replication.figures`` on the quick plan's runs (every
-experiment at reduced length, trained once per test session: tests/conftest.py), and checks that every figure, table and
-notebook appears, that the report covers every claim, and that its numbers are the data's.
+The end-to-end tests use the quick plan's runs (every experiment at reduced length, trained once
+per test session: tests/conftest.py). In the fast tier they run ``python -m replication.report``
+on them (seconds) and check that every table appears, that the report covers every claim, and that
+its numbers are the data's. In the slow tier the same checks run again on the report of the whole
+build, ``python -m replication.figures`` (every notebook executed, about two minutes), whose
+figures, executed notebooks and animations are checked as well.
 """
 
 import json
@@ -125,29 +128,48 @@ def tiny_data(quick_seeds_data):
 
 
 @pytest.fixture(scope="module")
-def built(tiny_data, tmp_path_factory):
+def full_build(tiny_data, tmp_path_factory):
+    """RESULTS of ``python -m replication.figures`` on the tiny data: every notebook, then the report."""
     results = tmp_path_factory.mktemp("results")
     proc = run("-m", "replication.figures", "--data", str(tiny_data), "--results", str(results))
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     return results
 
 
-def test_build_writes_every_figure_table_notebook_and_animation(built):
-    for name in FIGURES:
-        for ext in ("png", "svg"):
-            path = built / "figures" / f"{name}.{ext}"
-            assert path.exists() and path.stat().st_size > 1000, path
+@pytest.fixture(scope="module", params=["report", pytest.param("build", marks=pytest.mark.slow)])
+def built(request, tiny_data, tmp_path_factory):
+    """RESULTS holding REPORT.md and tables/: written by ``python -m replication.report`` alone
+    (fast tier) or by the whole build (slow tier)."""
+    if request.param == "build":
+        return request.getfixturevalue("full_build")
+    results = tmp_path_factory.mktemp("report")
+    proc = run("-m", "replication.report", "--data", str(tiny_data), "--results", str(results))
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    return results
+
+
+def test_report_writes_every_table(built):
     for name in TABLES:
         for ext in ("csv", "md"):
             assert (built / "tables" / f"{name}.{ext}").exists(), name
+
+
+@pytest.mark.slow
+def test_build_writes_every_figure_notebook_and_animation(full_build):
+    for name in FIGURES:
+        for ext in ("png", "svg"):
+            path = full_build / "figures" / f"{name}.{ext}"
+            assert path.exists() and path.stat().st_size > 1000, path
     for name in NOTEBOOKS:
-        nb = json.loads((built / "notebooks" / f"{name}.ipynb").read_text())
+        nb = json.loads((full_build / "notebooks" / f"{name}.ipynb").read_text())
         outputs = [o for c in nb["cells"] if c["cell_type"] == "code" for o in c.get("outputs", [])]
         assert not any(o.get("output_type") == "error" for o in outputs), name
         assert not any("image/png" in o.get("data", {}) for o in outputs), f"{name} embeds a figure"
     for exp in ("main", "control"):
         for ext in ("gif", "mp4"):
-            assert (built / "episodes" / f"{exp}_episode0.{ext}").exists()
+            assert (full_build / "episodes" / f"{exp}_episode0.{ext}").exists()
+    report = (full_build / "REPORT.md").read_text()
+    assert all(f"- [{name}](figures/{name}.png)" in report for name in FIGURES)
 
 
 def test_report_covers_every_claim_with_rule_and_verdict(built):
@@ -237,11 +259,11 @@ def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built
     assert "## Verdicts across seeds: constants selected by the sensitivity study" in text
 
 
-def test_failing_notebook_fails_the_build_by_name(tiny_data, tmp_path):
+def test_failing_notebook_fails_the_build_by_name(tmp_path):
     src = tmp_path / "nb"
     src.mkdir()
     (src / "broken.py").write_text("# %%\nx = 1\n\n# %%\nraise RuntimeError('no such figure')\n")
-    proc = run("-m", "replication.figures", "--data", str(tiny_data), "--results", str(tmp_path / "out"),
+    proc = run("-m", "replication.figures", "--data", str(tmp_path / "data"), "--results", str(tmp_path / "out"),
                "--notebooks", str(src), "--no-report")
     assert proc.returncode == 1
     assert "broken.py" in proc.stderr and "RuntimeError" in proc.stderr and "no such figure" in proc.stderr

@@ -1,56 +1,46 @@
-"""The README's account of the sensitivity study says what paper/selected-constants.json and
-data/ say: the points where the criterion holds and fails, the selected point, and its Tr levels."""
+"""The README's summary is the report's: the block between its markers equals results/SUMMARY.md,
+which replication.summary computes from data/ (the same function writes REPORT.md's opening)."""
 
-import re
 from pathlib import Path
 
 import pytest
 
-from replication import sensitivity as S
+from replication import summary as SU
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def readme_answer() -> str:
-    """The README's paragraph on the study's answer, on one line."""
-    text = " ".join((ROOT / "README.md").read_text().split())
-    start = text.find("Its answer:")
-    assert start >= 0, "README.md lacks the paragraph on the sensitivity study's answer"
-    return text[start:text.find("##", start)]
+def committed_summary() -> str:
+    return (ROOT / "results" / "SUMMARY.md").read_text()
 
 
-@pytest.fixture(scope="module")
-def chosen():
-    record = S.read_chosen(ROOT)
-    if not record:
-        pytest.skip("paper/selected-constants.json is not recorded yet")
-    return record
+def test_the_readme_carries_the_reports_summary():
+    block = SU.readme_block(ROOT / "README.md")
+    assert block is not None, "README.md lacks the summary markers"
+    expected = committed_summary().replace("## Summary\n\n", "", 1).strip()
+    assert block == expected, "README.md's summary differs from results/SUMMARY.md: run `python -m replication.summary --write-readme`"
 
 
-def test_the_readme_names_the_points_where_the_criterion_holds_and_fails(chosen):
-    answer = readme_answer()
-    holds, fails = answer.split("It fails at", 1)
-    named = lambda s: set(re.findall(r"\bp\d\d\b", s))
-    assert named(holds) == {p for p, v in chosen["stage2"].items() if v["criterion"]} | {chosen["point"]}
-    assert named(fails.split(".")[0]) == {p for p, v in chosen["stage2"].items() if not v["criterion"]}
-    assert f"{chosen['point']}, is recorded" in answer
+def test_the_report_opens_with_the_summary():
+    report = (ROOT / "results" / "REPORT.md").read_text()
+    assert committed_summary().strip() in report
+    assert report.index("## Summary") < report.index("## Verdicts at seed 0")
 
 
-def test_the_readme_gives_the_selected_points_test_tr_as_the_data_does(chosen):
-    t2 = S.stage2_table(ROOT / "data", [chosen["point"]])
-    assert len(t2) == len(S.FULL_SEEDS)
-    m = re.search(r"Tr of about ([\d,]+) per 1,000 at N_d = 0 and ([\d,]+) at N_d = 3", readme_answer())
-    assert m, "README.md lacks the selected point's Tr levels"
-    stated = [int(x.replace(",", "")) for x in m.groups()]
-    assert stated == [round(t2["Tr0_test"].mean(), -2), round(t2["Tr3_test"].mean(), -2)]
+@pytest.mark.slow
+def test_the_committed_summary_is_what_data_gives():
+    assert "\n".join(SU.summary(ROOT / "data")) + "\n" == committed_summary()
 
 
-def test_the_readme_gives_the_ablation_at_the_selected_point_as_the_data_does(chosen):
-    t = S.ablation_table(ROOT / "data", [chosen["point"]]).set_index("arm")
-    m = re.search(r"no reward at all give test Tr of ([\d,]+) and Ta/T of ([\d.]+), against ([\d,]+) and ([\d.]+) "
-                  r"with the deception reward", readme_answer())
-    assert m, "README.md lacks the ablation at the selected point"
-    tr_none, tat_none, tr_dec, tat_dec = m.groups()
-    assert int(tr_none.replace(",", "")) == round(t.loc["none", "Tr_test"])
-    assert int(tr_dec.replace(",", "")) == round(t.loc["deception", "Tr_test"])
-    assert (float(tat_none), float(tat_dec)) == (round(t.loc["none", "TaT_test"], 2), round(t.loc["deception", "TaT_test"], 2))
+def test_every_claim_has_a_short_label():
+    from replication.report import RULES
+
+    assert set(SU.SHORT) == set(RULES)
+
+
+def test_write_readme_replaces_only_the_block(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"top\n\n{SU.BEGIN}\nold\n{SU.END}\n\nbottom\n")
+    SU.write_readme(["## Summary", "", "new line", ""], readme)
+    assert readme.read_text() == f"top\n\n{SU.BEGIN}\nnew line\n{SU.END}\n\nbottom\n"
+    assert SU.readme_block(readme) == "new line"
