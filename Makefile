@@ -12,6 +12,7 @@
 #   make bench                environment and training throughput
 #   make lock / lock-check    regenerate / check environment.lock from requirements.in
 #   make docker-test          build the Dockerfile with podman and run `make test` inside
+#   make zenodo               regenerate .zenodo.json from CITATION.cff (cffconvert)
 #
 # Every target runs with one BLAS/OpenMP thread: torch results on CPU are only
 # bit-identical at a fixed thread count (the code also fixes torch's own count).
@@ -51,7 +52,7 @@ UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2
 	--find-links $(TORCH_FIND_LINKS) --custom-compile-command "make lock" $(LOCK_FLAGS) $(REQS)
 
 .PHONY: help venv deps test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check \
-	lint-docker docker-test clean distclean
+	lint-docker docker-test zenodo clean distclean
 
 help:
 	@sed -n 's/^#   make /  make /p' $(firstword $(MAKEFILE_LIST))
@@ -146,6 +147,9 @@ lint-docker: $(HADOLINT)
 
 docker-test:
 	bash scripts/docker-test.sh
+
+zenodo: venv
+	$(VENV)/bin/cffconvert -f zenodo -i CITATION.cff > .zenodo.json
 
 # --- cleaning ------------------------------------------------------------------
 # clean leaves .venv, runs/ and data/ alone; distclean also removes .venv.

@@ -1,4 +1,5 @@
-"""Citation metadata: CITATION.cff validates against CFF 1.2.0, .zenodo.json agrees with it."""
+"""Citation metadata: CITATION.cff validates against CFF 1.2.0, .zenodo.json is made from it; the code is
+MIT-licensed, data/ and results/ CC BY 4.0."""
 
 import json
 import shutil
@@ -37,17 +38,19 @@ def test_citation_cff_names_the_archive_and_the_paper():
         assert needle in text, needle
 
 
-def test_zenodo_json_parses_and_matches():
-    meta = json.loads((REPO / ".zenodo.json").read_text())
-    assert meta["title"] == TITLE
-    assert meta["upload_type"] == "software"
-    assert meta["version"] == "1.0.0" and meta["publication_date"] == "2026-12-14" and meta["license"] == "MIT"
-    assert meta["creators"] == [{"name": "The replication archive authors"}]
-    assert any(PAPER_TITLE in ref and "Zuo" in ref and "Control Engineering and Applied Informatics" in ref
-               for ref in meta["references"])
+def test_zenodo_json_is_made_from_the_cff():
+    """.zenodo.json is `cffconvert -f zenodo`'s output (`make zenodo`), never kept by hand."""
+    proc = subprocess.run([cffconvert(), "-f", "zenodo", "-i", str(REPO / "CITATION.cff")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((REPO / ".zenodo.json").read_text()) == json.loads(proc.stdout), "run `make zenodo`"
+    meta = json.loads(proc.stdout)
+    assert meta["title"] == TITLE and meta["version"] == "1.0.0"
 
 
-def test_license_is_mit_for_the_archive_authors():
+def test_license_is_mit_for_the_code_and_cc_by_for_the_data():
     text = (REPO / "LICENSE").read_text()
     assert text.startswith("MIT License")
     assert "Copyright (c) 2026 The replication archive authors" in text
+    data = (REPO / "LICENSE-data").read_text()
+    assert "CC-BY-4.0" in data and "data/" in data and "results/" in data
