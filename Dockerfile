@@ -50,7 +50,7 @@ WORKDIR /replication
 
 # Third-party packages first, so that a change to the code reuses this layer.
 COPY Makefile environment.lock pyproject.toml ./
-RUN make deps
+RUN make deps build/tools/bin/cffconvert
 
 COPY . .
 RUN make venv

@@ -15,10 +15,13 @@ TITLE = "Replication of Zuo: MADDPG deception tactics in a multi-agent particle 
 
 
 def cffconvert() -> str:
-    local = Path(sys.executable).parent / "cffconvert"
-    found = str(local) if local.exists() else shutil.which("cffconvert")
+    """cffconvert from build/tools (where `make test` installs it), the environment, or PATH."""
+    for local in (REPO / "build" / "tools" / "bin" / "cffconvert", Path(sys.executable).parent / "cffconvert"):
+        if local.exists():
+            return str(local)
+    found = shutil.which("cffconvert")
     if not found:
-        pytest.fail("cffconvert is not installed (it is in requirements.in)")
+        pytest.fail("cffconvert is not installed: `make test` installs it into build/tools (see the Makefile)")
     return found
 
 
