@@ -1,12 +1,15 @@
-"""Command line: ``python -m replication {train,test,render,replicate,verify,certify,list}``.
+"""Command line: ``python -m replication {train,test,render,add-test-outputs,replicate,verify,certify,reproduce,list}``.
 
 Bad input (unknown experiment, bad ``--set``, a corrupt or foreign checkpoint, a folder holding a
-finished run) prints one clear line and exits with status 2; nothing is overwritten.
+finished run) prints one clear line and exits with status 2; nothing is overwritten. So does an
+operating-system error (a read-only or full disk, a permission), naming the path. Ctrl-C or
+SIGTERM stops any command with status 130 (training saves a checkpoint first).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -37,17 +40,23 @@ def cmd_train(args) -> int:
     trainer = prepare_run_dir(cfg, out, args.resume)
     if trainer.episode:
         print(f"resuming {out} at episode {trainer.episode:,} of {cfg.episodes:,}", file=sys.stderr)
-    trainer.train(progress=not args.no_progress)
+    try:
+        trainer.train(progress=not args.no_progress)
+    except OSError as err:
+        from replication.rundir import CONFIG, RunError, has_checkpoint
+
+        if has_checkpoint(out):
+            kept = f"{out} keeps its last checkpoint: once fixed, continue with the same command and --resume"
+        elif (out / CONFIG).exists():
+            kept = "once fixed, run the same command with --resume (it starts again from episode 0)"
+        else:
+            kept = "nothing of the run was kept: once fixed, run the same command again"
+        raise RunError(f"{os_error(err)}; {kept}") from None
     print(f"finished: {out} ({trainer.wall_seconds:.0f} s training)", file=sys.stderr)
     if args.test_episodes:
-        import signal
-
         from replication.evaluate import test_run
 
-        def stop(signum, frame):  # nothing to save: the trained run is complete on disk
-            raise KeyboardInterrupt
-
-        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGTERM, _interrupt)  # nothing to save: the trained run is complete on disk
         try:
             stats = test_run(out, args.test_episodes)
         except KeyboardInterrupt:
@@ -121,6 +130,13 @@ def cmd_certify(args) -> int:
     return certify(reset=args.reset, baseline_commit=args.baseline_commit)
 
 
+def cmd_reproduce(args) -> int:
+    from replication.reproduce import reproduce
+
+    return reproduce(Path(args.run_dir), episodes=args.episodes, quick=args.quick, data_dir=Path(args.data),
+                     out=Path(args.out) if args.out else None, progress=not args.no_progress)
+
+
 def cmd_list(args) -> int:
     from replication.experiments import EXPERIMENTS, PLANS, plan
 
@@ -179,7 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--jobs", type=int, default=1, help="experiments run at once (one core each)")
     rep.add_argument("--quick", action="store_true", help="reduced length, into scratch/quick (a few minutes)")
     rep.add_argument("--data", default="data", help="where finished runs are kept (default data/)")
-    rep.add_argument("--plan", action="append", default=None, help="paper, pilot, sensitivity, archive-seeds or recon (repeatable; default paper and pilot, with --quick paper)")
+    rep.add_argument("--plan", action="append", default=None, help="paper, pilot, sensitivity, archive-seeds, recon or mechanism (repeatable; default: every plan but "
+                     "mechanism, the study in progress; with --quick paper)")
     rep.add_argument("--only", nargs="*", default=None, help="restrict to these experiments or run ids")
     rep.add_argument("--dry-run", action="store_true", help="only say what would run")
     rep.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -197,25 +214,60 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--baseline-commit", default=None, help="also certify this commit's code version, if its recipes agree")
     c.set_defaults(func=cmd_certify)
 
+    rp = sub.add_parser("reproduce", help="train a published run's configuration on this machine and compare it with "
+                        "data/: byte identity, and its statistics against the spread of the experiment's seeds "
+                        "(paper/aggregation.md, amendment of 2026-12-18); exit 0 agrees, 1 outside, 2 bad input")
+    rp.add_argument("run_dir", help="a published run folder, e.g. data/sweep-nd0")
+    length = rp.add_mutually_exclusive_group()
+    length.add_argument("--episodes", type=int, default=None, metavar="N",
+                        help="train only the first N episodes (a multiple of 100), no test episodes")
+    length.add_argument("--quick", action="store_true", help="train only the first 10,000 episodes, no test episodes")
+    rp.add_argument("--data", default="data", help="where the experiment's seeds are looked up (default data/)")
+    rp.add_argument("--out", default=None, help="keep the rerun in this new or empty folder (default: a temporary folder)")
+    rp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rp.set_defaults(func=cmd_reproduce)
+
     ls = sub.add_parser("list", help="the experiment registry and its plans")
     ls.add_argument("--family", default=None, help="only this family (paper, sensitivity, recon)")
     ls.set_defaults(func=cmd_list)
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    from replication.rundir import RunError
-    from replication.train import Interrupted
+def os_error(err: OSError) -> str:
+    """One line for an OSError: the path(s) it names and the system's reason."""
+    paths = " -> ".join(str(f) for f in (err.filename, err.filename2) if f is not None)
+    reason = err.strerror or str(err)
+    return f"{paths}: {reason}" if paths else reason
 
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    try:  # SIGTERM stops a command as Ctrl-C does (training installs its own handlers meanwhile)
+        previous = signal.signal(signal.SIGTERM, _interrupt)
+    except ValueError:  # not the main thread
+        previous = None
     try:
-        return args.func(args)
+        from replication.rundir import RunError
+        from replication.train import Interrupted
+
+        try:
+            return args.func(args)
+        except (ConfigError, RunError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except OSError as err:
+            print(f"error: {os_error(err)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except Interrupted as err:
+            print(f"{err}; continue with the same command and --resume", file=sys.stderr)
+            return EXIT_INTERRUPTED
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ConfigError, RunError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except Interrupted as err:
-        print(f"{err}; continue with the same command and --resume", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

@@ -95,10 +95,13 @@ def receive(result: dict, data_dir: Path, config_digest: str | None = None) -> N
     update_index(data_dir, result["run"])
 
 
-def connect(scheduler: str):
-    """A distributed.Client for ``ADDRESS``, ``local:N``, ``slurm:N`` or ``pbs:N``; returns (client, cluster)."""
-    from distributed import Client, LocalCluster
+SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+"""Address schemes of distributed's communication backends."""
 
+
+def check_scheduler(scheduler: str) -> tuple[str, int | None]:
+    """("local" / "slurm" / "pbs", N) or ("address", None) for a well-formed ``--scheduler``;
+    ConfigError (one line) otherwise. Nothing is contacted."""
     kind, _, n = scheduler.partition(":")
     if kind in ("local", "slurm", "pbs"):
         try:
@@ -107,16 +110,41 @@ def connect(scheduler: str):
             raise ConfigError(f"--scheduler {scheduler}: expected {kind}:N with N workers") from None
         if workers < 1:
             raise ConfigError(f"--scheduler {scheduler}: N must be at least 1")
+        return kind, workers
+    scheme, sep, location = scheduler.rpartition("://")
+    host, colon, port = location.rpartition(":")
+    bad_port = colon and not location.endswith("]") and not (host and port.isdigit())  # "[::1]" has no port
+    if sep and scheme not in SCHEMES or not location or bad_port:
+        raise ConfigError(f"--scheduler {scheduler}: expected a scheduler address (tcp://HOST:PORT, HOST:PORT), "
+                          "local:N, slurm:N or pbs:N")
+    return "address", None
+
+
+def connect(scheduler: str):
+    """A distributed.Client for ``ADDRESS``, ``local:N``, ``slurm:N`` or ``pbs:N``; returns (client, cluster)."""
+    kind, workers = check_scheduler(scheduler)
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ConfigError(f"--scheduler {scheduler}: needs the distributed package (pip install distributed)") from None
+
+    if kind in ("local", "slurm", "pbs"):
         if kind == "local":
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
         else:
-            import dask_jobqueue
+            try:
+                import dask_jobqueue
+            except ImportError:
+                raise ConfigError(f"--scheduler {scheduler}: needs the dask-jobqueue package") from None
 
             cls = dask_jobqueue.SLURMCluster if kind == "slurm" else dask_jobqueue.PBSCluster
             cluster = cls(cores=1, processes=1)
             cluster.scale(workers)
         return Client(cluster), cluster
-    return Client(scheduler), None
+    try:
+        return Client(scheduler), None
+    except (OSError, ValueError, TimeoutError) as err:
+        raise ConfigError(f"--scheduler {scheduler}: cannot connect ({type(err).__name__}: {err})") from None
 
 
 def run_on_cluster(todo, cfgs: dict, tests: dict, commands: dict, data_dir: Path, scheduler: str,

@@ -35,19 +35,26 @@ RENDER_EPISODES = 1
 
 def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> dict:
     """Play ``episodes`` test episodes of a finished run. Into the run folder (recorded in its
-    manifest) unless the folder is sealed or ``out`` is given: then into ``out`` only."""
+    manifest) unless the folder is sealed or ``out`` is given: then into ``out`` only, which may
+    not be or lie in a run or data folder (rundir.foreign_folder). Whether the run is sealed is
+    checked under its lock, so of two `test` commands on one run only the first plays."""
     run_dir = Path(run_dir)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise RunError(f"--episodes must be >= 1, got {episodes}")
     dest = Path(out) if out is not None else run_dir
     in_place = dest.resolve() == run_dir.resolve()
-    if in_place and R.is_tested(run_dir):
-        raise RunError(f"{run_dir} already holds its test episodes (a published run is read-only); "
-                       "give --out FOLDER (another folder) to play them elsewhere")
     if dest.exists() and not dest.is_dir():
         raise RunError(f"--out {dest} is a file, not a folder")
+    if not in_place and (why := R.foreign_folder(dest)):
+        raise RunError(f"--out {why}; give a folder outside every run and data folder")
+    if in_place and (data := R.data_folder_of(run_dir)) is not None:
+        raise RunError(f"{run_dir} is in the data folder {data} (published runs are read-only); "
+                       "give --out FOLDER (another folder) to play its test episodes elsewhere")
     cfg, policy = load_run(run_dir)
     with R.lock(dest, "folder"):
+        if in_place and R.is_tested(run_dir):  # under the lock: one of two `test` commands on a run plays them
+            raise RunError(f"{run_dir} already holds its test episodes (a published run is read-only); "
+                           "give --out FOLDER (another folder) to play them elsewhere")
         log, reach = play_test_episodes(cfg, policy, episodes)
         stats = summarize(log)
         atomic_write_bytes(dest / R.TEST_LOG, gzip_bytes(frame_csv_bytes(log)))
@@ -154,6 +161,8 @@ def render_run(run_dir: Path, out: Path | None = None, worlds: int = 1, episode_
         raise RunError(f"--out {out} is a file, not a folder")
     if out.resolve() == run_dir.resolve():
         raise RunError(f"--out {out} is the run folder; animations go elsewhere")
+    if why := R.foreign_folder(out):
+        raise RunError(f"--out {why}; animations go elsewhere")
     cfg, _, frames = record_episodes(run_dir, worlds, episode_seed)
     paths = []
     for w in range(worlds):

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import ast
+import contextlib
+import errno
 import hashlib
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 from importlib import metadata
@@ -20,6 +23,8 @@ REPO_DIR = PACKAGE_DIR.parent
 # depth (``result_modules``); I/O, messages, the CLI and progress bars live outside that set.
 RESULT_ROOTS = ("replication.learner", "replication.rollout")
 CERTIFICATES = "data/certified.json"
+REFERENCE_COMMIT_KEY = "reference_commit"
+"""The key of data/certified.json naming the commit whose code computes a new platform's reference."""
 PACKAGES = ("numpy", "torch", "pandas", "safetensors", "pettingzoo", "gymnasium", "matplotlib")
 
 
@@ -91,6 +96,61 @@ def certificates(repo_dir: Path = REPO_DIR) -> dict[str, Any]:
         return {}
 
 
+_HEX64, _HEX40 = re.compile(r"[0-9a-f]{64}"), re.compile(r"[0-9a-f]{40}")
+_DATE = re.compile(r"\d{4}-\d{2}-\d{2}")
+
+
+def certificate_problems(path: Path | None = None) -> list[str]:
+    """What makes a certificates file (default: this checkout's data/certified.json) unusable: it
+    cannot be read, is not JSON, or lacks the structure replication.fingerprint writes (the keys
+    code_versions, platforms and reference_commit; sha256 digests as 64 hex digits, commits as
+    40). One line per problem, each naming the file; empty if the file is sound."""
+    path = Path(path) if path is not None else REPO_DIR / CERTIFICATES
+    try:
+        cert = json.loads(path.read_text())
+    except FileNotFoundError:
+        return [f"{path}: missing (it records the certified code versions)"]
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        return [f"{path}: unreadable or not JSON ({type(err).__name__}: {err})"]
+    if not isinstance(cert, dict):
+        return [f"{path}: corrupt (not a JSON object)"]
+    problems = [f"{path}: corrupt (no {key!r})" for key in ("code_versions", "platforms", REFERENCE_COMMIT_KEY)
+                if key not in cert]
+
+    def bad(where: str, value: Any, pattern: re.Pattern | type) -> bool:
+        ok = isinstance(value, pattern) if isinstance(pattern, type) else \
+            isinstance(value, str) and pattern.fullmatch(value) is not None
+        if not ok:
+            problems.append(f"{path}: corrupt ({where} is {value!r:.80})")
+        return not ok
+
+    if REFERENCE_COMMIT_KEY in cert:
+        bad(REFERENCE_COMMIT_KEY, cert[REFERENCE_COMMIT_KEY], _HEX40)
+    versions, platforms = cert.get("code_versions", {}), cert.get("platforms", {})
+    if not bad("code_versions", versions, dict):
+        for cv, entry in versions.items():
+            if bad(f"code version {cv!r:.80}", cv, _HEX64) or bad(f"code_versions[{cv[:12]}]", entry, dict):
+                continue
+            bad(f"code_versions[{cv[:12]}].fingerprint", entry.get("fingerprint"), _HEX64)
+            for key, pattern in (("on_commit", _HEX40), ("date", _DATE), ("how", str), ("dirty", bool)):
+                if key in entry and entry[key] is not None:
+                    bad(f"code_versions[{cv[:12]}].{key}", entry[key], pattern)
+    if not bad("platforms", platforms, dict):
+        for pid, record in platforms.items():
+            if bad(f"platforms[{pid!r:.80}]", record, dict):
+                continue
+            fps = record.get("fingerprints")
+            if not bad(f"platforms[{pid}].fingerprints", fps, dict):
+                if not fps:
+                    problems.append(f"{path}: corrupt (platforms[{pid}].fingerprints is empty)")
+                for family, fp in fps.items():
+                    bad(f"platforms[{pid}].fingerprints[{family!r}]", fp, _HEX64)
+            for key, pattern in (("platform", dict), ("date", _DATE), ("how", str)):
+                if key in record:
+                    bad(f"platforms[{pid}].{key}", record[key], pattern)
+    return problems
+
+
 def equivalent_versions(current: str | None = None, repo_dir: Path = REPO_DIR) -> set[str]:
     """Code versions whose runs the code at ``current`` (default: this checkout's) reproduces byte
     for byte: itself, and every certified version when ``current`` is certified too."""
@@ -148,15 +208,32 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
+@contextlib.contextmanager
+def naming(path: Path):
+    """Re-raise an OSError that names no file (a failed write to an open file, a full disk) as one
+    naming ``path``, so that its message says where."""
+    try:
+        yield
+    except OSError as err:
+        if err.filename is not None:
+            raise
+        raise OSError(err.errno or errno.EIO, err.strerror or f"write failed ({err})", str(path)) from None
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write to a temporary file beside ``path``, fsync, then rename over it."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with naming(tmp), open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # a full disk or a signal: no half-written file is left beside ``path``
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
 
 
 def atomic_write_json(path: Path, obj: Any) -> None:

@@ -27,7 +27,7 @@ from pathlib import Path
 from replication import rundir as R
 from replication.env.config import ConfigError
 from replication.experiments import EXPERIMENTS, Run, plan as plan_runs
-from replication.provenance import atomic_write_json, equivalent_versions, sha256_file
+from replication.provenance import CERTIFICATES, REPO_DIR, atomic_write_json, certificate_problems, equivalent_versions, sha256_file
 from replication.rundir import RunError
 
 QUICK_DIR = Path("scratch/quick")
@@ -37,7 +37,9 @@ QUICK = {
     "test_episodes": 100,
     "set": {"learning_starts": 2500, "batch_size": 256, "buffer_size": 100_000, "checkpoint_every": 100, "n_worlds": 50},
 }
-DEFAULT_PLANS = ("paper", "pilot")
+DEFAULT_PLANS = ("paper", "pilot", "sensitivity", "archive-seeds", "recon")
+"""The plans of the whole archive as published: every run data/ holds. A study still in progress
+(the ``mechanism`` plan, paper/mechanism.md) is continued with ``--plan mechanism``."""
 INDEX = "index.json"
 """data/index.json: run id -> sha256 of its manifest.json (verify checks both)."""
 TOP_FILES = (INDEX, "certified.json")
@@ -64,6 +66,8 @@ def status(run: Run, data_dir: Path, quick: bool) -> str:
         m = json.loads((d / R.MANIFEST).read_text())
     except (OSError, ValueError):
         return "stale: manifest unreadable"
+    if not isinstance(m, dict):
+        return "stale: manifest corrupt"
     if m.get("config_digest") != run_config(run, quick).digest():
         return "stale: configuration changed"
     if m.get("code_version") not in equivalent_versions():
@@ -94,6 +98,8 @@ def work_state(work: Path, cfg) -> str:
             m = json.loads((work / R.MANIFEST).read_text())
         except (OSError, ValueError):
             return "unusable: manifest unreadable"
+        if not isinstance(m, dict):
+            return "unusable: manifest corrupt"
         if m.get("code_version") not in equivalent_versions():
             return "unusable: trained by other code"
         return "tested" if "test" in m else "trained"
@@ -170,6 +176,10 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
 
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
+    if scheduler:
+        from replication.cluster import check_scheduler
+
+        check_scheduler(scheduler)
     if quick:
         data_dir = QUICK_DIR / "data"
     plans = tuple(plans or (("paper",) if quick else DEFAULT_PLANS))
@@ -180,6 +190,9 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
         if unknown:
             raise ConfigError(f"unknown experiment(s) or run(s) {unknown}; see `python -m replication list`")
         runs = [r for r in runs if r.experiment in only or r.id in only]
+    if (REPO_DIR / CERTIFICATES).exists() and (bad := certificate_problems(REPO_DIR / CERTIFICATES)):
+        raise RunError(f"{bad[0]}; without it no published run counts as current and every run would be redone: "
+                       f"restore {CERTIFICATES} (e.g. from git) first")
     todo = []
     for run in runs:
         st = status(run, data_dir, quick)
@@ -328,9 +341,45 @@ def _run_folders(root: Path) -> tuple[list[Path], list[str]]:
     return runs, stray
 
 
+def _certificate_problems(data_dir: Path, runs: list[Path]) -> list[str]:
+    """What is wrong with a data folder's certified.json: its structure (replication.provenance.
+    certificate_problems), and what a manifest that records a certification (a fingerprint or a
+    certified stamp) needs from it: that entry of its code version, and a record of the numeric
+    platform it was made on. The file may be absent, except from this checkout's own data/ (the
+    code versions this checkout reproduces are read from there)."""
+    path = Path(data_dir) / "certified.json"
+    if not path.exists() and Path(data_dir).resolve() != (REPO_DIR / "data").resolve():
+        return []
+    problems = certificate_problems(path)
+    if problems:
+        return problems
+    cert = json.loads(path.read_text())
+    versions, platforms = cert["code_versions"], cert["platforms"]
+    for d in runs:
+        try:
+            m = json.loads((d / R.MANIFEST).read_text())
+        except (OSError, ValueError):
+            continue  # reported with the run
+        if not isinstance(m, dict) or not ({"fingerprint", "certified"} & set(m)):
+            continue
+        stamp = m.get("certified") if isinstance(m.get("certified"), dict) else {}
+        claims = {**stamp, **({"fingerprint": m["fingerprint"]} if "fingerprint" in m else {})}
+        entry = versions.get(m.get("code_version"))
+        if entry is None:
+            problems.append(f"{path}: does not certify code version {str(m.get('code_version'))[:12]}, "
+                            f"which {d / R.MANIFEST} records as certified")
+        elif any(entry.get(k) != v for k, v in claims.items()):
+            problems.append(f"{path}: its entry for code version {m['code_version'][:12]} disagrees with the "
+                            f"certification {d / R.MANIFEST} records")
+        made_on = m["numeric_platform"].get("id") if isinstance(m.get("numeric_platform"), dict) else None
+        if made_on is not None and made_on not in platforms:
+            problems.append(f"{path}: has no record of platform {made_on}, on which {d / R.MANIFEST} was made")
+    return problems
+
+
 def verify(target: Path = Path("data")) -> int:
-    """Check a data folder (every run, data/index.json, stray entries) or one run folder against
-    the manifests' sha256. Prints one line per problem and a summary; 0 if all is well."""
+    """Check a data folder (every run, data/index.json, data/certified.json, stray entries) or one
+    run folder against the manifests' sha256. Prints one line per problem and a summary; 0 if all is well."""
     target = Path(target)
     if not target.is_dir():
         print(f"verify: {target} is not a folder", file=sys.stderr)
@@ -349,6 +398,10 @@ def verify(target: Path = Path("data")) -> int:
         except (OSError, ValueError):
             problems.append(f"{index}: missing or unreadable (it records each run's manifest sha256)")
             recorded = None
+        if recorded is not None and not (isinstance(recorded, dict) and all(
+                isinstance(v, str) and len(v) == 64 for v in recorded.values())):
+            problems.append(f"{index}: corrupt (not a map of run id to a manifest's sha256)")
+            recorded = None
         if recorded is not None:
             ids = {str(d.relative_to(target)): d for d in runs}
             for rid, d in ids.items():
@@ -357,6 +410,8 @@ def verify(target: Path = Path("data")) -> int:
                 elif sha256_file(d / R.MANIFEST) != recorded[rid]:
                     problems.append(f"{d / R.MANIFEST}: edited (its sha256 differs from {index})")
             problems += [f"{index}: lists {rid}, which is not in {target}/" for rid in recorded if rid not in ids]
+    if index is not None:
+        problems += _certificate_problems(target, runs)
     checked = 0
     for d in runs:
         try:

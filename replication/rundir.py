@@ -43,7 +43,7 @@ from replication.learner import THREADS, Learner
 from replication.numerics import describe, platform_id
 from replication.policy import Policy, policy_info, save_policy as _save_policy
 from replication.provenance import (atomic_write_json, certificates, code_version, environment, equivalent_versions,
-                                    git_state, sha256_file)
+                                    git_state, naming, sha256_file)
 from replication.runconfig import RunConfig
 
 CONFIG, PARTIAL_LOG, LOG, POLICY, MANIFEST = "config.json", "episodes.partial.csv", "episodes.csv.gz", "policy.safetensors", "manifest.json"
@@ -58,6 +58,11 @@ REPLAY = "replay"
 """Folder of the replay buffer's row files, shared by successive checkpoints."""
 BUFFER_ARRAYS = ("obs", "act", "rew", "done")
 CKPT_FORMAT = 2
+META_DIGEST = "meta_sha256"
+"""Key of a checkpoint's meta.json holding the sha256 of the rest of its content (canonical JSON);
+the content lists the sha256 of every file the checkpoint names, so the digest covers them too.
+Checked on resume; a checkpoint written before this key existed (format 1, or 2 without it) is
+read without it."""
 WORK_FILES = (PARTIAL_LOG, PROGRESS, LOCK)
 """Files of an unfinished run that are never outputs."""
 PUBLISHED = {"full": (CONFIG, LOG, POLICY, TEST_LOG, TEST_STATS, *TEST_EXTRAS, MANIFEST),
@@ -78,16 +83,27 @@ class RunFileError(RunError):
 class RunLock:
     """An exclusive lock on a folder (flock on its .lock file, which holds the holder's pid).
 
-    Released when the holder closes it or exits, however it exits (the kernel drops the flock)."""
+    Released when the holder closes it or exits, however it exits (the kernel drops the flock).
+    ``release`` removes the .lock file if this lock created it, or with ``done`` (the holder
+    completed its work: a .lock file it found, which only a killed process leaves, is a work file
+    of that work). Otherwise (a refused or failed command) a .lock file that was there before gets
+    its old content back and stays: the folder is left as it was found."""
 
     def __init__(self, folder: Path, what: str = "run folder"):
         self.path = Path(folder) / LOCK
         while True:
-            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                self.fd, self.created = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644), True
+            except FileExistsError:
+                try:
+                    self.fd, self.created = os.open(self.path, os.O_RDWR), False
+                except FileNotFoundError:  # removed by its holder in between
+                    continue
             try:
                 fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as err:
                 if err.errno not in (errno.EAGAIN, errno.EACCES):
+                    os.close(self.fd)
                     raise
                 holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "unknown"
                 os.close(self.fd)
@@ -98,13 +114,18 @@ class RunLock:
             except FileNotFoundError:
                 pass
             os.close(self.fd)
+        self.previous = None if self.created else os.pread(self.fd, os.fstat(self.fd).st_size, 0)
         os.ftruncate(self.fd, 0)
         os.pwrite(self.fd, f"{os.getpid()}\n".encode(), 0)
 
-    def release(self) -> None:
+    def release(self, done: bool = False) -> None:
         if self.fd is not None:
             try:
-                self.path.unlink(missing_ok=True)
+                if self.created or done:
+                    self.path.unlink(missing_ok=True)
+                else:
+                    os.ftruncate(self.fd, 0)
+                    os.pwrite(self.fd, self.previous, 0)
             finally:
                 os.close(self.fd)
                 self.fd = None
@@ -112,8 +133,8 @@ class RunLock:
     def __enter__(self) -> "RunLock":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.release()
+    def __exit__(self, exc_type, *exc) -> None:
+        self.release(done=exc_type is None)
 
 
 def lock(folder: Path, what: str = "run folder") -> RunLock:
@@ -156,9 +177,59 @@ def is_tested(run_dir: Path) -> bool:
     if not is_finished(d):
         return False
     try:
-        return "test" in json.loads((d / MANIFEST).read_text())
+        manifest = json.loads((d / MANIFEST).read_text())
     except (OSError, ValueError):
         return False
+    return isinstance(manifest, dict) and "test" in manifest
+
+
+DATA_INDEX = "index.json"
+"""The file that marks a data folder (replication.replicate.INDEX): everything under it is read-only."""
+
+
+def _holds_json(path: Path, keys: tuple[str, ...] = ()) -> bool:
+    """``path`` holds a JSON object with these keys (which tells this package's files from others of
+    the same name)."""
+    try:
+        obj = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(obj, dict) and all(k in obj for k in keys)
+
+
+def data_folder_of(path: Path) -> Path | None:
+    """The data folder (one holding index.json) that ``path`` is or lies in, once ``..`` and
+    symbolic links are resolved; None if none."""
+    real = Path(path).resolve()
+    for d in (real, *real.parents):
+        try:
+            index = json.loads((d / DATA_INDEX).read_text())
+        except (OSError, UnicodeDecodeError, ValueError):
+            continue
+        if isinstance(index, dict) and all(isinstance(v, str) and len(v) == 64 for v in index.values()):
+            return d
+    return None
+
+
+def foreign_folder(dest: Path) -> str | None:
+    """Why ``dest`` may not receive another run's outputs (test episodes, animations), or None:
+    once ``..`` and symbolic links are resolved, it is a run folder (one holding a manifest, a run
+    configuration, a checkpoint or a partial log), lies inside one, or lies in a data folder."""
+    if (data := data_folder_of(dest)) is not None:
+        return f"{dest} is in the data folder {data} (published runs are read-only)"
+    real = Path(dest).resolve()
+    for d in (real, *real.parents):
+        where = "is" if d == real else "lies inside"
+        run_config = _holds_json(d / CONFIG, ("experiment", "scenario", "maddpg", "run"))
+        if d == real:
+            is_run = (d / MANIFEST).is_file() or run_config
+        else:  # a folder above dest: only a run's manifest and configuration together mark it
+            is_run = run_config and _holds_json(d / MANIFEST, ("outputs",))
+        if is_run:
+            return f"{dest} {where} the run folder {d}"
+        if (d / PARTIAL_LOG).is_file() or has_checkpoint(d):
+            return f"{dest} {where} the folder of an unfinished run, {d}"
+    return None
 
 
 def write_manifest(run_dir: Path, cfg: RunConfig, extra: dict, command: list[str] | None = None) -> dict:
@@ -212,9 +283,32 @@ def overrides_of(cfg: RunConfig) -> dict[str, object]:
 
 
 # ----------------------------------------------------------------- policy
+def _as_os_error(err: SafetensorError, path: Path) -> OSError:
+    """An OSError naming ``path`` for a safetensors write that failed (it reports a full disk or a
+    refused write as a SafetensorError)."""
+    import re
+
+    code = re.search(r"os error (\d+)", str(err))
+    number = int(code.group(1)) if code else errno.EIO
+    return OSError(number, os.strerror(number) if code else str(err), str(path))
+
+
+def _usual_mode(path: Path) -> None:
+    """Give a file safetensors wrote (mode 0600) the mode of the run's other files (0666 less the umask)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
 def save_policy(run_dir: Path, learner: Learner) -> None:
     info = policy_info(learner.names, learner.obs_dims, learner.cfg)
-    _save_policy(Path(run_dir) / POLICY, learner.model.actor_state_dict(), info)
+    path = Path(run_dir) / POLICY
+    try:
+        _save_policy(path, learner.model.actor_state_dict(), info)
+    except SafetensorError as err:
+        path.with_name(path.name + ".tmp").unlink(missing_ok=True)
+        raise _as_os_error(err, path) from None
+    _usual_mode(path)
 
 
 def load_run(run_dir: Path) -> tuple[RunConfig, Policy]:
@@ -227,8 +321,8 @@ def load_run(run_dir: Path) -> tuple[RunConfig, Policy]:
         raise RunFileError(f"{d}: holds no finished run (no {MANIFEST}, or training unfinished)")
     manifest = read_json(d / MANIFEST, "manifest")
     outputs = manifest.get("outputs") if isinstance(manifest, dict) else None
-    if not isinstance(outputs, dict) or POLICY not in outputs or CONFIG not in outputs:
-        raise RunFileError(f"{d / MANIFEST}: corrupt manifest (no outputs listing {POLICY} and {CONFIG})")
+    if not isinstance(outputs, dict) or not all(isinstance(outputs.get(n), dict) for n in (POLICY, CONFIG)):
+        raise RunFileError(f"{d / MANIFEST}: corrupt manifest (no outputs listing {POLICY} and {CONFIG} with their sha256)")
     for name in (CONFIG, POLICY):
         path = d / name
         if not path.exists():
@@ -271,7 +365,7 @@ def _write_rows(folder: Path, name: str, arr: np.ndarray) -> str:
     """np.save ``arr`` to folder/name, fsynced; returns the digest of its data, computed from
     memory (nothing is read back)."""
     arr = np.ascontiguousarray(arr)
-    with open(folder / name, "wb") as f:
+    with naming(folder / name), open(folder / name, "wb") as f:
         np.save(f, arr, allow_pickle=False)
         f.flush()
         os.fsync(f.fileno())
@@ -296,10 +390,17 @@ def _checkpoint_meta(run_dir: Path) -> dict | None:
     d = Path(run_dir)
     for name in (CKPT, CKPT_OLD):
         try:
-            return json.loads((d / name / "meta.json").read_text())
+            meta = json.loads((d / name / "meta.json").read_text())
         except (OSError, ValueError):
             continue
+        return meta if isinstance(meta, dict) else None
     return None
+
+
+def _meta_digest(meta: dict) -> str:
+    """sha256 of a checkpoint meta's canonical JSON, without its META_DIGEST key."""
+    rest = {k: v for k, v in meta.items() if k != META_DIGEST}
+    return hashlib.sha256(json.dumps(rest, sort_keys=True).encode()).hexdigest()
 
 
 def save_checkpoint(run_dir: Path, learner: Learner, extra: dict) -> None:
@@ -309,13 +410,26 @@ def save_checkpoint(run_dir: Path, learner: Learner, extra: dict) -> None:
     rows filled since the previous one (episode e fills row e mod n_rows) and lists, oldest first,
     the row files still live with the sha256 of their data (computed from memory); files no
     checkpoint lists are removed after the swap. ``extra``: JSON-able state of the caller (log length, wall time, ...),
-    returned by load."""
+    returned by load. If writing fails (a full disk, say; an OSError naming the file), checkpoint.tmp/
+    is removed and the previous checkpoint stays the one a resume reads."""
     d = Path(run_dir)
     tmp = d / CKPT_TMP
     shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        _write_checkpoint(d, tmp, learner, extra)
+    except SafetensorError as err:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise _as_os_error(err, tmp / "model.safetensors") from None
+    except Exception:  # a full disk, say: the previous checkpoint stays the one to resume from
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _write_checkpoint(d: Path, tmp: Path, learner: Learner, extra: dict) -> None:
     tmp.mkdir()
     tensors, arrays, scalars = learner.state()
     save_file(tensors, tmp / "model.safetensors")
+    _usual_mode(tmp / "model.safetensors")
     files = {"model.safetensors": sha256_file(tmp / "model.safetensors")}
     buf, now = learner.buffer, learner.episode
     prev = _checkpoint_meta(d)
@@ -333,6 +447,7 @@ def save_checkpoint(run_dir: Path, learner: Learner, extra: dict) -> None:
     meta = {"format": CKPT_FORMAT, "code_version": code_version(), "config_digest": learner.cfg.digest(),
             "experiment": learner.cfg.experiment, **scalars, **extra, "buffer_counters": arrays["counters"].tolist(),
             "replay": chunks, "files": files}
+    meta[META_DIGEST] = _meta_digest(json.loads(json.dumps(meta)))
     with open(tmp / "model.safetensors", "rb") as fh:
         os.fsync(fh.fileno())
     atomic_write_json(tmp / "meta.json", meta)
@@ -342,23 +457,36 @@ def save_checkpoint(run_dir: Path, learner: Learner, extra: dict) -> None:
     os.replace(tmp, d / CKPT)
     shutil.rmtree(d / CKPT_OLD, ignore_errors=True)
     live = {f"{c['name']}.{a}.npy" for c in chunks for a in BUFFER_ARRAYS}
-    for f in rows.iterdir():
-        if f.name not in live:
+    for f in rows.iterdir():  # row files of earlier checkpoints; nothing else is touched
+        if f.name not in live and f.name.startswith("rows-") and f.name.endswith(".npy") and f.is_file():
             f.unlink()
+
+
+def checkpoint_meta_path(run_dir: Path) -> Path:
+    """The meta.json of the checkpoint a resume reads (checkpoint/, else checkpoint.old/)."""
+    d = Path(run_dir)
+    return (d / CKPT if (d / CKPT / "meta.json").exists() else d / CKPT_OLD) / "meta.json"
 
 
 def load_checkpoint(run_dir: Path, learner: Learner) -> dict:
     """Restore ``learner`` from the folder's checkpoint; returns the meta (with the caller's extra)."""
     d = Path(run_dir)
-    src = d / CKPT if (d / CKPT / "meta.json").exists() else d / CKPT_OLD
+    src = checkpoint_meta_path(d).parent
     if not (src / "meta.json").exists():
         raise RunError(f"{d} has no checkpoint to resume from")
     try:
         meta = json.loads((src / "meta.json").read_text())
-    except (OSError, ValueError) as err:
-        raise RunFileError(f"checkpoint {src} is corrupt: meta.json unreadable ({err})") from None
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise RunFileError(f"{src / 'meta.json'}: unreadable, the checkpoint is corrupt ({type(err).__name__}: {err})") from None
+    if not isinstance(meta, dict):
+        raise RunFileError(f"{src / 'meta.json'}: corrupt checkpoint (not a JSON object)")
     if meta.get("format") not in (1, CKPT_FORMAT):
         raise RunFileError(f"checkpoint {src} has format {meta.get('format')}, this code reads formats 1 and {CKPT_FORMAT}")
+    need = {"files": dict, "episode": int, "transitions": int, "updates": int, "env_rng": dict, "replay_rng": dict,
+            **({"replay": list, "buffer_counters": list} if meta["format"] == CKPT_FORMAT else {})}
+    wrong = [k for k, t in need.items() if isinstance(meta.get(k), bool) or not isinstance(meta.get(k), t)]
+    if wrong:
+        raise RunFileError(f"{src / 'meta.json'}: corrupt checkpoint ({', '.join(wrong)} missing or malformed)")
     cfg = learner.cfg
     if meta.get("experiment") != cfg.experiment or meta.get("config_digest") != cfg.digest():
         raise RunError(
@@ -370,16 +498,21 @@ def load_checkpoint(run_dir: Path, learner: Learner) -> dict:
             f"checkpoint {src} was written by another code version ({str(meta.get('code_version'))[:12]}, "
             f"this is {code_version()[:12]}); it cannot resume to the same result"
         )
+    if meta["format"] == CKPT_FORMAT and META_DIGEST in meta and meta[META_DIGEST] != _meta_digest(meta):
+        raise RunFileError(f"{src / 'meta.json'}: edited or corrupt (its content does not match the sha256 it records); "
+                           "the run cannot resume from this checkpoint")
     for name, digest in meta["files"].items():
         path = src / name
-        if not path.exists() or sha256_file(path) != digest:
+        if not path.is_file() or sha256_file(path) != digest:
             raise RunFileError(f"checkpoint {src} is corrupt or truncated: {path.name} does not match its sha256")
     if meta["format"] == CKPT_FORMAT:
         for c in meta["replay"]:
+            if not (isinstance(c, dict) and isinstance(c.get("name"), str) and isinstance(c.get("sha256"), dict)):
+                raise RunFileError(f"{src / 'meta.json'}: corrupt checkpoint (malformed replay entry {c!r:.80})")
             for a in BUFFER_ARRAYS:
                 path = d / REPLAY / f"{c['name']}.{a}.npy"
                 try:
-                    ok = _rows_digest(np.load(path, mmap_mode="r", allow_pickle=False)) == c["sha256"][a]
+                    ok = _rows_digest(np.load(path, mmap_mode="r", allow_pickle=False)) == c["sha256"].get(a)
                 except (OSError, ValueError):
                     ok = False
                 if not ok:
@@ -474,7 +607,9 @@ def manifest_problems(run: Path) -> list[str]:
     problems = []
     for name, rec in outputs.items():
         p = run / name
-        if not p.exists():
+        if not isinstance(rec, dict) or not isinstance(rec.get("sha256"), str) or Path(name).name != name:
+            problems.append(f"{mpath}: corrupt manifest (outputs entry {name!r:.80} is {rec!r:.80})")
+        elif not p.is_file():
             problems.append(f"{p}: listed in the manifest but missing")
         elif sha256_file(p) != rec.get("sha256"):
             problems.append(f"{p}: sha256 does not match the manifest")

@@ -85,17 +85,23 @@ def trajectory_frames(trajectory: dict, size: int = 600, extent: float = 1.3) ->
 
 
 def save_animation(frames: Iterable[np.ndarray], path: str | Path, seconds_per_frame: float = FRAME_SECONDS) -> Path:
-    """Write frames as a GIF (by extension .gif) or an MP4 (.mp4, through imageio-ffmpeg)."""
+    """Write frames as a GIF (by extension .gif) or an MP4 (.mp4, through imageio-ffmpeg). Encoded in
+    memory, then written beside ``path`` and renamed: a failed write (a full disk) leaves no
+    partial file."""
     import imageio.v3 as iio
+
+    from replication.provenance import atomic_write_bytes
 
     path = Path(path)
     frames = np.stack(list(frames))
-    path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".gif":
-        iio.imwrite(path, frames, duration=int(round(seconds_per_frame * 1000)), loop=0)
+        data = iio.imwrite("<bytes>", frames, extension=".gif", duration=int(round(seconds_per_frame * 1000)), loop=0)
     elif path.suffix == ".mp4":
-        iio.imwrite(path, frames, plugin="FFMPEG", fps=1.0 / seconds_per_frame, codec="libx264", macro_block_size=8)
+        data = iio.imwrite("<bytes>", frames, extension=".mp4", plugin="FFMPEG", fps=1.0 / seconds_per_frame,
+                           codec="libx264", macro_block_size=8)
     else:
         raise ValueError(f"animation path must end in .gif or .mp4, got {path.name!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, data)
     return path
 

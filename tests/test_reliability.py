@@ -1,0 +1,433 @@
+"""Faults found by probing the command line: each test fails on the code before its fix.
+
+Every run here is tiny (10 worlds, 20 to 40 episodes) and trained in this process, so the whole
+file takes seconds; published runs are copied from data/ into a temporary folder, never edited."""
+
+import contextlib
+import io
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from replication import rundir as R
+from replication.experiments import resolve
+from replication.provenance import sha256_file
+from replication.replicate import verify
+from replication.train import Interrupted, prepare_run_dir
+
+REPO = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+PILOT = REPO / "data" / "pilot-main-s1000-20k"
+TINY = {"n_worlds": 10, "checkpoint_every": 100, "learning_starts": 2500, "batch_size": 256, "buffer_size": 20000}
+TINY_SET = [a for k, v in TINY.items() for a in ("--set", f"{k}={v}")]
+# updates from episode 10 on (250 transitions), one round per 50 steps: divergence can show
+LEARNING = {"n_worlds": 10, "checkpoint_every": 100, "learning_starts": 250, "batch_size": 32, "buffer_size": 1000,
+            "update_every": 50}
+
+
+def main_cli(*args):
+    """The command line in this process: (exit status, stderr)."""
+    from replication.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main([str(a) for a in args])
+    return code, err.getvalue()
+
+
+def one_line_error(err: str) -> bool:
+    return err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err
+
+
+def snapshot(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def train_tiny(out: Path, episodes: int = 20, settings=TINY, stop_at: int | None = None):
+    """A tiny run of main trained here; with ``stop_at``, stopped there (a checkpoint is saved)."""
+    trainer = prepare_run_dir(resolve("main", 0, episodes, settings), out, resume=False)
+    if stop_at is not None:
+        real = trainer.learner.run_batch
+
+        def batch_then_stop():
+            stats = real()
+            trainer.stop_requested = trainer.episode >= stop_at
+            return stats
+
+        trainer.learner.run_batch = batch_then_stop
+        with pytest.raises(Interrupted):
+            trainer.train(progress=False)
+    else:
+        trainer.train(progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A tiny finished run whose test episodes were not played."""
+    return train_tiny(tmp_path_factory.mktemp("finished") / "run")
+
+
+@pytest.fixture(scope="module")
+def tested(finished, tmp_path_factory):
+    from replication.evaluate import test_run
+
+    run = tmp_path_factory.mktemp("tested") / "run"
+    shutil.copytree(finished, run)
+    test_run(run, 5)
+    return run
+
+
+@pytest.fixture
+def data_copy(tmp_path):
+    """A data folder holding a copy of one published run, its index.json and certified.json."""
+    data = tmp_path / "data"
+    shutil.copytree(PILOT, data / PILOT.name)
+    shutil.copy2(REPO / "data" / "certified.json", data / "certified.json")
+    (data / "index.json").write_text(json.dumps({PILOT.name: sha256_file(data / PILOT.name / R.MANIFEST)}))
+    return data
+
+
+def copy(run: Path, tmp_path: Path, name: str = "copy") -> Path:
+    shutil.copytree(run, tmp_path / name)
+    return tmp_path / name
+
+
+# ----------------------------------------------------------------- 1. verify covers certified.json
+def test_verify_fails_naming_a_damaged_certified_json(data_copy, capsys):
+    assert verify(data_copy) == 0
+    cert = data_copy / "certified.json"
+    raw = cert.read_bytes()
+    code_version = json.loads((data_copy / PILOT.name / R.MANIFEST).read_text())["code_version"]
+    positions = {"opening brace": 0, "a key": raw.index(b'"code_versions"') + 3,
+                 "a certified code version": raw.index(code_version.encode()) + 5,
+                 "a fingerprint": raw.index(b'"fingerprint": "') + 20, "a separator": raw.index(b'": ')}
+    for what, pos in positions.items():
+        damaged = bytearray(raw)
+        damaged[pos] ^= 0x40
+        cert.write_bytes(bytes(damaged))
+        capsys.readouterr()
+        assert verify(data_copy) == 1, what
+        assert f"MISMATCH {cert}" in capsys.readouterr().out, what
+    cert.write_bytes(raw)
+    (data_copy / "index.json").write_text("[1, 2]")
+    assert verify(data_copy) == 1
+    assert "index.json: corrupt" in capsys.readouterr().out
+
+
+def test_replicate_refuses_in_one_line_when_certified_json_is_unreadable(data_copy, tmp_path, monkeypatch):
+    from replication import replicate as RP
+
+    fake_repo = tmp_path / "repo"
+    (fake_repo / "data").mkdir(parents=True)
+    (fake_repo / "data" / "certified.json").write_text('{"code_versions": {')
+    monkeypatch.setattr(RP, "REPO_DIR", fake_repo)
+    monkeypatch.chdir(tmp_path)
+    code, err = main_cli("replicate", "--dry-run", "--data", data_copy, "--only", "main")
+    assert code == 2 and one_line_error(err) and "certified.json" in err, err
+
+
+# ----------------------------------------------------------------- 2. edited checkpoint metadata
+@pytest.mark.parametrize("key, change", [("log_bytes", lambda v: v - 1), ("episode", lambda v: v + 10)])
+def test_an_edited_checkpoint_meta_is_refused_on_resume(tmp_path, key, change):
+    out = train_tiny(tmp_path / "run", episodes=40, stop_at=20)
+    meta_path = out / R.CKPT / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    meta[key] = change(meta[key])
+    meta_path.write_text(json.dumps(meta))
+    code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *TINY_SET, "--resume")
+    assert code == 2 and one_line_error(err) and "meta.json" in err, err
+    # without its digest (as written before the digest existed) the edit is still caught
+    meta.pop(R.META_DIGEST)
+    meta_path.write_text(json.dumps(meta))
+    code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *TINY_SET, "--resume")
+    assert code == 2 and one_line_error(err) and "meta.json" in err, err
+
+
+def test_a_checkpoint_without_the_digest_still_resumes(tmp_path):
+    out = train_tiny(tmp_path / "run", episodes=40, stop_at=20)
+    meta_path = out / R.CKPT / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    assert meta["format"] == R.CKPT_FORMAT and R.META_DIGEST in meta
+    meta.pop(R.META_DIGEST)
+    meta_path.write_text(json.dumps(meta))
+    trainer = prepare_run_dir(resolve("main", 0, 40, TINY), out, resume=True)
+    assert trainer.episode == 20
+    trainer.train(progress=False)
+    assert R.is_finished(out) and verify(out) == 0
+
+
+# ----------------------------------------------------------------- 3. test/render --out into runs
+def test_test_and_render_refuse_an_out_in_a_run_or_data_folder(finished, data_copy, tmp_path):
+    published = data_copy / PILOT.name
+    unfinished = train_tiny(tmp_path / "unfinished", episodes=40, stop_at=20)
+    (tmp_path / "link").symlink_to(published)
+    before = {d: snapshot(d) for d in (data_copy, unfinished, finished)}
+    outs = [published, tmp_path / "nowhere" / ".." / "data" / PILOT.name, tmp_path / "link", tmp_path / "link" / "sub",
+            data_copy / "new-folder", unfinished, unfinished / "sub", finished]
+    for command in ("test", "render"):
+        for out in outs:
+            run = finished if out != finished else published
+            code, err = main_cli(command, run, "--episodes", 2, "--out", out)
+            assert code == 2 and one_line_error(err), (command, out, err)
+    assert not (data_copy / "new-folder").exists() and not (unfinished / "sub").exists()
+    assert {d: snapshot(d) for d in (data_copy, unfinished, finished)} == before
+
+
+def test_the_already_tested_check_runs_under_the_lock(finished, tmp_path, monkeypatch):
+    """Two `test` commands on one run: the second must see the first's test episodes, so the
+    check that the run is not yet tested happens while the lock is held."""
+    from replication import evaluate as E
+
+    run = copy(finished, tmp_path)
+    held = {"now": False, "checked_unlocked": False}
+    real_lock, real_tested = R.lock, R.is_tested
+
+    @contextlib.contextmanager
+    def watched_lock(folder, what="run folder"):
+        with real_lock(folder, what):
+            held["now"] = True
+            try:
+                yield
+            finally:
+                held["now"] = False
+
+    def watched_is_tested(d):
+        held["checked_unlocked"] |= not held["now"]
+        return real_tested(d)
+
+    monkeypatch.setattr(R, "lock", watched_lock)
+    monkeypatch.setattr(R, "is_tested", watched_is_tested)
+    E.test_run(run, 3)
+    with pytest.raises(R.RunError, match="already holds its test episodes"):
+        E.test_run(run, 3)
+    assert not held["checked_unlocked"]
+
+
+# ----------------------------------------------------------------- 4. a stray .lock
+def test_a_stray_lock_and_other_files_are_left_untouched(tmp_path):
+    folder = tmp_path / "p"
+    folder.mkdir()
+    (folder / R.LOCK).write_text("not ours\n")
+    (folder / "notes.txt").write_text("keep me\n")
+    before = snapshot(folder)
+    code, err = main_cli("train", "main", "--episodes", 20, "--out", folder, "--no-progress", *TINY_SET)
+    assert code == 2 and "is not empty" in err, err
+    assert snapshot(folder) == before
+    (folder / "notes.txt").unlink()  # a .lock alone that no run of ours wrote (it holds no pid)
+    code, err = main_cli("train", "main", "--episodes", 20, "--out", folder, "--no-progress", *TINY_SET)
+    assert code == 2 and "is not empty" in err, err
+    assert snapshot(folder) == {R.LOCK: b"not ours\n"}
+
+
+def test_a_lock_that_a_killed_run_left_is_taken_over_and_removed_when_done(tmp_path):
+    folder = tmp_path / "p"
+    folder.mkdir()
+    (folder / R.LOCK).write_text("999999999\n")
+    train_tiny(folder)
+    assert R.is_finished(folder) and verify(folder) == 0 and not (folder / R.LOCK).exists()
+
+
+# ----------------------------------------------------------------- 5. settings checked first
+@pytest.mark.parametrize("settings, named", [
+    (["adam_beta1=1.0"], "adam_beta1"), (["adam_beta1=-0.1"], "adam_beta1"), (["adam_beta2=1.5"], "adam_beta2"),
+    (["grad_clip=0"], "grad_clip"), (["grad_clip=-1"], "grad_clip"), (["lr=1e6"], "lr"),
+    (["n_worlds=200", "buffer_size=2500"], "n_worlds"), (["hidden=1000000"], "memory"),
+    (["buffer_size=10000000000000"], "memory")])
+def test_bad_settings_exit_2_in_one_line_and_write_nothing(tmp_path, settings, named):
+    out = tmp_path / "run"
+    code, err = main_cli("train", "main", "--episodes", 200, "--out", out, "--no-progress", *TINY_SET,
+                         *[a for s in settings for a in ("--set", s)])
+    assert code == 2 and one_line_error(err) and named in err, err
+    assert not out.exists()
+
+
+def test_a_failure_before_the_first_checkpoint_leaves_the_folder_startable(tmp_path, monkeypatch):
+    from replication.learner import Learner
+
+    def broken(self):
+        raise OSError(28, "No space left on device", str(out / R.PARTIAL_LOG))
+
+    out = tmp_path / "run"
+    monkeypatch.setattr(Learner, "run_batch", broken)
+    code, err = main_cli("train", "main", "--episodes", 20, "--out", out, "--no-progress", *TINY_SET)
+    assert code == 2 and one_line_error(err) and f"{out / R.PARTIAL_LOG}: No space left on device" in err, err
+    assert not out.exists()
+
+
+# ----------------------------------------------------------------- 6. divergence
+def test_non_finite_losses_stop_the_run_naming_the_episodes(tmp_path, monkeypatch):
+    import torch
+
+    from replication.maddpg import MADDPG
+
+    real = MADDPG.update
+    calls = {"n": 0}
+
+    def poisoned(self, *args, **kwargs):
+        out = real(self, *args, **kwargs)
+        calls["n"] += 1
+        if calls["n"] == 3:  # the 4th round's losses are NaN
+            with torch.no_grad():
+                self.critic[0].fill_(float("nan"))
+        return out
+
+    monkeypatch.setattr(MADDPG, "update", poisoned)
+    out = tmp_path / "run"
+    code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress",
+                         *[a for k, v in LEARNING.items() for a in ("--set", f"{k}={v}")])
+    assert code == 2 and one_line_error(err), err
+    assert "diverged at episodes 10-19" in err and "update round 4" in err, err
+    assert not (out / R.LOG).exists()
+
+
+# ----------------------------------------------------------------- 7. signals
+def test_sigterm_during_the_test_command_exits_130_promptly(finished, tmp_path):
+    dest = tmp_path / "t"
+    proc = subprocess.Popen([sys.executable, "-m", "replication", "test", str(finished), "--episodes", "1000000",
+                             "--out", str(dest)], cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    t0 = time.time()
+    while not (dest / R.LOCK).exists():
+        assert proc.poll() is None and time.time() - t0 < 120
+        time.sleep(0.05)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    t1 = time.time()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err.strip() == "interrupted", err
+    assert time.time() - t1 < 10
+    assert not (dest / R.LOCK).exists()
+
+
+@pytest.mark.parametrize("module", ["replication.env", "replication.rundir"])
+def test_sigint_while_the_libraries_load_prints_one_line(module):
+    """Ctrl-C while ``module`` is being imported (at start-up, or as the command begins)."""
+    code = ("import builtins, os, runpy, signal, sys\n"
+            "real = builtins.__import__\n"
+            "def imp(name, *a, **k):\n"
+            f"    if name == {module!r} or name.startswith({module + '.'!r}):\n"
+            "        builtins.__import__ = real\n"
+            "        os.kill(os.getpid(), signal.SIGINT)\n"
+            "    return real(name, *a, **k)\n"
+            "builtins.__import__ = imp\n"
+            "sys.argv = ['replication', 'list']\n"
+            "runpy.run_module('replication', run_name='__main__', alter_sys=True)\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=ENV, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 130 and proc.stderr.strip() == "interrupted", proc.stderr
+
+
+# ----------------------------------------------------------------- 8. OS errors
+def test_an_unwritable_out_is_one_line_naming_the_path(tmp_path, monkeypatch):
+    out = tmp_path / "ro"
+
+    def refuse(folder, what="run folder"):
+        raise PermissionError(13, "Permission denied", str(Path(folder) / R.LOCK))
+
+    monkeypatch.setattr(R, "lock", refuse)
+    code, err = main_cli("train", "main", "--episodes", 20, "--out", out, "--no-progress", *TINY_SET)
+    assert code == 2 and one_line_error(err) and f"{out / R.LOCK}: Permission denied" in err, err
+
+
+def test_a_full_disk_at_a_checkpoint_keeps_the_run_resumable(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    real = R.save_checkpoint
+    calls = {"n": 0}
+
+    def full_disk(run_dir, learner, extra):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise OSError(28, "No space left on device", str(Path(run_dir) / R.CKPT_TMP / "model.safetensors"))
+        return real(run_dir, learner, extra)
+
+    monkeypatch.setattr(R, "save_checkpoint", full_disk)
+    settings = [a for k, v in {**TINY, "checkpoint_every": 10}.items() for a in ("--set", f"{k}={v}")]
+    code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *settings)
+    assert code == 2 and one_line_error(err) and "No space left on device" in err and "--resume" in err, err
+    monkeypatch.setattr(R, "save_checkpoint", real)
+    code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *settings, "--resume")
+    assert code == 0, err
+    assert verify(out) == 0
+
+
+@pytest.mark.parametrize("where", ["replay rows", "model"])
+def test_write_errors_that_name_no_file_are_reported_with_the_path(tmp_path, monkeypatch, where):
+    """numpy reports a short write, safetensors a full disk, without the file's name."""
+    import numpy as np
+    from safetensors import SafetensorError
+
+    out = tmp_path / "run"
+    calls = {"n": 0}
+    real_save, real_save_file = np.save, R.save_file
+
+    def short_write(f, arr, **kw):
+        calls["n"] += 1
+        if calls["n"] == 5:  # the second checkpoint's first row file
+            raise OSError("83200 requested and 51168 written")
+        return real_save(f, arr, **kw)
+
+    def full_disk(tensors, path, **kw):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise SafetensorError("Error while serializing: I/O error: No space left on device (os error 28)")
+        return real_save_file(tensors, path, **kw)
+
+    if where == "model":
+        monkeypatch.setattr(R, "save_file", full_disk)
+    else:
+        monkeypatch.setattr(np, "save", short_write)
+    settings = [a for k, v in {**TINY, "checkpoint_every": 10}.items() for a in ("--set", f"{k}={v}")]
+    code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *settings)
+    named = {"replay rows": f"{out / R.REPLAY / 'rows-10-20.obs.npy'}: write failed",
+             "model": f"{out / R.CKPT_TMP / 'model.safetensors'}: No space left on device"}[where]
+    assert code == 2 and one_line_error(err) and named in err and "--resume" in err, err
+    assert not (out / R.CKPT_TMP).exists()
+
+
+# ----------------------------------------------------------------- 9. malformed files and arguments
+def test_a_malformed_manifest_is_one_line(tested, tmp_path, capsys):
+    run = copy(tested, tmp_path)
+    manifest = json.loads((run / R.MANIFEST).read_text())
+    manifest["outputs"][R.POLICY] = "0" * 64
+    (run / R.MANIFEST).write_text(json.dumps(manifest))
+    code, err = main_cli("test", run, "--episodes", 2, "--out", tmp_path / "t")
+    assert code == 2 and one_line_error(err) and "manifest.json" in err, err
+    assert verify(run) == 1
+    assert f"{run / R.MANIFEST}: corrupt manifest" in capsys.readouterr().out
+
+
+def test_a_checkpoint_meta_holding_zero_is_one_line(tmp_path):
+    out = train_tiny(tmp_path / "run", episodes=40, stop_at=20)
+    (out / R.CKPT / "meta.json").write_text("0")
+    code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *TINY_SET, "--resume")
+    assert code == 2 and one_line_error(err) and "meta.json" in err, err
+
+
+def test_a_bogus_scheduler_is_one_line(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, err = main_cli("replicate", "--scheduler", "bogus:x", "--data", tmp_path / "data", "--only", "main")
+    assert code == 2 and one_line_error(err) and "--scheduler bogus:x" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------- 10. resume after the test phase stopped
+def test_resume_of_a_run_stopped_in_its_test_phase_says_how_to_test_it(finished, tmp_path):
+    run = copy(finished, tmp_path)
+    before = snapshot(run)
+    code, err = main_cli("train", "main", "--episodes", 20, "--out", run, "--no-progress", *TINY_SET, "--resume")
+    assert code == 2 and one_line_error(err) and f"python -m replication test {run}" in err, err
+    assert "delete" not in err
+    assert snapshot(run) == before
+
+
+# ----------------------------------------------------------------- 11. file modes
+def test_the_policy_file_has_the_mode_of_the_other_files(finished):
+    modes = {p.name: p.stat().st_mode & 0o777 for p in finished.iterdir()}
+    assert modes[R.POLICY] == modes[R.CONFIG] == modes[R.MANIFEST], modes
