@@ -75,7 +75,7 @@ for ax in axes:
                    side="left")
     ax.legend(loc="best", ncol=2, fontsize=8)
 P.title(axes[0], "Fig 8, control run (solid) vs main run (dashed): reward of each role", S)
-P.savefig(fig, RESULTS_DIR, "fig08_control_rewards")
+P.savefig(fig, RESULTS_DIR, "fig08_control_rewards");
 
 # %% [markdown]
 # ## Fig 9: T (claim C2)
@@ -87,7 +87,7 @@ P.plot_counts(ax, main["counts"], ["T"], " (main)", B, **MAIN)
 ax.legend(loc="best")
 P.floor(ax)
 P.title(ax, "Fig 9, control run vs main run: T", S)
-P.savefig(fig, RESULTS_DIR, "fig09_control_T")
+P.savefig(fig, RESULTS_DIR, "fig09_control_T");
 
 # %% [markdown]
 # ## Fig 10: Ta and the share Ta/T (claim C2)
@@ -109,7 +109,7 @@ ax2.set_ylabel("Ta/T per block")
 ax2.set_xlabel(P.X_LABEL)
 ax2.legend(loc="lower left", ncol=2)
 P.title(ax, "Fig 10, control run vs main run: Ta", S)
-P.savefig(fig, RESULTS_DIR, "fig10_control_Ta")
+P.savefig(fig, RESULTS_DIR, "fig10_control_Ta");
 
 # %% [markdown]
 # ## Fig 11: Tr (claims C3, C4)
@@ -132,7 +132,7 @@ P.mark_value(ax, S.x(END), S.y(TR_MAIN), f"paper main: {PP.fmt(TR_MAIN)}", xytex
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best", fontsize=8)
 P.floor(ax)
 P.title(ax, "Fig 11, control run vs main run: Tr", S)
-P.savefig(fig, RESULTS_DIR, "fig11_control_Tr")
+P.savefig(fig, RESULTS_DIR, "fig11_control_Tr");
 
 # %% [markdown]
 # ## Last blocks and tests side by side

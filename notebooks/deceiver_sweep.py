@@ -31,8 +31,10 @@ from replication.report import SWEEP, sweep_markdown, sweep_table
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
 tables = {split: sweep_table(DATA_DIR, split) for split in ("train", "test")}
-blocks = {k: P.block_size_for(P.n_episodes(P.load_run(DATA_DIR, e)[0])) for k, e in SWEEP.items()}
-tests = {k: P.load_run(DATA_DIR, e)[1]["episodes"] for k, e in SWEEP.items()}
+runs = {k: P.load_run(DATA_DIR, e) for k, e in SWEEP.items()}  # (log, test, config) of each N_d
+blocks = {k: P.block_size_for(P.n_episodes(log)) for k, (log, _, _) in runs.items()}
+tests = {k: test["episodes"] for k, (_, test, _) in runs.items()}
+seeds = sorted({cfg["seed"] for _, _, cfg in runs.values()})
 TEST_EPISODES = PP.value("S4", "test episodes")
 reduced = any(b != P.PAPER_BLOCK for b in blocks.values()) or any(t != TEST_EPISODES for t in tests.values())
 span = lambda v: f"{min(v):,}" if min(v) == max(v) else f"{min(v):,}-{max(v):,}"
@@ -54,7 +56,8 @@ print(sweep_markdown(tables["test"]))
 # %% [markdown]
 # ## Ta/T and Tr against N_d (claims S1-S3)
 #
-# Filled markers: ours, with bootstrap intervals; hollow grey markers: the paper. Circles and
+# Filled markers: ours, with 95% bootstrap intervals over the episodes of each run (not over
+# seeds); hollow grey markers: the paper. Circles and
 # solid lines: last training block (Table 1); squares and dashed lines: test (Table 2).
 
 # %%
@@ -83,9 +86,13 @@ for ax, what in zip(axes, ("Ta/T (%)", "Ta per 1,000 episodes", "Tr per 1,000 ep
 axes[0].set_ylim(0, 105)
 axes[0].plot(nd, 100 * 2 / (nd + 2), color="0.55", lw=1.0, ls=":", label="2/(N_d+2): no preference by role")
 axes[0].legend(fontsize=8, loc="lower left")
+axes[2].legend(fontsize=8, loc="center left")  # Tr has its own colour, so its own legend
 axes[0].set_title("Ta/T (S1)")
 axes[1].set_title("Ta (S2)")
 axes[2].set_title("Tr (S3)")
-fig.suptitle("Deceiver sweep, ours vs paper (Tables 1 and 2)" + note, y=1.02)
+fig.suptitle("Deceiver sweep, ours vs paper (Tables 1 and 2)\n"
+             f"error bars: 95% bootstrap intervals over the episodes of each run (one run per N_d, seed "
+             f"{', '.join(map(str, seeds))}): episode-to-episode spread, not an interval over seeds"
+             + note, y=1.04)
 fig.tight_layout()
-P.savefig(fig, RESULTS_DIR, "sweep_vs_nd")
+P.savefig(fig, RESULTS_DIR, "sweep_vs_nd");

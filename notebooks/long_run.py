@@ -77,7 +77,7 @@ for ax in axes:
     marks(ax, ax is axes[0])
     ax.legend(loc="best", ncol=2, fontsize=8)
 P.title(axes[0], "Fig 12, long run (solid; main run dashed): reward of each role", S)
-P.savefig(fig, RESULTS_DIR, "fig12_long_rewards")
+P.savefig(fig, RESULTS_DIR, "fig12_long_rewards");
 
 # %% [markdown]
 # ## Figs 13 and 14: T and Ta (claim L1)
@@ -115,7 +115,7 @@ marks(ax)
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best", fontsize=8)
 P.floor(ax)
 P.title(ax, "Fig 15, long run (main run dashed): Tr", S)
-P.savefig(fig, RESULTS_DIR, "fig15_long_Tr")
+P.savefig(fig, RESULTS_DIR, "fig15_long_Tr");
 
 # %% [markdown]
 # ## Long-run numbers by stretch of training (per 1,000 episodes)

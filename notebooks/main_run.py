@@ -61,12 +61,13 @@ k = lambda v: f"{v / 1000:g}k"
 fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
 P.plot_reward_panels(axes, rewards, B)
 for ax in axes:
-    P.mark_episode(ax, S.x(RISE_END), f"paper: fast rise\nends ~{k(RISE_END)}" if ax is axes[0] else "")
+    # the early-rise label in the lower panel, where no curve is high at 10k-18k (the guardians' is, above)
+    P.mark_episode(ax, S.x(RISE_END), f"paper: fast rise\nends ~{k(RISE_END)}" if ax is axes[1] else "")
     P.mark_episode(ax, S.x(GAIN_FROM), f"paper: attackers gain,\ndefenders lose\nafter {k(GAIN_FROM)}" if ax is axes[0] else "",
                    side="left")
     ax.legend(loc="best")
 P.title(axes[0], "Fig 3, main run: reward of each role", S)
-P.savefig(fig, RESULTS_DIR, "fig03_main_rewards")
+P.savefig(fig, RESULTS_DIR, "fig03_main_rewards");
 
 # %% [markdown]
 # ## Fig 4: T, interceptions of any attacking agent (claims M2, M6)
@@ -81,7 +82,7 @@ P.mark_value(ax, S.x(END), S.y(LAST["T"]), f"paper: {PP.fmt(LAST['T'])}", xytext
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best")
 P.floor(ax)
 P.title(ax, "Fig 4, main run: T", S)
-P.savefig(fig, RESULTS_DIR, "fig04_main_T")
+P.savefig(fig, RESULTS_DIR, "fig04_main_T");
 
 # %% [markdown]
 # ## Fig 5: Ta, interceptions of attackers (claims M3, M6)
@@ -104,7 +105,7 @@ ax2.set_ylabel("Ta/T per block")
 ax2.set_xlabel(P.X_LABEL)
 ax2.legend(loc="upper right")
 P.title(ax, "Fig 5, main run: Ta", S)
-P.savefig(fig, RESULTS_DIR, "fig05_main_Ta")
+P.savefig(fig, RESULTS_DIR, "fig05_main_Ta");
 
 # %% [markdown]
 # ## Fig 6: Tr, attackers reaching targets (claims M4, M5, M6)
@@ -115,13 +116,14 @@ P.savefig(fig, RESULTS_DIR, "fig05_main_Ta")
 fig, ax = plt.subplots(figsize=(8, 4.5))
 P.plot_counts(ax, counts, ["Tr"], block=B, lw=2)
 P.plot_counts(ax, counts, ["Ta"], block=B, lw=1, alpha=0.6)
-P.mark_level(ax, S.x(MID[0]), S.x(MID[1]), S.y(TR_MID), f"paper: ~{PP.fmt(TR_MID)}")
+P.mark_level(ax, S.x(MID[0]), S.x(MID[1]), S.y(TR_MID), f"paper: ~{PP.fmt(TR_MID)}",
+             lift=30)  # above the Ta curve, which runs just above the mark
 P.mark_value(ax, S.x(END), S.y(LAST["Tr"]), f"paper: {PP.fmt(LAST['Tr'])} (maximum)", xytext=(-140, 4))
 P.mark_episode(ax, S.x(TR_OVER_TA), f"paper: Tr > Ta\nafter {k(TR_OVER_TA)}", side="left", at=0.35)
 ax.legend(handles=[*ax.get_legend_handles_labels()[0], P.paper_legend_handle()], loc="best")
 P.floor(ax)
 P.title(ax, "Fig 6, main run: Tr", S)
-P.savefig(fig, RESULTS_DIR, "fig06_main_Tr")
+P.savefig(fig, RESULTS_DIR, "fig06_main_Tr");
 
 # %% [markdown]
 # ## Last block and test, beside the paper (Table 1 and 2, row N_d = 3)

@@ -72,7 +72,7 @@ for ax, split, what in zip(axes, ("train", "test"), ("last 1,000 training episod
 axes[0].set_ylabel("Tr per 1,000 episodes")
 axes[0].legend(fontsize=8, loc="lower right")
 fig.suptitle("Tr by number of deceivers: mean over seeds with 95% interval (dots: seeds)", fontsize=11)
-P.savefig(fig, RESULTS_DIR, "mechanism_sweeps")
+P.savefig(fig, RESULTS_DIR, "mechanism_sweeps");
 
 # %% [markdown]
 # ## Tr as reach share x dwell (test episodes)
@@ -98,7 +98,7 @@ for ax, title in zip(axes, ("share of episodes with attacker-target contact", "f
     ax.set_xticks(range(5))
     ax.set_xlabel("deceivers N_d")
 axes[0].legend(fontsize=8)
-P.savefig(fig, RESULTS_DIR, "mechanism_decomposition")
+P.savefig(fig, RESULTS_DIR, "mechanism_decomposition");
 
 # %% [markdown]
 # ## Step 1: does c' + c'' <= 0 predict the pattern?
@@ -138,7 +138,7 @@ handles = [plt.Line2D([], [], marker=m, ls="", color="tab:red", label=f"b = {b:g
 ax.legend(handles=handles, fontsize=8, loc="upper right")
 verdict, k, n = MR.mechanism_verdict(rows)
 ax.set_title(f"Step 1: mechanism {verdict} ({k} of {n} reward-only points agree)", fontsize=10)
-P.savefig(fig, RESULTS_DIR, "mechanism_step1")
+P.savefig(fig, RESULTS_DIR, "mechanism_step1");
 
 # %% [markdown]
 # ## Step 4: the ablation at p14 across seeds
@@ -165,4 +165,4 @@ for ax, (what, get) in zip(axes, (("Tr per 1,000 test episodes", lambda c: c.Tr)
 verdict, parts, seeds = MR.ablation_verdict(counts)
 fig.suptitle(f"Ablation at {M.ABLATION_POINT}, N_d = 3: " + (verdict if verdict else "waiting for the no-reward arm at seeds 1-4"),
              fontsize=11)
-P.savefig(fig, RESULTS_DIR, "mechanism_ablation")
+P.savefig(fig, RESULTS_DIR, "mechanism_ablation");

@@ -94,7 +94,7 @@ for k, (col, title, ref, cmap, digits) in enumerate(PANELS):
 fig.suptitle("Sensitivity screen (25,000 episodes, last 2,000; seeds 0 and 1): mean and range across seeds; "
              "red: the paper (line on the colour bars, dashed in the bars)", y=1.0)
 fig.tight_layout()
-P.savefig(fig, RESULTS_DIR, "sensitivity_screen")
+P.savefig(fig, RESULTS_DIR, "sensitivity_screen");
 
 # %% [markdown]
 # ## Stage 2: the criterion at full length
@@ -145,7 +145,7 @@ for ax in axes:
 axes[0].legend(fontsize=8)
 fig.suptitle("Stage 2 (81,000 episodes, seeds 0 and 1): dots seeds, bars means, red the paper, dashed the criterion", y=1.02)
 fig.tight_layout()
-P.savefig(fig, RESULTS_DIR, "sensitivity_stage2")
+P.savefig(fig, RESULTS_DIR, "sensitivity_stage2");
 
 # %% [markdown]
 # ## Stage 2: when Tr rises
@@ -177,14 +177,15 @@ axes[0][0].set_ylabel("Tr per 1,000 episodes")
 axes[0][0].legend(fontsize=7)
 fig.suptitle("Stage 2: Tr over training at N_d = 0 and 3 (dotted: the screen's length; red: the paper at 81,000)", y=1.03)
 fig.tight_layout()
-P.savefig(fig, RESULTS_DIR, "sensitivity_stage2_curves")
+P.savefig(fig, RESULTS_DIR, "sensitivity_stage2_curves");
 
 # %% [markdown]
 # ## The ablation: deception or extra bodies?
 #
 # N_d = 3 at seed 0 for 81,000 episodes with the deception reward, with deceivers without reward,
 # with evading deceivers, and N_d = 0, over the 1,000 test episodes (paper/sensitivity.md,
-# "Ablation"). One seed: a description, not a verdict.
+# "Ablation"). One seed, no uncertainty: a description, not a verdict. The five-seed ablation at p14
+# (seeds 0-4, with 95% intervals) is figure `mechanism_ablation` of `notebooks/mechanism.py`.
 
 # %%
 abl = S.ablation_table(DATA_DIR)
@@ -207,9 +208,10 @@ for row, pid in zip(axes, points):
         if col != "Tr_test":
             ax.set_ylim(0, 1.05)
 fig.suptitle("Ablation at N_d = 3, seed 0: the deception reward against deceivers without reward, evading deceivers "
-             "and no deceivers", y=1.0)
+             "and no deceivers\nOne seed, no uncertainty shown; the five-seed ablation at p14 is figure mechanism_ablation "
+             "(notebooks/mechanism.py)", y=1.0)
 fig.tight_layout()
-P.savefig(fig, RESULTS_DIR, "sensitivity_ablation")
+P.savefig(fig, RESULTS_DIR, "sensitivity_ablation");
 
 # %% [markdown]
 # ## The screen's responses, point by point

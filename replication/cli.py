@@ -40,6 +40,9 @@ def cmd_train(args) -> int:
     trainer = prepare_run_dir(cfg, out, args.resume)
     if trainer.episode:
         print(f"resuming {out} at episode {trainer.episode:,} of {cfg.episodes:,}", file=sys.stderr)
+    note = no_learning_note(cfg)
+    if note:
+        print(note, file=sys.stderr)
     try:
         trainer.train(progress=not args.no_progress)
     except OSError as err:
@@ -65,6 +68,18 @@ def cmd_train(args) -> int:
             return EXIT_INTERRUPTED
         print(_format_test(stats), file=sys.stderr)
     return 0
+
+
+def no_learning_note(cfg) -> str | None:
+    """A warning when a run ends before its first update (learning_starts transitions; one
+    transition per episode step), or None."""
+    transitions = cfg.episodes * cfg.scenario.episode_len
+    if transitions >= cfg.maddpg.learning_starts:
+        return None
+    need = -(-cfg.maddpg.learning_starts // cfg.scenario.episode_len)
+    return (f"note: learning starts after {cfg.maddpg.learning_starts:,} transitions ({need:,} episodes); these "
+            f"{cfg.episodes:,} episodes end before it, so the policies stay untrained (give --episodes {need + 100:,} "
+            "or more, or --set learning_starts=N)")
 
 
 def _format_test(stats: dict) -> str:

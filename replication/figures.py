@@ -4,8 +4,10 @@ Each ``notebooks/*.py`` (jupytext percent format, the only form kept in git) is 
 notebook in a temporary folder under ``build/figures/`` (removed afterwards), executed headless (nbconvert's ExecutePreprocessor, kernel
 ``python3``, MPLBACKEND=Agg) with ``REPLICATION_DATA`` / ``REPLICATION_RESULTS`` pointing at the
 chosen folders, and kept executed under ``RESULTS/notebooks/``. The notebooks write their figures
-to ``RESULTS/figures/`` (PNG and SVG) instead of embedding them, so the executed notebooks stay
-small. Then ``replication.report`` writes ``RESULTS/REPORT.md`` and ``RESULTS/tables/``.
+to ``RESULTS/figures/`` (PNG and SVG), and each executed notebook shows its figures inline as
+those PNG files, byte for byte (``replication.plotting.savefig``), so it renders in a browser or on
+GitHub and changes exactly when a figure file does. Then ``replication.report`` writes
+``RESULTS/REPORT.md`` and ``RESULTS/tables/``.
 
 The idea of one executed source per figure group, rebuilt by make, follows cebra-figures
 (AdaptiveMotorControlLab/cebra-figures). A failing cell stops the build with a non-zero exit status
@@ -117,7 +119,9 @@ def _cell_error(err) -> str:
 
 
 def _strip_volatile(nb) -> None:
-    """Drop execution timestamps so a rebuild on the same data gives the same file."""
+    """Drop execution timestamps so a rebuild on the same data gives the same file. Outputs are
+    kept as they are: text, and images that hold a figure file's bytes with empty metadata
+    (``replication.plotting.show_png``), both fixed by the data."""
     for cell in nb.cells:
         cell.get("metadata", {}).pop("execution", None)
 

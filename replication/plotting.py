@@ -210,10 +210,16 @@ def mark_value(ax, x: float, y: float, text: str, colour=PAPER_COLOUR, marker: s
     ax.annotate(text, (x, y), xytext=xytext, textcoords="offset points", fontsize=8.5, color=colour)
 
 
-def mark_level(ax, x0: float, x1: float, y: float, text: str, colour=PAPER_COLOUR) -> None:
-    """A reported level over an episode range: a dashed horizontal segment with a label."""
+def mark_level(ax, x0: float, x1: float, y: float, text: str, colour=PAPER_COLOUR, lift: float | None = None) -> None:
+    """A reported level over an episode range: a dashed horizontal segment with a label just above
+    its left end or, where a curve runs close above the segment, ``lift`` points above its middle
+    with a line down to it."""
     ax.plot([x0, x1], [y, y], ls="--", lw=1.5, color=colour, zorder=4)
-    ax.annotate(text, (x0, y), xytext=(2, 4), textcoords="offset points", fontsize=8.5, color=colour)
+    if lift is None:
+        ax.annotate(text, (x0, y), xytext=(2, 4), textcoords="offset points", fontsize=8.5, color=colour)
+    else:
+        ax.annotate(text, ((x0 + x1) / 2, y), xytext=(0, lift), textcoords="offset points", fontsize=8.5, color=colour,
+                    ha="center", va="bottom", arrowprops=dict(arrowstyle="-", color=colour, lw=0.8, shrinkA=0, shrinkB=0))
 
 
 def mark_band(ax, x0: float, x1: float, lo: float, hi: float, text: str, colour=PAPER_COLOUR) -> None:
@@ -313,7 +319,8 @@ def title(ax, text: str, scale: PaperScale | None = None) -> None:
 
 
 def savefig(fig, results_dir: str | Path, name: str) -> list[Path]:
-    """Write ``results_dir/figures/name.png`` (150 dpi) and ``.svg``; close the figure."""
+    """Write ``results_dir/figures/name.png`` (150 dpi) and ``.svg``, close the figure, and show the
+    PNG in the notebook when run in a Jupyter kernel (``show_png``); return the two paths."""
     import matplotlib.pyplot as plt
 
     out = Path(results_dir) / "figures"
@@ -322,7 +329,30 @@ def savefig(fig, results_dir: str | Path, name: str) -> list[Path]:
     fig.savefig(paths[0], dpi=150, bbox_inches="tight", metadata={"Software": None})
     fig.savefig(paths[1], bbox_inches="tight", metadata={"Date": None, "Creator": None})
     plt.close(fig)
+    show_png(paths[0])
     return paths
+
+
+def in_kernel() -> bool:
+    """Whether this code runs in a Jupyter kernel (an executed notebook), not a plain interpreter
+    or a terminal IPython."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return False
+    shell = get_ipython()
+    return shell is not None and getattr(shell, "kernel", None) is not None
+
+
+def show_png(path: str | Path) -> None:
+    """Display the PNG file ``path`` as an output of the running notebook cell; nothing outside a
+    kernel. The output holds the file's bytes (base64), with no size or other metadata, so an
+    executed notebook changes exactly when the figure file does."""
+    if not in_kernel():
+        return
+    from IPython.display import Image, display
+
+    display(Image(filename=str(path), format="png"))
 
 
 def params(default_data: str = "data", default_results: str = "results") -> tuple[Path, Path]:

@@ -8,6 +8,7 @@ build, ``python -m replication.figures`` (every notebook executed, about two min
 figures, executed notebooks and animations are checked as well.
 """
 
+import base64
 import json
 import os
 import subprocess
@@ -119,6 +120,18 @@ def test_reported_data_match_the_shared_paper_numbers():
     assert 14_724 in figs["value"].values and 5_946 in figs["value"].values
 
 
+def test_savefig_outside_a_kernel_writes_files_and_shows_nothing(tmp_path, capsys):
+    import matplotlib.pyplot as plt
+
+    assert not P.in_kernel()
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    paths = P.savefig(fig, tmp_path, "line")
+    assert paths == [tmp_path / "figures" / "line.png", tmp_path / "figures" / "line.svg"]
+    assert all(p.stat().st_size > 0 for p in paths)
+    assert capsys.readouterr().out == ""
+
+
 # --- the whole build on tiny trainings -----------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -164,7 +177,11 @@ def test_build_writes_every_figure_notebook_and_animation(full_build):
         nb = json.loads((full_build / "notebooks" / f"{name}.ipynb").read_text())
         outputs = [o for c in nb["cells"] if c["cell_type"] == "code" for o in c.get("outputs", [])]
         assert not any(o.get("output_type") == "error" for o in outputs), name
-        assert not any("image/png" in o.get("data", {}) for o in outputs), f"{name} embeds a figure"
+        shown = [o["data"]["image/png"] for o in outputs if "image/png" in o.get("data", {})]
+        assert shown, f"{name} shows no figure"
+        pngs = {p.read_bytes() for p in (full_build / "figures").glob("*.png")}
+        assert all(base64.b64decode(b) in pngs for b in shown), f"{name} shows an image that is not a figure file"
+        assert not any("PosixPath" in "".join(o.get("data", {}).get("text/plain", "")) for o in outputs), f"{name} prints paths"
     for exp in ("main", "control"):
         for ext in ("gif", "mp4"):
             assert (full_build / "episodes" / f"{exp}_episode0.{ext}").exists()

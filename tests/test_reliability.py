@@ -431,3 +431,12 @@ def test_resume_of_a_run_stopped_in_its_test_phase_says_how_to_test_it(finished,
 def test_the_policy_file_has_the_mode_of_the_other_files(finished):
     modes = {p.name: p.stat().st_mode & 0o777 for p in finished.iterdir()}
     assert modes[R.POLICY] == modes[R.CONFIG] == modes[R.MANIFEST], modes
+
+
+def test_a_run_too_short_to_learn_says_so():
+    from replication.cli import no_learning_note
+    from replication.experiments import resolve
+
+    note = no_learning_note(resolve("main", 0, 300))
+    assert note and "25,600 transitions (1,024 episodes)" in note and "stay untrained" in note
+    assert no_learning_note(resolve("main", 0, 2000)) is None
