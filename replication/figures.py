@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from replication.experiments import plan
-from replication.rundir import LOG
+from replication.runfiles import LOG
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = REPO / "notebooks"

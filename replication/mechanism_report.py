@@ -15,11 +15,11 @@ import numpy as np
 import pandas as pd
 
 from replication import mechanism as M
-from replication import rundir as R
 from replication import sensitivity as S
 from replication.aggregate import PartValue, across_seeds
 from replication.experiments import Run
 from replication.metrics import decompose_tr
+from replication.runfiles import LOG, TEST_REACH
 
 FIRST_SHARE_MAX = 0.5
 """Shape criterion (b): the first deceiver gives less than this share of the rise from 0 to 3."""
@@ -122,9 +122,9 @@ def decomposition(folder: Path, window: int = S.FULL_WINDOW) -> dict:
     """Tr as a product in a published run: {"test": decompose_tr of its test episodes, "train": the
     last ``window`` training episodes (reach share and dwell; None without a per-episode log)}."""
     folder = Path(folder)
-    out = {"test": decompose_tr(pd.read_csv(folder / R.TEST_REACH)), "train": None}
-    if (folder / R.LOG).exists():
-        log = pd.read_csv(folder / R.LOG, usecols=["episode", "Tr"])
+    out = {"test": decompose_tr(pd.read_csv(folder / TEST_REACH)), "train": None}
+    if (folder / LOG).exists():
+        log = pd.read_csv(folder / LOG, usecols=["episode", "Tr"])
         last = log[log["episode"] >= log["episode"].max() + 1 - window]
         hit = last["Tr"] > 0
         out["train"] = {"episodes": len(last), "reach_share": float(hit.mean()),
@@ -162,7 +162,7 @@ def decomposition_table(data_dir: Path, pid: str | None, seeds=None) -> pd.DataF
         parts = []
         for s in seeds or sweep_seeds(pid):
             d = Path(data_dir) / Run(exp, s).folder
-            if not (d / R.TEST_REACH).exists():
+            if not (d / TEST_REACH).exists():
                 parts = None
                 break
             parts.append(decomposition(d))
@@ -186,9 +186,9 @@ def sweep_frame(data_dir: Path, pid: str | None) -> pd.DataFrame:
         for s in sweep_seeds(pid):
             got = S.run_counts(data_dir, exp, s, S.FULL_WINDOW)
             d = Path(data_dir) / Run(exp, s).folder
-            if got is None or not (d / R.TEST_REACH).exists():
+            if got is None or not (d / TEST_REACH).exists():
                 continue
-            dec = decompose_tr(pd.read_csv(d / R.TEST_REACH))
+            dec = decompose_tr(pd.read_csv(d / TEST_REACH))
             rows.append({"N_d": nd, "seed": s, "Tr_train": got[0].Tr, "Tr_test": got[1].Tr,
                          "TaT_train": got[0].ta_over_t, "TaT_test": got[1].ta_over_t, "reach_share": dec["reach_share"],
                          "first_step": dec["first_step"], "dwell": dec["dwell"]})

@@ -23,7 +23,7 @@ from pathlib import Path
 import pandas as pd
 
 from replication.metrics import BLOCK, blocks, frame_csv_bytes
-from replication.rundir import BLOCKS, CONFIG, LOG, MANIFEST, POLICY
+from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, POLICY
 
 __all__ = ["compare", "overlap_table", "summary", "training_key"]
 

@@ -18,10 +18,10 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from replication import rundir as R
 from replication.experiments import EXPERIMENTS
 from replication.env.render import COLOURS
 from replication.metrics import block_totals
+from replication.runfiles import BLOCKS, CONFIG, LOG, TEST_LOG, TEST_STATS
 
 PAPER_BLOCK = 1000
 """Episodes per block in the paper's figures and Table 1."""
@@ -88,15 +88,15 @@ def load_run(data_dir: str | Path, exp: str) -> tuple[pd.DataFrame, dict, dict]:
     ``episodes`` its length); sums over rows, ``n_episodes`` and ``episode_count`` read both forms
     alike."""
     d = Path(data_dir) / exp
-    if (d / R.LOG).exists():
-        log = pd.read_csv(d / R.LOG)
-    elif (d / R.BLOCKS).exists():
-        log = block_totals(pd.read_csv(d / R.BLOCKS))
+    if (d / LOG).exists():
+        log = pd.read_csv(d / LOG)
+    elif (d / BLOCKS).exists():
+        log = block_totals(pd.read_csv(d / BLOCKS))
     else:
-        raise FileNotFoundError(f"{d} holds no run (no {R.LOG} or {R.BLOCKS}); run `python -m replication replicate`")
+        raise FileNotFoundError(f"{d} holds no run (no {LOG} or {BLOCKS}); run `python -m replication replicate`")
     log = log.sort_values("episode", ignore_index=True)
-    test = json.loads((d / R.TEST_STATS).read_text())
-    cfg = json.loads((d / R.CONFIG).read_text())
+    test = json.loads((d / TEST_STATS).read_text())
+    cfg = json.loads((d / CONFIG).read_text())
     return log, test, cfg
 
 
@@ -122,7 +122,7 @@ def n_episodes(log: pd.DataFrame) -> int:
 
 def load_test_log(data_dir: str | Path, exp: str) -> pd.DataFrame:
     """The per-episode log of the noise-free test episodes of ``data_dir/exp``."""
-    return pd.read_csv(Path(data_dir) / exp / R.TEST_LOG)
+    return pd.read_csv(Path(data_dir) / exp / TEST_LOG)
 
 
 def block_size_for(n_episodes: int, block: int = PAPER_BLOCK) -> int:

@@ -49,7 +49,7 @@ from replication.plotting import (
     PAPER_BLOCK, PAPER_EPISODES, PaperScale, as_markdown, block_size_for, block_sums, data_columns, episode_count, load_run,
     load_test_log, n_episodes, role_returns,
 )
-from replication.rundir import MANIFEST
+from replication.runfiles import MANIFEST
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_DIR = REPO / "paper"

@@ -1,24 +1,6 @@
-"""The run folder: its file names, its lock, the manifest, the policy file, checkpoints, and the
-loading of a finished run. No other module names a run file.
-
-A run folder holds, while training:
-    config.json               the full RunConfig
-    episodes.partial.csv      per-episode log, appended after every batch of parallel episodes
-    progress.json             episodes done so far (for `replicate`'s progress bar)
-    checkpoint/               the last checkpoint (model + optimizer, RNG states, counters, log
-                              length, the list of replay row files); written as checkpoint.tmp/
-                              and renamed
-    replay/                   the replay buffer's rows, one set of files per checkpoint's new rows
-    .lock                     the pid of the one process writing the folder (an flock is held on it)
-and when finished:
-    episodes.csv.gz           the per-episode log (columns: replication.metrics)
-    policy.safetensors        the final actors (``replication.load_policy``)
-    test_episodes.csv.gz      the test episodes' log, and test_stats.json their statistics
-    test_reach.csv.gz         per test episode: Tr and the first step an attacker reaches a target
-    test_trajectories.json    positions of the rendered test episodes (the figures draw these)
-    manifest.json             provenance and sha256 of every output; written last
-A published run (data/) may hold blocks.csv.gz, the log in blocks of 100 episodes, instead of
-episodes.csv.gz (replication.metrics.blocks); its manifest then records the full log's sha256.
+"""The run folder: its lock, the manifest, the policy file, checkpoints, and the loading of a
+finished run. The files' names, and the folder's layout, are those of ``replication.runfiles``
+(every name re-exported here).
 """
 
 from __future__ import annotations
@@ -45,17 +27,10 @@ from replication.policy import Policy, policy_info, save_policy as _save_policy
 from replication.provenance import (atomic_write_json, certificates, code_version, environment, equivalent_versions,
                                     git_state, naming, sha256_file)
 from replication.runconfig import RunConfig
+from replication.runfiles import (BLOCKS, CERTIFIED, CKPT, CKPT_OLD, CKPT_TMP, CONFIG, INDEX, LOCK, LOG, MANIFEST,  # noqa: F401
+                                 PARTIAL_LOG, POLICY, PROGRESS, PUBLISHED, REPLAY, TEST_EXTRAS, TEST_LOG, TEST_REACH,
+                                 TEST_STATS, TOP_FILES, TRAJECTORIES, WORK_FILES)
 
-CONFIG, PARTIAL_LOG, LOG, POLICY, MANIFEST = "config.json", "episodes.partial.csv", "episodes.csv.gz", "policy.safetensors", "manifest.json"
-TEST_LOG, TEST_STATS, BLOCKS = "test_episodes.csv.gz", "test_stats.json", "blocks.csv.gz"
-TEST_REACH, TRAJECTORIES = "test_reach.csv.gz", "test_trajectories.json"
-TEST_EXTRAS = (TEST_REACH, TRAJECTORIES)
-"""Test-phase outputs beside the test log: per test episode the first step at which an attacker
-reaches a target, and the positions of the rendered episodes (replication.evaluate)."""
-CKPT, CKPT_TMP, CKPT_OLD = "checkpoint", "checkpoint.tmp", "checkpoint.old"
-PROGRESS, LOCK = "progress.json", ".lock"
-REPLAY = "replay"
-"""Folder of the replay buffer's row files, shared by successive checkpoints."""
 BUFFER_ARRAYS = ("obs", "act", "rew", "done")
 CKPT_FORMAT = 2
 META_DIGEST = "meta_sha256"
@@ -63,11 +38,6 @@ META_DIGEST = "meta_sha256"
 the content lists the sha256 of every file the checkpoint names, so the digest covers them too.
 Checked on resume; a checkpoint written before this key existed (format 1, or 2 without it) is
 read without it."""
-WORK_FILES = (PARTIAL_LOG, PROGRESS, LOCK)
-"""Files of an unfinished run that are never outputs."""
-PUBLISHED = {"full": (CONFIG, LOG, POLICY, TEST_LOG, TEST_STATS, *TEST_EXTRAS, MANIFEST),
-             "blocks": (CONFIG, BLOCKS, POLICY, TEST_LOG, TEST_STATS, *TEST_EXTRAS, MANIFEST)}
-"""The files of a published run, by how its training log is kept."""
 
 
 class RunError(Exception):
@@ -183,8 +153,8 @@ def is_tested(run_dir: Path) -> bool:
     return isinstance(manifest, dict) and "test" in manifest
 
 
-DATA_INDEX = "index.json"
-"""The file that marks a data folder (replication.replicate.INDEX): everything under it is read-only."""
+DATA_INDEX = INDEX
+"""The file that marks a data folder (replication.runfiles.INDEX): everything under it is read-only."""
 
 
 def _holds_json(path: Path, keys: tuple[str, ...] = ()) -> bool:

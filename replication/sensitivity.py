@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, TEST_STATS
+
 SCREEN_EPISODES = 25_000
 FULL_EPISODES = 81_000
 SCREEN_SEEDS = (0, 1)
@@ -239,30 +241,27 @@ def run_blocks(data_dir: Path, experiment: str, seed: int):
     row per 100 episodes), or None if it is not in data/ at the experiment's full length."""
     import pandas as pd
 
-    from replication import rundir as R
     from replication.experiments import EXPERIMENTS
     from replication.metrics import blocks
 
     d = _run_folder(data_dir, experiment, seed)
-    if not (d / R.MANIFEST).exists() or not (d / R.TEST_STATS).exists():
+    if not (d / MANIFEST).exists() or not (d / TEST_STATS).exists():
         return None
-    episodes = json.loads((d / R.CONFIG).read_text())["episodes"]
+    episodes = json.loads((d / CONFIG).read_text())["episodes"]
     if episodes != EXPERIMENTS[experiment].episodes:  # a reduced-length run is not part of the study
         return None
-    log = pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else blocks(pd.read_csv(d / R.LOG))
+    log = pd.read_csv(d / BLOCKS) if (d / BLOCKS).exists() else blocks(pd.read_csv(d / LOG))
     return log, episodes, d
 
 
 def run_counts(data_dir: Path, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
     """(training window, test) counts of a published run, or None if it is not in data/ at the
     experiment's full length."""
-    from replication import rundir as R
-
     got = run_blocks(data_dir, experiment, seed)
     if got is None:
         return None
     log, episodes, d = got
-    return window_counts(log, window, episodes), test_counts(json.loads((d / R.TEST_STATS).read_text()))
+    return window_counts(log, window, episodes), test_counts(json.loads((d / TEST_STATS).read_text()))
 
 
 def tr_curve(data_dir: Path, experiment: str, seed: int, block: int = 1000):
@@ -604,13 +603,11 @@ def main(argv: list[str] | None = None) -> int:
         print("select: the screen is not complete; run `make sensitivity` first", file=sys.stderr)
         return 2
     chosen = select(results)
-    from replication import rundir as R
-
     used = {}
     for p in POINTS:
         for nd in (0, 3):
             for s in SCREEN_SEEDS:
-                m = _run_folder(data, screen_name(p.id, nd), s) / R.MANIFEST
+                m = _run_folder(data, screen_name(p.id, nd), s) / MANIFEST
                 used[str(m.parent.relative_to(data))] = hashlib.sha256(m.read_bytes()).hexdigest()
     record = {"stage2": chosen, "best": chosen[0], "date": date.today().isoformat(),
               "rule": "paper/sensitivity.md, Stage 1 decision", "screen_manifests_sha256": used}
