@@ -106,13 +106,13 @@ def cmd_add_test_outputs(args) -> int:
     from tqdm import tqdm
 
     from replication.evaluate import add_test_outputs
-    from replication.replicate import INDEX, _run_folders, update_index
+    from replication.store import INDEX, run_folders, update_index
 
     target = Path(args.target)
     if (target / "manifest.json").exists():
         runs, root = [target], target.parent if (target.parent / INDEX).exists() else None
     else:
-        runs, root = _run_folders(target)[0], target
+        runs, root = run_folders(target)[0], target
     if not runs:
         raise ConfigError(f"{target}: no run folders")
     done = {"added": 0, "present": 0}
@@ -134,7 +134,7 @@ def cmd_replicate(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    from replication.replicate import verify
+    from replication.store import verify
 
     return verify(Path(args.data))
 

@@ -32,7 +32,7 @@ def run_task(run_id: str, cfg_dict: dict, test_episodes: int, log: str, command:
     """On a worker: train (or resume, or only test) one run; return its published files."""
     from replication import rundir as R
     from replication.evaluate import test_run
-    from replication.replicate import discard, work_state
+    from replication.store import discard, work_state
     from replication.runconfig import RunConfig
     from replication.train import prepare_run_dir
 
@@ -70,7 +70,7 @@ def receive(result: dict, data_dir: Path, config_digest: str | None = None) -> N
 
     from replication import rundir as R
     from replication.provenance import equivalent_versions
-    from replication.replicate import update_index
+    from replication.store import update_index
 
     files, digests = result["files"], result["sha256"]
     for name, data in files.items():
@@ -153,7 +153,7 @@ def run_on_cluster(todo, cfgs: dict, tests: dict, commands: dict, data_dir: Path
     from distributed import as_completed
     from tqdm import tqdm
 
-    from replication.replicate import _fmt_eta
+    from replication.store import fmt_eta
 
     client, cluster = connect(scheduler)
     try:
@@ -177,7 +177,7 @@ def run_on_cluster(todo, cfgs: dict, tests: dict, commands: dict, data_dir: Path
             running = sum(len(v) for v in client.processing().values())
             eta = (time.time() - t0) / done * (len(todo) - done)
             bar.set_postfix_str(f"{done} done, {running} running, {len(todo) - done - running} queued, "
-                                f"ETA {_fmt_eta(eta)}", refresh=True)
+                                f"ETA {fmt_eta(eta)}", refresh=True)
         bar.close()
         return 1 if failed else 0
     finally:

@@ -274,12 +274,12 @@ def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: P
 def stamp_manifests(data_dir: Path, cv: str, entry: dict) -> None:
     """Record in each published manifest made by code version ``cv`` which fingerprint certified it
     and on which commit; then refresh data/index.json."""
-    from replication.replicate import _run_folders, update_index
+    from replication.store import run_folders, update_index
 
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         return
-    for run in _run_folders(data_dir)[0]:
+    for run in run_folders(data_dir)[0]:
         m = json.loads((run / R.MANIFEST).read_text())
         if m.get("code_version") == cv and "certified" not in m:
             m["certified"] = {k: entry[k] for k in ("fingerprint", "on_commit", "date", "how")}

@@ -10,6 +10,9 @@ A run whose training finished but whose test episodes did not only plays its tes
 time: finished training is never thrown away. Stopping (Ctrl-C or SIGTERM) tells the running jobs
 to checkpoint, waits for them, and exits 130; the next call resumes them.
 
+Whether a published run is current, what a work folder holds, data/index.json and ``verify`` are
+``replication.store``'s (re-exported here).
+
 ``--quick`` runs the paper plan at reduced length (``QUICK``) into scratch/quick/, to see the
 whole pipeline work in about a minute.
 """
@@ -17,7 +20,6 @@ whole pipeline work in about a minute.
 from __future__ import annotations
 
 import json
-import shutil
 import signal
 import subprocess
 import sys
@@ -27,8 +29,9 @@ from pathlib import Path
 from replication import rundir as R
 from replication.env.config import ConfigError
 from replication.experiments import EXPERIMENTS, Run, plan as plan_runs
-from replication.provenance import CERTIFICATES, REPO_DIR, atomic_write_json, certificate_problems, equivalent_versions, sha256_file
+from replication.provenance import CERTIFICATES, REPO_DIR, certificate_problems
 from replication.rundir import RunError
+from replication.store import INDEX, TOP_FILES, discard, fmt_eta, run_folders, run_status, update_index, verify, work_state  # noqa: F401
 
 QUICK_DIR = Path("scratch/quick")
 QUICK = {
@@ -40,10 +43,6 @@ QUICK = {
 DEFAULT_PLANS = ("paper", "pilot", "sensitivity", "archive-seeds", "recon")
 """The plans of the whole archive as published: every run data/ holds. A study still in progress
 (the ``mechanism`` plan, paper/mechanism.md) is continued with ``--plan mechanism``."""
-INDEX = "index.json"
-"""data/index.json: run id -> sha256 of its manifest.json (verify checks both)."""
-TOP_FILES = (INDEX, "certified.json")
-"""The files data/ itself holds besides run folders."""
 
 
 def run_config(run: Run, quick: bool):
@@ -58,62 +57,9 @@ def n_test_episodes(run: Run, quick: bool) -> int:
 
 
 def status(run: Run, data_dir: Path, quick: bool) -> str:
-    """"current", "missing", or "stale: <why>" for the run's published folder under ``data_dir``."""
-    d = Path(data_dir) / run.id
-    if not (d / R.MANIFEST).exists():
-        return "missing"
-    try:
-        m = json.loads((d / R.MANIFEST).read_text())
-    except (OSError, ValueError):
-        return "stale: manifest unreadable"
-    if not isinstance(m, dict):
-        return "stale: manifest corrupt"
-    if m.get("config_digest") != run_config(run, quick).digest():
-        return "stale: configuration changed"
-    if m.get("code_version") not in equivalent_versions():
-        return "stale: code changed"
-    if "test" not in m:
-        return "stale: no test episodes"
-    missing = [f for f in R.published_files(d) if not (d / f).exists()]
-    if missing and set(missing) <= set(R.TEST_EXTRAS):
-        return "incomplete: no test-phase outputs"
-    if missing:
-        return f"stale: missing {', '.join(missing)}"
-    return "current"
-
-
-def work_state(work: Path, cfg) -> str:
-    """What a work folder holds for ``cfg``: "tested", "trained" (training finished, no test),
-    "resumable", "fresh" (nothing), or "unusable: <why>" (another configuration or code)."""
-    if not work.exists() or not any(p.name != R.LOCK for p in work.iterdir()):
-        return "fresh"
-    try:
-        stored = json.loads((work / R.CONFIG).read_text())
-    except (OSError, ValueError):
-        return "unusable: no readable config.json"
-    if stored != cfg.to_dict():
-        return "unusable: another configuration"
-    if R.is_finished(work):
-        try:
-            m = json.loads((work / R.MANIFEST).read_text())
-        except (OSError, ValueError):
-            return "unusable: manifest unreadable"
-        if not isinstance(m, dict):
-            return "unusable: manifest corrupt"
-        if m.get("code_version") not in equivalent_versions():
-            return "unusable: trained by other code"
-        return "tested" if "test" in m else "trained"
-    cv = R.checkpoint_code_version(work)
-    if cv is not None and cv not in equivalent_versions():
-        return "unusable: checkpoint of other code"
-    return "resumable"
-
-
-def discard(work: Path) -> None:
-    """Remove a work folder that cannot give a current run, under its lock (RunError if a process
-    is writing it)."""
-    with R.lock(work):
-        shutil.rmtree(work)
+    """"current", "missing", or "stale: <why>" for the run's published folder under ``data_dir``
+    (``store.run_status`` with the run's configuration, reduced with ``quick``)."""
+    return run_status(Path(data_dir) / run.id, run_config(run, quick))
 
 
 def _command(run: Run, work: Path, cfg, quick: bool, state: str) -> list[str]:
@@ -141,13 +87,6 @@ def publish(run: Run, work: Path, data_dir: Path) -> None:
     update_index(data_dir, run.id, manifest)
 
 
-def update_index(data_dir: Path, run_id: str, manifest: dict | None = None) -> None:
-    path = Path(data_dir) / INDEX
-    index = json.loads(path.read_text()) if path.exists() else {}
-    index[run_id] = sha256_file(Path(data_dir) / run_id / R.MANIFEST)
-    atomic_write_json(path, dict(sorted(index.items())))
-
-
 def plan_eta(done: dict[str, int], before: dict[str, int], total: dict[str, int], weight: dict[str, float],
              seconds: float) -> float | None:
     """Seconds left in a plan at the rate of this call so far, or None before any work is measured.
@@ -160,11 +99,6 @@ def plan_eta(done: dict[str, int], before: dict[str, int], total: dict[str, int]
 
     rate = (work(done) - work(before)) / max(seconds, 1e-9)
     return (work(total) - work(done)) / rate if rate > 0 else None
-
-
-def _fmt_eta(seconds: float) -> str:
-    m = int(seconds // 60)
-    return f"{m // 60} h {m % 60:02d} min" if m >= 60 else f"{m} min"
 
 
 def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"), only=None, dry_run: bool = False,
@@ -292,7 +226,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
             bar.n = min(sum(seen.values()), total)
             done_runs = len(published)
             left = plan_eta(seen, base, {r: c.episodes for r, c in cfgs.items()}, weight, time.time() - t_start)
-            eta = "?" if left is None else _fmt_eta(left)
+            eta = "?" if left is None else fmt_eta(left)
             bar.set_postfix_str(f"{done_runs} done, {len(running)} running, {len(pending)} queued, ETA {eta}", refresh=False)
             bar.refresh()
             for rid in [r for r, (p, *_) in running.items() if p.poll() is not None]:
@@ -316,113 +250,3 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
     if failed:
         return 1
     return verify(data_dir)
-
-
-def _run_folders(root: Path) -> tuple[list[Path], list[str]]:
-    """Run folders (those holding a manifest) under ``root``, and stray entries: files other than
-    TOP_FILES at the top, files in folders that are not runs, folders that hold no run."""
-    runs, stray = [], []
-
-    def walk(d: Path, top: bool) -> bool:
-        if (d / R.MANIFEST).exists():
-            runs.append(d)
-            return True
-        has_run = False
-        for p in sorted(d.iterdir()):
-            if p.is_dir():
-                has_run |= walk(p, False)
-            elif not (top and p.name in TOP_FILES):
-                stray.append(f"{p}: stray file (not part of any run)")
-        if not has_run and not top:
-            stray.append(f"{d}: stray folder (holds no run)")
-        return has_run
-
-    walk(root, True)
-    return runs, stray
-
-
-def _certificate_problems(data_dir: Path, runs: list[Path]) -> list[str]:
-    """What is wrong with a data folder's certified.json: its structure (replication.provenance.
-    certificate_problems), and what a manifest that records a certification (a fingerprint or a
-    certified stamp) needs from it: that entry of its code version, and a record of the numeric
-    platform it was made on. The file may be absent, except from this checkout's own data/ (the
-    code versions this checkout reproduces are read from there)."""
-    path = Path(data_dir) / "certified.json"
-    if not path.exists() and Path(data_dir).resolve() != (REPO_DIR / "data").resolve():
-        return []
-    problems = certificate_problems(path)
-    if problems:
-        return problems
-    cert = json.loads(path.read_text())
-    versions, platforms = cert["code_versions"], cert["platforms"]
-    for d in runs:
-        try:
-            m = json.loads((d / R.MANIFEST).read_text())
-        except (OSError, ValueError):
-            continue  # reported with the run
-        if not isinstance(m, dict) or not ({"fingerprint", "certified"} & set(m)):
-            continue
-        stamp = m.get("certified") if isinstance(m.get("certified"), dict) else {}
-        claims = {**stamp, **({"fingerprint": m["fingerprint"]} if "fingerprint" in m else {})}
-        entry = versions.get(m.get("code_version"))
-        if entry is None:
-            problems.append(f"{path}: does not certify code version {str(m.get('code_version'))[:12]}, "
-                            f"which {d / R.MANIFEST} records as certified")
-        elif any(entry.get(k) != v for k, v in claims.items()):
-            problems.append(f"{path}: its entry for code version {m['code_version'][:12]} disagrees with the "
-                            f"certification {d / R.MANIFEST} records")
-        made_on = m["numeric_platform"].get("id") if isinstance(m.get("numeric_platform"), dict) else None
-        if made_on is not None and made_on not in platforms:
-            problems.append(f"{path}: has no record of platform {made_on}, on which {d / R.MANIFEST} was made")
-    return problems
-
-
-def verify(target: Path = Path("data")) -> int:
-    """Check a data folder (every run, data/index.json, data/certified.json, stray entries) or one
-    run folder against the manifests' sha256. Prints one line per problem and a summary; 0 if all is well."""
-    target = Path(target)
-    if not target.is_dir():
-        print(f"verify: {target} is not a folder", file=sys.stderr)
-        return 1
-    if (target / R.MANIFEST).exists():  # one run folder
-        runs, stray, index = [target], [], None
-    else:
-        runs, stray = _run_folders(target)
-        index = target / INDEX
-    problems = list(stray)
-    for d in runs:
-        problems += R.manifest_problems(d)
-    if index is not None and runs:
-        try:
-            recorded = json.loads(index.read_text())
-        except (OSError, ValueError):
-            problems.append(f"{index}: missing or unreadable (it records each run's manifest sha256)")
-            recorded = None
-        if recorded is not None and not (isinstance(recorded, dict) and all(
-                isinstance(v, str) and len(v) == 64 for v in recorded.values())):
-            problems.append(f"{index}: corrupt (not a map of run id to a manifest's sha256)")
-            recorded = None
-        if recorded is not None:
-            ids = {str(d.relative_to(target)): d for d in runs}
-            for rid, d in ids.items():
-                if rid not in recorded:
-                    problems.append(f"{d / R.MANIFEST}: run not in {index}")
-                elif sha256_file(d / R.MANIFEST) != recorded[rid]:
-                    problems.append(f"{d / R.MANIFEST}: edited (its sha256 differs from {index})")
-            problems += [f"{index}: lists {rid}, which is not in {target}/" for rid in recorded if rid not in ids]
-    if index is not None:
-        problems += _certificate_problems(target, runs)
-    checked = 0
-    for d in runs:
-        try:
-            checked += len(json.loads((d / R.MANIFEST).read_text()).get("outputs", {}))
-        except (OSError, ValueError, AttributeError):
-            pass
-    for line in problems:
-        print(f"MISMATCH {line}")
-    if not runs:
-        print(f"verify: no run folders under {target}/")
-        return 1
-    verdict = "OK" if not problems else f"{len(problems)} problem(s)"
-    print(f"verified {checked} files in {len(runs)} run(s) under {target}/: {verdict}")
-    return 0 if not problems else 1

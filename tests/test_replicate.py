@@ -9,7 +9,8 @@ import pytest
 from conftest import replicate_quick
 
 from replication.experiments import PLANS, plan
-from replication.replicate import QUICK, _run_folders, plan_eta, status, verify
+from replication.replicate import QUICK, plan_eta, status, verify
+from replication.store import run_folders
 from replication.rundir import CONFIG, LOG, MANIFEST, POLICY, PUBLISHED, TEST_STATS, manifest_problems
 
 PAPER = {r.experiment: r for r in plan("paper")}
@@ -83,7 +84,7 @@ MANIFEST_KEYS = ("experiment", "seed", "config", "config_digest", "code_version"
 
 
 def published_runs():
-    return _run_folders(DATA)[0] if DATA.exists() else []
+    return run_folders(DATA)[0] if DATA.exists() else []
 
 
 def test_every_run_of_the_paper_and_pilot_plans_is_published():
