@@ -188,7 +188,7 @@ def run_on_cluster(todo, cfgs: dict, tests: dict, commands: dict, data_dir: Path
 
 def main_command(run, cfg, test_episodes: int) -> list[str]:
     """The command that makes the run again, as recorded in its manifest."""
-    from replication.rundir import overrides_of
+    from replication.experiments import overrides_of
 
     return [Path(sys.executable).name, "-m", "replication", "train", run.experiment, "--seed", str(run.seed),
             "--episodes", str(cfg.episodes), "--test-episodes", str(test_episodes),

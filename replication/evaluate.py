@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from replication import rundir as R
+from replication.experiments import reproduce_line
 from replication.env.render import render_frame, save_animation, snapshot
 from replication.metrics import frame_csv_bytes, gzip_bytes, reach_frame, summarize
 from replication.provenance import atomic_write_bytes, atomic_write_json
@@ -62,7 +63,8 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
         _write_extras(dest, cfg, policy, reach)
         if in_place:
             R.write_manifest(run_dir, cfg, {"test": {"episodes": episodes,
-                                                     "command": f"python -m replication test {run_dir} --episodes {episodes}"}})
+                                                     "command": f"python -m replication test {run_dir} --episodes {episodes}"}},
+                             reproduce=reproduce_line(cfg))
     return stats
 
 

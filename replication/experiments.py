@@ -11,7 +11,7 @@ Families:
 |---|---|---|---|
 | paper | main, control, long, sweep-nd0 ... sweep-nd4 | 0 | Figs 2-15, Tables 1-2 (sweep-nd3 is main) |
 | pilot | main and control at 20,000 episodes | 1000 | none (paper/pilot.md) |
-| sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity | paper/sensitivity.md |
+| sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity_design | paper/sensitivity.md |
 | recon | recon-main, recon-control, recon-long, recon-sweep-nd{0,1,2,4} at the selected constants | 0-4 (long 0-2) | once paper/selected-constants.json exists |
 | mechanism | sweep-pXX-nd{1,2,4} at the step-1 points (with the sensitivity family's full-pXX-nd{0,3} and ablate-p14-none) | 0-1 | paper/mechanism.md |
 
@@ -34,12 +34,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from replication import mechanism as M
-from replication import sensitivity as S
+from replication.paper import PAPER_EPISODES
+from replication import sensitivity_design as S
 from replication.env.config import ConfigError, make_config
 from replication.maddpg import MADDPGConfig
 from replication.runconfig import GROUPS, RunConfig, RunSettings, field_owners, make_maddpg, parse_value
 
-__all__ = ["EXPERIMENTS", "Experiment", "PLANS", "Run", "RunConfig", "RunSettings", "plan", "resolve"]
+__all__ = ["EXPERIMENTS", "Experiment", "PLANS", "Run", "RunConfig", "RunSettings", "overrides_of", "plan", "reproduce_line",
+           "resolve"]
 
 
 @dataclass(frozen=True)
@@ -122,12 +124,13 @@ class Run:
 
 def _paper() -> list[Experiment]:
     return [
-        Experiment("main", "N_d = 3 deceivers with the deception reward (eq. 7)", 81_000, {}, "Figs 2-6; Tables 1-2, N_d = 3"),
-        Experiment("control", "N_d = 3 deceivers that only evade (controlled experiment)", 81_000,
+        Experiment("main", "N_d = 3 deceivers with the deception reward (eq. 7)", PAPER_EPISODES["main"], {},
+                   "Figs 2-6; Tables 1-2, N_d = 3"),
+        Experiment("control", "N_d = 3 deceivers that only evade (controlled experiment)", PAPER_EPISODES["control"],
                    {"deceiver_reward": "evade"}, "Figs 7-11"),
-        Experiment("long", "the main setting trained for 121,000 episodes", 121_000, {}, "Figs 12-15"),
+        Experiment("long", "the main setting trained for 121,000 episodes", PAPER_EPISODES["long"], {}, "Figs 12-15"),
         *[
-            Experiment(f"sweep-nd{k}", f"N_d = {k} deceivers with the deception reward", 81_000,
+            Experiment(f"sweep-nd{k}", f"N_d = {k} deceivers with the deception reward", PAPER_EPISODES[f"sweep-nd{k}"],
                        {"n_deceivers": k}, f"Tables 1-2, N_d = {k}", same_as="main" if k == 3 else None)
             for k in range(5)
         ],
@@ -321,6 +324,24 @@ def resolve(name: str, seed: int = 0, episodes: int | None = None, overrides: di
     assert set(groups) == set(GROUPS)
     return RunConfig(name, seed, int(episodes or exp.episodes), make_config(**groups["scenario"]),
                      make_maddpg(**groups["maddpg"]), run)
+
+
+def overrides_of(cfg: RunConfig) -> dict[str, object]:
+    """The fields of cfg that differ from its experiment's registry defaults."""
+    base = resolve(cfg.experiment, cfg.seed, cfg.episodes).to_dict()
+    now = cfg.to_dict()
+    out = {}
+    for group in ("scenario", "maddpg", "run"):
+        for k, v in now[group].items():
+            if base[group].get(k) != v:
+                out[k] = v
+    return out
+
+
+def reproduce_line(cfg: RunConfig) -> str:
+    """The command line that trains cfg's run again, as its manifest records it ("reproduce")."""
+    return (f"python -m replication train {cfg.experiment} --seed {cfg.seed} --episodes {cfg.episodes}"
+            + "".join(f" --set {k}={v}" for k, v in overrides_of(cfg).items()))
 
 
 def _check_registry() -> None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from replication import sensitivity as S
+from replication import sensitivity_design as S
 
 REPO_DIR = Path(__file__).resolve().parents[1]
 STEP1_FILE = Path("paper/mechanism-step1.json")

@@ -1,6 +1,9 @@
 """The paper's reported numbers, looked up from paper/reported_figures.csv and
 paper/reported_tables.csv (the only place they are written).
 
+It also holds the length of each of the paper's experiments (``PAPER_EPISODES``), which the
+registry's paper family trains (replication.experiments).
+
 ``value("M2", "T early maximum per 1000 episodes")`` -> 14724.0;
 ``episodes("M2", "T lower end of range per 1000 episodes")`` -> (30000.0, 81000.0), the window the
 paper's statement is about; ``table("train", 3, "Tr")`` -> 16040.0 (Table 1, N_d = 3).
@@ -16,6 +19,9 @@ import pandas as pd
 
 PAPER_DIR = Path(__file__).resolve().parent.parent / "paper"
 SPLITS = {"train": "train_last_1000", "test": "test_1000"}
+PAPER_EPISODES = {"main": 81_000, "control": 81_000, "long": 121_000, **{f"sweep-nd{k}": 81_000 for k in range(5)}}
+"""Training episodes of each of the paper's experiments (sections 5.1-5.4; the main run's length is
+also the S4 row of paper/reported_figures.csv, tests/test_paper_numbers.py)."""
 
 
 @lru_cache(maxsize=None)

@@ -18,15 +18,13 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from replication.experiments import EXPERIMENTS
 from replication.env.render import COLOURS
 from replication.metrics import block_totals
+from replication.paper import PAPER_EPISODES  # noqa: F401  (re-exported: the notebooks' x axes)
 from replication.runfiles import BLOCKS, CONFIG, LOG, TEST_LOG, TEST_STATS
 
 PAPER_BLOCK = 1000
 """Episodes per block in the paper's figures and Table 1."""
-PAPER_EPISODES = {e.name: e.episodes for e in EXPERIMENTS.values() if e.family == "paper"}
-"""Training length of each experiment in the paper."""
 ROLES = ("commander", "guardians", "attackers", "deceivers")
 ROLE_PREFIX = {"commander": "commander_", "guardians": "guardian_", "attackers": "attacker_", "deceivers": "deceiver_"}
 ROLE_COLOURS = {

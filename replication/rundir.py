@@ -202,8 +202,10 @@ def foreign_folder(dest: Path) -> str | None:
     return None
 
 
-def write_manifest(run_dir: Path, cfg: RunConfig, extra: dict, command: list[str] | None = None) -> dict:
-    """Manifest of a run folder: how to make it again and the sha256 of every output file."""
+def write_manifest(run_dir: Path, cfg: RunConfig, extra: dict, command: list[str] | None = None, *,
+                   reproduce: str) -> dict:
+    """Manifest of a run folder: how to make it again and the sha256 of every output file.
+    ``reproduce``: the command line that trains the run again (``replication.experiments.reproduce_line``)."""
     run_dir = Path(run_dir)
     old = read_json(run_dir / MANIFEST, "manifest") if (run_dir / MANIFEST).exists() else {}
     outputs = {}
@@ -218,8 +220,7 @@ def write_manifest(run_dir: Path, cfg: RunConfig, extra: dict, command: list[str
         "code_version": old.get("code_version", code_version()),
         "git": old.get("git", git_state()),
         "command": old.get("command", command or [os.path.basename(sys.executable), "-m", "replication", *sys.argv[1:]]),
-        "reproduce": f"python -m replication train {cfg.experiment} --seed {cfg.seed} --episodes {cfg.episodes}"
-        + "".join(f" --set {k}={v}" for k, v in overrides_of(cfg).items()),
+        "reproduce": reproduce,
         "threads": THREADS,
         "environment": environment(),
         "numeric_platform": old.get("numeric_platform") or {**describe(THREADS), "id": platform_id(describe(THREADS))},
@@ -236,20 +237,6 @@ def _certification(cv: str) -> dict:
     """The fingerprint that certifies code version ``cv`` (data/certified.json), if it is certified."""
     entry = certificates().get("code_versions", {}).get(cv)
     return {"fingerprint": entry["fingerprint"]} if entry else {}
-
-
-def overrides_of(cfg: RunConfig) -> dict[str, object]:
-    """The fields of cfg that differ from its experiment's registry defaults."""
-    from replication.experiments import resolve
-
-    base = resolve(cfg.experiment, cfg.seed, cfg.episodes).to_dict()
-    now = cfg.to_dict()
-    out = {}
-    for group in ("scenario", "maddpg", "run"):
-        for k, v in now[group].items():
-            if base[group].get(k) != v:
-                out[k] = v
-    return out
 
 
 # ----------------------------------------------------------------- policy

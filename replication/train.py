@@ -30,6 +30,7 @@ from replication import rundir as R
 from replication.learner import Learner
 from replication.metrics import EpisodeStats, gzip_bytes
 from replication.provenance import atomic_write_bytes, git_state, naming
+from replication.experiments import reproduce_line
 from replication.rundir import RunError
 from replication.runconfig import RunConfig
 
@@ -172,7 +173,8 @@ class Trainer:
         atomic_write_bytes(d / R.LOG, gzip_bytes((d / R.PARTIAL_LOG).read_bytes()))
         R.save_policy(d, learner)
         R.write_manifest(d, self.cfg, {"train_wall_seconds": round(self.wall_seconds, 1), "updates": learner.updates,
-                                       "transitions": learner.transitions, "git": self.git}, self.command)
+                                       "transitions": learner.transitions, "git": self.git}, self.command,
+                         reproduce=reproduce_line(self.cfg))
         (d / R.PARTIAL_LOG).unlink()
         R.remove_checkpoints(d)
 

@@ -43,6 +43,13 @@ def test_lookups_read_the_csv():
         PP.value("M2", "no such quantity")
 
 
+def test_the_paper_family_trains_the_papers_lengths():
+    from replication.experiments import EXPERIMENTS
+
+    assert PP.PAPER_EPISODES["main"] == PP.value("S4", "training episodes before the test")
+    assert PP.PAPER_EPISODES == {e.name: e.episodes for e in EXPERIMENTS.values() if e.family == "paper"}
+
+
 def test_the_check_finds_a_literal(tmp_path):
     src = tmp_path / "nb.py"
     src.write_text("x = 16_040\ny = 2\n")

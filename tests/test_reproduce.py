@@ -18,7 +18,7 @@ import pytest
 from replication import cli
 from replication import reproduce as P
 from replication import rundir as R
-from replication.experiments import resolve
+from replication.experiments import reproduce_line, resolve
 from replication.metrics import frame_csv_bytes, gzip_bytes
 
 REPO = Path(__file__).resolve().parents[1]
@@ -113,7 +113,7 @@ def synthetic_run(folder: Path, seed: int, T: int = 10, Ta: int = 6, Tr: int = 3
     (folder / R.POLICY).write_bytes(b"stand-in policy")
     for name in (R.TEST_LOG, *R.TEST_EXTRAS):
         (folder / name).write_bytes(b"stand-in " + name.encode())
-    R.write_manifest(folder, cfg, {"test": {"episodes": 100}})
+    R.write_manifest(folder, cfg, {"test": {"episodes": 100}}, reproduce=reproduce_line(cfg))
     return folder
 
 

@@ -122,16 +122,17 @@ def test_choose_takes_the_closest_point_among_those_meeting_the_criterion():
 def test_the_ablation_extends_to_the_selected_point_with_recon_control_as_its_evade_arm(monkeypatch):
     """paper/sensitivity.md, amendment of 2026-12-16."""
     from replication import experiments as E
+    from replication import sensitivity_design as SD
 
-    monkeypatch.setattr(S, "read_selection", lambda: {"stage2": ["p11", "p18"], "best": "p11"})
+    monkeypatch.setattr(SD, "read_selection", lambda: {"stage2": ["p11", "p18"], "best": "p11"})
     for chosen, extra in (({}, None), ({"point": None}, None), ({"point": "p11"}, None), ({"point": "p12"}, None),
                           ({"point": "p18", "scenario": S.POINT["p18"].scenario}, "p18")):
-        monkeypatch.setattr(S, "read_chosen", lambda: chosen)
+        monkeypatch.setattr(SD, "read_chosen", lambda: chosen)
         assert S.selected_ablation_point() == extra
         assert S.ablation_points() == list(dict.fromkeys(["p12", "p11", *([chosen["point"]] if chosen.get("point") else [])]))
         ablations = [r.experiment for r in E.plan("sensitivity") if r.experiment.startswith("ablate-")]
         assert ablations == ["ablate-p12-none", "ablate-p11-none", "ablate-p11-evade", *([f"ablate-{extra}-none"] if extra else [])]
-    rebuilt = {e.name: e for e in [*E._sensitivity(), *E._recon(S.read_chosen())]}
+    rebuilt = {e.name: e for e in [*E._sensitivity(), *E._recon(SD.read_chosen())]}
     monkeypatch.setattr(E, "EXPERIMENTS", {**E.EXPERIMENTS, **rebuilt})
     E._check_registry()  # the evade arm at p18 has every setting of recon-control
     assert S._run_folder(Path("d"), "ablate-p18-evade", 0) == Path("d") / "recon" / "recon-control-s0"
