@@ -20,6 +20,7 @@ whole pipeline work in about a minute.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -73,6 +74,24 @@ def _command(run: Run, work: Path, cfg, quick: bool, state: str) -> list[str]:
     if state == "resumable":
         cmd.append("--resume")
     return cmd
+
+
+def _die_with_parent(parent: int):
+    """A preexec_fn that has the kernel send SIGTERM to the child when ``parent`` dies, however it
+    dies (SIGKILL included): the training then saves its checkpoint and exits, and the next
+    ``replicate`` resumes it. Linux only (prctl PR_SET_PDEATHSIG); elsewhere it does nothing."""
+    def arm() -> None:
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            return
+        if os.getppid() != parent:  # the parent died before the signal was armed
+            os._exit(130)
+
+    return arm if sys.platform.startswith("linux") else None
 
 
 def _episodes_done(work: Path) -> int:
@@ -142,7 +161,9 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
             todo.append(run)
     if not todo:
         print(f"every run of {', '.join(plans)} in {data_dir}/ is current ({len(runs)} runs)")
-        return 0
+        # current means present and made by equivalent code; the bytes are checked here, so that a
+        # corrupt file stops `make replicate` before any figure is drawn from it
+        return 0 if dry_run else verify(data_dir)
     print(f"{len(todo)} of {len(runs)} runs to do")
     if dry_run:
         return 0
@@ -215,7 +236,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
                 logpath = runs_dir / f"{run.id}.log"
                 log = open(logpath, "ab")
                 proc = subprocess.Popen(_command(run, work, cfg, quick, state), stdout=log, stderr=subprocess.STDOUT,
-                                        start_new_session=True)
+                                        start_new_session=True, preexec_fn=_die_with_parent(os.getpid()))
                 running[run.id] = (proc, work, log, run)
                 base[run.id] = _episodes_done(work) if state == "resumable" else (cfg.episodes if state == "trained" else 0)
                 what = "test episodes" if state == "trained" else ("resumed" if state == "resumable" else "started")

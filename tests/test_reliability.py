@@ -440,3 +440,53 @@ def test_a_run_too_short_to_learn_says_so():
     note = no_learning_note(resolve("main", 0, 300))
     assert note and "25,600 transitions (1,024 episodes)" in note and "stay untrained" in note
     assert no_learning_note(resolve("main", 0, 2000)) is None
+
+
+def test_replicate_checks_the_bytes_of_current_runs_before_figures_are_drawn(tmp_path, capsys):
+    """A flipped byte in a published log: every run is current by its manifest, but replicate
+    fails naming the file (so `make replicate` stops before `make figures`)."""
+    from replication.replicate import replicate, update_index
+
+    data = tmp_path / "data"
+    for run in ("pilot-main-s1000-20k", "pilot-control-s1000-20k"):
+        shutil.copytree(REPO / "data" / run, data / run)
+        update_index(data, run)
+    assert replicate(plans=("pilot",), data_dir=data) == 0
+    log = data / "pilot-main-s1000-20k" / R.LOG
+    raw = bytearray(log.read_bytes())
+    raw[len(raw) // 2] ^= 0x01
+    log.write_bytes(bytes(raw))
+    capsys.readouterr()
+    assert replicate(plans=("pilot",), data_dir=data) == 1
+    out = capsys.readouterr().out
+    assert "MISMATCH" in out and str(log) in out
+
+
+@pytest.mark.slow
+def test_a_killed_replicate_leaves_no_orphans_and_the_next_one_resumes(tmp_path):
+    """SIGKILL the scheduler while two trainings run: they stop with it (the kernel sends them
+    SIGTERM, and they save a checkpoint), and a second replicate finishes the plan."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "replication", "replicate", "--quick", "--jobs", "2"]
+    parent = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    runs = tmp_path / "scratch" / "quick" / "runs"
+    deadline = time.time() + 120
+    children = []
+    while time.time() < deadline and len(children) < 2:
+        time.sleep(0.5)
+        out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True).stdout.split()
+        children = [int(p) for p in out]
+    assert len(children) == 2, "replicate did not start two trainings"
+    time.sleep(3)
+    parent.kill()
+    parent.wait()
+    deadline = time.time() + 60
+    while time.time() < deadline and any(os.path.exists(f"/proc/{c}") and
+                                         "Z" not in open(f"/proc/{c}/stat").read().split()[2] for c in children):
+        time.sleep(0.5)
+    alive = [c for c in children if os.path.exists(f"/proc/{c}") and "Z" not in open(f"/proc/{c}/stat").read().split()[2]]
+    assert not alive, f"trainings {alive} outlived the killed replicate"
+    assert runs.is_dir()
+    again = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert again.returncode == 0, again.stdout[-2000:] + again.stderr[-2000:]
+    assert "FAILED" not in again.stdout
