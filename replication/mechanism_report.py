@@ -17,19 +17,15 @@ import pandas as pd
 from replication import mechanism as M
 from replication import sensitivity as S
 from replication.aggregate import PartValue, across_seeds
+from replication.analysis.stats import fmt
 from replication.experiments import Run
 from replication.metrics import decompose_tr
+from replication.paper import table_tr as paper_sweep_tr
 from replication.runfiles import LOG, TEST_REACH
 
 FIRST_SHARE_MAX = 0.5
 """Shape criterion (b): the first deceiver gives less than this share of the rise from 0 to 3."""
 ABLATION_TR_FACTOR, ABLATION_TA_T_DROP = S.ABLATION_TR_FACTOR, S.ABLATION_TA_T_DROP
-
-
-def _fmt(v, digits: int = 0) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "n/a"
-    return f"{v:,.{digits}f}"
 
 
 # ----------------------------------------------------------------- step 1
@@ -221,12 +217,6 @@ def sweep_tr(data_dir: Path, pid: str | None, seeds=None) -> dict[str, dict[int,
     return out
 
 
-def paper_sweep_tr(repo_dir: Path | None = None) -> dict[str, dict[int, float]]:
-    t = pd.read_csv((repo_dir or S.REPO_DIR) / "paper" / "reported_tables.csv")
-    return {key: {int(r.n_deceivers): float(r.Tr) for r in t[t["split"] == split].itertuples()}
-            for split, key in (("train_last_1000", "train"), ("test_1000", "test"))}
-
-
 def sweep_points() -> list[str | None]:
     """The sweeps there are or will be: the archive's constants, the selected point, step 3's."""
     return [None, S.read_chosen().get("point"), *M.read_step1().get("sweep_points", [])]
@@ -276,7 +266,7 @@ def _seed_mean_ci(values) -> str:
         return "n/a"
     lo, hi = interval(values)
     d = 2 if max(abs(v) for v in values) < 10 else 0
-    return f"{_fmt(float(np.mean(values)), d)} [{_fmt(lo, d)}, {_fmt(hi, d)}]"
+    return f"{fmt(float(np.mean(values)), d)} [{fmt(lo, d)}, {fmt(hi, d)}]"
 
 
 def section(data_dir: Path = Path("data")) -> list[str]:
@@ -335,10 +325,10 @@ def _step2_lines(data_dir: Path) -> list[str]:
         out += [f"*Sweep at {where}*", "", "| N_d | reach share | first step | dwell | Tr / 1,000 (test) | train: reach share, dwell, Tr |",
                 "|---|---|---|---|---|---|"]
         for r in t.to_dict("records"):
-            train = (f"{r['train_reach_share']:.2f}, {r['train_dwell']:.1f}, {_fmt(r['train_Tr_per_1000'])}"
+            train = (f"{r['train_reach_share']:.2f}, {r['train_dwell']:.1f}, {fmt(r['train_Tr_per_1000'])}"
                      if "train_reach_share" in r and not pd.isna(r.get("train_reach_share")) else "n/a")
             out.append(f"| {r['N_d']} | {r['test_reach_share']:.3f} | {r['test_first_step']:.1f} | {r['test_dwell']:.1f} | "
-                       f"{_fmt(r['test_Tr_per_1000'])} | {train} |")
+                       f"{fmt(r['test_Tr_per_1000'])} | {train} |")
         out.append("")
     return out
 
@@ -354,8 +344,8 @@ def _step3_lines(data_dir: Path) -> list[str]:
     def rows(name, tr):
         for split in ("train", "test"):
             sh = shape(tr[split])
-            out.append(f"| {name} | {split} | {', '.join(_fmt(tr[split][k]) for k in range(5))} | "
-                       f"{'yes' if sh['rises'] else 'no'} | {_fmt(sh['first_share'], 2)} | {'yes' if sh['falls_at_4'] else 'no'} | "
+            out.append(f"| {name} | {split} | {', '.join(fmt(tr[split][k]) for k in range(5))} | "
+                       f"{'yes' if sh['rises'] else 'no'} | {fmt(sh['first_share'], 2)} | {'yes' if sh['falls_at_4'] else 'no'} | "
                        f"{'holds' if sh['holds'] else 'fails'} |")
 
     rows("paper (Tables 1-2)", paper)

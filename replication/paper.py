@@ -1,5 +1,6 @@
 """The paper's reported numbers, looked up from paper/reported_figures.csv and
-paper/reported_tables.csv (the only place they are written).
+paper/reported_tables.csv (the only place they are written), and its claims as restated in
+paper/claims.md. Every reader of the paper's Tables 1-2 reads them here.
 
 It also holds the length of each of the paper's experiments (``PAPER_EPISODES``), which the
 registry's paper family trains (replication.experiments).
@@ -72,6 +73,39 @@ def table(split: str, n_deceivers: int, column: str) -> float:
     t = tables()
     row = t[(t["split"] == SPLITS[split]) & (t["n_deceivers"] == n_deceivers)]
     return float(row.iloc[0][column])
+
+
+def table_frame(split: str) -> pd.DataFrame:
+    """Table 1 (``split="train"``: last 1,000 training episodes) or Table 2 ("test"), one row per
+    N_d (index ``n_deceivers``; columns T, Ta, Ta_over_T_percent, Tr)."""
+    t = tables()
+    return t[t["split"] == SPLITS[split]].set_index("n_deceivers")
+
+
+def reference_counts(nds: tuple[int, ...] = (0, 3)) -> dict[tuple[str, int], dict[str, float]]:
+    """T, Ta and Tr of Tables 1-2 at the N_d of ``nds``, keyed by (split, N_d): split "train" is
+    Table 1, "test" Table 2 (the sensitivity study's reference)."""
+    out = {}
+    for split in SPLITS:
+        t = table_frame(split)
+        for nd in nds:
+            out[(split, nd)] = {q: float(t.loc[nd, q]) for q in ("T", "Ta", "Tr")}
+    return out
+
+
+def table_tr() -> dict[str, dict[int, float]]:
+    """Tr by N_d in Table 1 ("train") and Table 2 ("test")."""
+    return {split: {int(nd): float(tr) for nd, tr in table_frame(split)["Tr"].items()} for split in SPLITS}
+
+
+def statements(path: Path = PAPER_DIR / "claims.md") -> dict[str, str]:
+    """Claim ID -> the claim as restated in paper/claims.md (its table rows)."""
+    out = {}
+    for line in path.read_text().splitlines():
+        m = re.match(r"\|\s*([MCLS]\d)\s*\|\s*(.+?)\s*\|\s*$", line)
+        if m:
+            out[m.group(1)] = m.group(2)
+    return out
 
 
 def numbers() -> set[float]:

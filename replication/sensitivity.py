@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from replication.analysis.stats import fmt
+from replication.paper import reference_counts as paper_reference
 from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, TEST_STATS
 from replication.sensitivity_design import (  # noqa: F401  (the design, re-exported)
     ABLATION_ARMS, ABLATION_SEEDS, ABLATION_TA_T_DROP, ABLATION_TR_FACTOR, ARCHIVE_POINT, BASE_POINT,
@@ -207,21 +209,6 @@ def screen_results(table) -> list[ScreenResult]:
     return out
 
 
-def paper_reference(repo_dir: Path | None = None) -> dict[tuple[str, int], dict[str, float]]:
-    """The paper's Tables 1-2 at N_d = 0 and 3, keyed by (split, N_d): split "train" is Table 1
-    (last 1,000 training episodes), "test" Table 2."""
-    import pandas as pd
-
-    path = (repo_dir or REPO_DIR) / "paper" / "reported_tables.csv"
-    t = pd.read_csv(path)
-    out = {}
-    for split, key in (("train_last_1000", "train"), ("test_1000", "test")):
-        for nd in (0, 3):
-            row = t[(t["split"] == split) & (t["n_deceivers"] == nd)].iloc[0]
-            out[(key, nd)] = {q: float(row[q]) for q in ("T", "Ta", "Tr")}
-    return out
-
-
 def paired_counts(data_dir: Path, zero: str, three: str, seed: int) -> tuple[Counts, ...] | None:
     """(train N_d=0, test N_d=0, train N_d=3, test N_d=3) counts of experiments ``zero`` and
     ``three`` at ``seed`` (training window: the last FULL_WINDOW episodes), the argument of
@@ -340,17 +327,17 @@ def _ablation_lines(data_dir: Path, t=None) -> list[str]:
         return out + ["No ablation run is in data/ yet.", ""]
     out += ["| point | deceivers | Tr train / test | Ta/T train / test | lured (test) |", "|---|---|---|---|---|"]
     for r in t.itertuples():
-        out.append(f"| {r.point} | {r.arm} | {_fmt(r.Tr_train)} / {_fmt(r.Tr_test)} | {_fmt(r.TaT_train, 2)} / "
-                   f"{_fmt(r.TaT_test, 2)} | {_fmt(r.lured_test, 2)} |")
+        out.append(f"| {r.point} | {r.arm} | {fmt(r.Tr_train)} / {fmt(r.Tr_test)} | {fmt(r.TaT_train, 2)} / "
+                   f"{fmt(r.TaT_test, 2)} | {fmt(r.lured_test, 2)} |")
     out.append("")
     for pid, arms in ablation_arms(t).items():
         if "deception" in arms and "none" in arms:
             d, n = arms["deception"], arms["none"]
             tr_ok, ta_ok = ablation_parts(d, n)
             out.append(f"- {pid}: deception {'is' if tr_ok and ta_ok else 'is not'} more than extra bodies "
-                       f"by the reading: test Tr {_fmt(d.Tr)} against {_fmt(n.Tr)} without reward, "
+                       f"by the reading: test Tr {fmt(d.Tr)} against {fmt(n.Tr)} without reward, "
                        f"{d.Tr / max(n.Tr, 1.0):.2f} x ({'meets' if tr_ok else 'below'} {ABLATION_TR_FACTOR:g} x); Ta/T "
-                       f"{_fmt(d.ta_over_t, 2)} against {_fmt(n.ta_over_t, 2)} ({'at least' if ta_ok else 'less than'} "
+                       f"{fmt(d.ta_over_t, 2)} against {fmt(n.ta_over_t, 2)} ({'at least' if ta_ok else 'less than'} "
                        f"{ABLATION_TA_T_DROP:g} lower).")
         else:
             wait = [ablation_experiment(pid, a) for a in ("deception", "none") if a not in arms]
@@ -387,10 +374,6 @@ def brief(data_dir: Path = Path("data"), ablation=None) -> list[str]:
     return [out, ""]
 
 
-def _fmt(v: float, digits: int = 0) -> str:
-    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:,.{digits}f}"
-
-
 def report_section(data_dir: Path = Path("data"), ablation=None) -> list[str]:
     """The REPORT.md section "Which constants decide the headline claims" (markdown lines)."""
     table = screen_table(data_dir)
@@ -402,7 +385,7 @@ def report_section(data_dir: Path = Path("data"), ablation=None) -> list[str]:
            "the unstated constants that set the attackers' trade-off between reaching a target and being "
            "intercepted. Counts per 1,000 episodes; the screen's responses are taken over the last "
            f"{SCREEN_WINDOW:,} of {SCREEN_EPISODES:,} training episodes, the lured share over 1,000 test episodes. "
-           f"The paper: Tr {_fmt(paper[('train', 0)]['Tr'])} at N_d = 0 and {_fmt(paper[('train', 3)]['Tr'])} at "
+           f"The paper: Tr {fmt(paper[('train', 0)]['Tr'])} at N_d = 0 and {fmt(paper[('train', 3)]['Tr'])} at "
            "N_d = 3 (Table 1). Figure: [sensitivity_screen](figures/sensitivity_screen.png).", ""]
     out += [f"**Stage 1 (screen): {len(results)} of {len(POINTS)} points complete at both seeds; "
             f"{len(done)} of {len(POINTS) * len(SCREEN_SEEDS)} point-seeds.**", ""]
@@ -411,7 +394,7 @@ def report_section(data_dir: Path = Path("data"), ablation=None) -> list[str]:
                 f"{TR0_SCREEN_MAX:,} | (ii) Ta/T <= {TA_T_MAX} |", "|---|---|---|---|---|---|---|---|---|---|"]
         for pid, g in table.groupby("point", sort=True):
             r = results.get(pid)
-            spread = lambda col, d=0: _fmt(g[col].mean(), d) + (f" ({_fmt(g[col].min(), d)}-{_fmt(g[col].max(), d)})" if len(g) > 1 else "")
+            spread = lambda col, d=0: fmt(g[col].mean(), d) + (f" ({fmt(g[col].min(), d)}-{fmt(g[col].max(), d)})" if len(g) > 1 else "")
             flag = lambda ok: "n/a" if r is None else ("yes" if ok else "no")
             out.append(f"| {pid} | {POINT[pid].label} | {len(g)} | {spread('Tr0')} | {spread('Tr3')} | {spread('ratio', 2)} | "
                        f"{spread('TaT3', 2)} | {spread('lured3_test', 2)} | {flag(r and r.low_tr0)} | {flag(r and r.luring)} |")
@@ -433,10 +416,10 @@ def report_section(data_dir: Path = Path("data"), ablation=None) -> list[str]:
             verdict = (("holds" if verdicts[pid]["criterion"] else "fails") if pid in verdicts
                        else f"{len(g)} of {len(FULL_SEEDS)} seeds")
             means = _seed_means(g)
-            out.append(f"| {pid} | {len(g)} | {_fmt(means[('train', 0)].Tr)} / {_fmt(means[('test', 0)].Tr)} | "
-                       f"{_fmt(means[('train', 3)].Tr)} / {_fmt(means[('test', 3)].Tr)} | "
-                       f"{_fmt(means[('train', 3)].ta_over_t, 2)} / {_fmt(means[('test', 3)].ta_over_t, 2)} | {verdict} | "
-                       f"{_fmt(paper_distance(means, paper), 2)} |")
+            out.append(f"| {pid} | {len(g)} | {fmt(means[('train', 0)].Tr)} / {fmt(means[('test', 0)].Tr)} | "
+                       f"{fmt(means[('train', 3)].Tr)} / {fmt(means[('test', 3)].Tr)} | "
+                       f"{fmt(means[('train', 3)].ta_over_t, 2)} / {fmt(means[('test', 3)].ta_over_t, 2)} | {verdict} | "
+                       f"{fmt(paper_distance(means, paper), 2)} |")
         out += ["", "Figures: [sensitivity_stage2](figures/sensitivity_stage2.png) (the criterion's quantities) and "
                 "[sensitivity_stage2_curves](figures/sensitivity_stage2_curves.png) (Tr over training).", ""]
     return out + _selection_lines() + _ablation_lines(data_dir, ablation)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from replication import rundir as R
 from replication.provenance import REPO_DIR, atomic_write_json, certificate_problems, equivalent_versions, sha256_file
-from replication.runfiles import CERTIFIED, INDEX, TOP_FILES  # noqa: F401
+from replication.runfiles import CERTIFIED, INDEX, TOP_FILES
 
 
 def run_status(folder: Path, cfg) -> str:

@@ -5,7 +5,8 @@ import math
 import pytest
 
 from replication import aggregate as A
-from replication.report import RULES, _stat_digits
+from replication.analysis.stats import stat_digits
+from replication.report import RULES
 
 P = A.PartValue
 
@@ -83,9 +84,9 @@ def test_missing_seed_results_are_refused():
 
 
 def test_per_seed_statistics_print_counts_whole_and_shares_to_three_decimals():
-    assert _stat_digits([75_000.0, 80_000.0, 77_500.0]) == 0      # episodes
-    assert _stat_digits([12.0, 8.0, 10.0]) == 0                    # ranks
-    assert _stat_digits([2_212.167, 1_504.333]) == 0               # counts per 1,000 episodes
-    assert _stat_digits([1.0, 0.0, 0.5]) == 3                      # an indicator's mean
-    assert _stat_digits([0.082, 0.109]) == 3                       # shares
-    assert _stat_digits([12.0, 8.0, math.nan]) == 0
+    assert stat_digits([75_000.0, 80_000.0, 77_500.0]) == 0      # episodes
+    assert stat_digits([12.0, 8.0, 10.0]) == 0                    # ranks
+    assert stat_digits([2_212.167, 1_504.333]) == 0               # counts per 1,000 episodes
+    assert stat_digits([1.0, 0.0, 0.5]) == 3                      # an indicator's mean
+    assert stat_digits([0.082, 0.109]) == 3                       # shares
+    assert stat_digits([12.0, 8.0, math.nan]) == 0

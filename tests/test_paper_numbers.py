@@ -1,5 +1,5 @@
-"""The paper's numbers are written once, in paper/*.csv: report.py and the notebooks look them up
-(replication.paper) and carry none of them as a literal."""
+"""The paper's numbers are written once, in paper/*.csv: report.py, the analysis package and the
+notebooks look them up (replication.paper) and carry none of them as a literal."""
 
 import ast
 from pathlib import Path
@@ -9,7 +9,8 @@ import pytest
 from replication import paper as PP
 
 REPO = Path(__file__).resolve().parents[1]
-SOURCES = [REPO / "replication" / "report.py", *sorted((REPO / "notebooks").glob("*.py"))]
+SOURCES = [REPO / "replication" / "report.py", *sorted((REPO / "replication" / "analysis").glob("*.py")),
+           *sorted((REPO / "notebooks").glob("*.py"))]
 # 1,000 is the unit of every count (per 1,000 episodes, plotting.PAPER_BLOCK) and 100 the percent
 # scale; both are also table cells (N_d = 0: Ta/T = 100%) and cannot be told apart from them.
 UNITS = {1000.0, 100.0}

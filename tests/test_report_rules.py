@@ -11,6 +11,9 @@ import pandas as pd
 import pytest
 
 from replication import report as R
+from replication.analysis import claims as AC
+from replication.analysis import runs as AR
+from replication.analysis import sections as AS
 
 B = 1000
 AGENTS = {"commander": ["commander_0"], "guardians": ["guardian_0", "guardian_1"],
@@ -92,8 +95,8 @@ def judge(monkeypatch):
     """judge(runs) -> {claim: verdict} for a dict of synthetic runs."""
 
     def run(runs):
-        monkeypatch.setattr(R, "load_run", lambda data_dir, exp: runs[exp] if exp in runs else (_ for _ in ()).throw(FileNotFoundError(exp)))
-        monkeypatch.setattr(R, "load_test_log", lambda data_dir, exp: pd.DataFrame(
+        monkeypatch.setattr(AR, "load_run", lambda data_dir, exp: runs[exp] if exp in runs else (_ for _ in ()).throw(FileNotFoundError(exp)))
+        monkeypatch.setattr(AR, "load_test_log", lambda data_dir, exp: pd.DataFrame(
             {"T": np.ones(200, int), "Ta": np.zeros(200, int), "Tr": np.ones(200, int), "lured": np.full(200, runs[exp][1]["lured"])}))
         data = R.Data("synthetic")
         return {cid: fn(data).verdict for cid, (_, fn) in R.RULES.items()}
@@ -213,7 +216,7 @@ def judge_seeds(monkeypatch):
 
     def run(by_seed, planned=None):
         planned = planned or {}
-        monkeypatch.setattr(R, "planned_seeds", lambda exp, family="paper": frozenset(planned.get(exp, by_seed)))
+        monkeypatch.setattr(AC, "planned_seeds", lambda exp, family="paper": frozenset(planned.get(exp, by_seed)))
         folders = {RegistryRun(exp, s).id: data for s, runs in by_seed.items() for exp, data in runs.items()}
 
         def load(data_dir, folder):
@@ -221,8 +224,8 @@ def judge_seeds(monkeypatch):
                 raise FileNotFoundError(folder)
             return folders[folder]
 
-        monkeypatch.setattr(R, "load_run", load)
-        monkeypatch.setattr(R, "load_test_log", lambda data_dir, folder: pd.DataFrame(
+        monkeypatch.setattr(AR, "load_run", load)
+        monkeypatch.setattr(AR, "load_test_log", lambda data_dir, folder: pd.DataFrame(
             {"T": np.ones(200, int), "Ta": np.zeros(200, int), "Tr": np.ones(200, int), "lured": np.full(200, folders[folder][1]["lured"])}))
         res = run.last = R.across_seeds("synthetic", sorted(by_seed))
         return {cid: (r["verdict"], r["within_noise"]) for cid, r in res.items()}
@@ -286,12 +289,12 @@ def compact(run):
 
 def test_runs_read_from_compact_logs_get_the_same_verdicts_and_numbers(judge, monkeypatch):
     runs = paper_like()
-    monkeypatch.setattr(R, "load_run", lambda data_dir, exp: runs[exp])
-    monkeypatch.setattr(R, "load_test_log", lambda data_dir, exp: pd.DataFrame({c: np.ones(10) for c in ("T", "Ta", "Tr", "lured")}))
+    monkeypatch.setattr(AR, "load_run", lambda data_dir, exp: runs[exp])
+    monkeypatch.setattr(AR, "load_test_log", lambda data_dir, exp: pd.DataFrame({c: np.ones(10) for c in ("T", "Ta", "Tr", "lured")}))
     d = R.Data("synthetic")
     full = {cid: (o.verdict, o.measured, o.parts) for cid, (_, fn) in R.RULES.items() for o in [fn(d)]}
     small = {k: compact(v) for k, v in runs.items()}
-    monkeypatch.setattr(R, "load_run", lambda data_dir, exp: small[exp])
+    monkeypatch.setattr(AR, "load_run", lambda data_dir, exp: small[exp])
     d = R.Data("synthetic")
     assert d["main"].n == 81_000 and d["long"].n == 121_000
     assert {cid: (o.verdict, o.measured, o.parts) for cid, (_, fn) in R.RULES.items() for o in [fn(d)]} == full
@@ -331,7 +334,7 @@ def test_the_recon_family_reads_its_own_runs(monkeypatch):
 
     before = {n: e for n, e in E.EXPERIMENTS.items() if e.family != "recon"}  # the registry before the selection
     recon = {e.name: e for e in E._recon({"point": "p11", "scenario": {"b": -0.3}})}
-    monkeypatch.setattr(R, "EXPERIMENTS", {**before, **recon})
+    monkeypatch.setattr(AR, "EXPERIMENTS", {**before, **recon})
     monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
     assert R.Data("d", 2, "recon").folder("main") == "recon/recon-main-s2"
     assert R.Data("d", 0, "recon").folder("control") == "recon/recon-control-s0"
@@ -340,7 +343,7 @@ def test_the_recon_family_reads_its_own_runs(monkeypatch):
     assert R.Data("d", 1, "recon").folder("main") == "sensitivity/full-p11-nd3-s1"
     assert R.Data("d", 0, "recon").folder("sweep-nd0") == "sensitivity/full-p11-nd0-s0"
     assert R.Data("d", 0, "paper").folder("main") == "main" and R.Data("d", 2).folder("main") == "paper/main-s2"
-    monkeypatch.setattr(R, "EXPERIMENTS", before)  # before the study's selection: no recon runs
+    monkeypatch.setattr(AR, "EXPERIMENTS", before)  # before the study's selection: no recon runs
     assert R.Data("d", 0, "recon").folder("main") is None and R.Data("d", 0, "recon")["main"] is None
 
 
@@ -388,13 +391,13 @@ def test_the_held_out_seeds_are_read_on_their_own_beside_all_seeds(monkeypatch):
     c = S.Counts
     rows = [{"seed": s, "counts": (c(1, 1, 5_000), c(1, 1, 5_000), c(10, 4, tr), c(10, 4, tr)), "holds": tr >= 10_000}
             for s, tr in ((2, 12_000), (3, 8_000), (4, 11_000))]
-    monkeypatch.setattr(R, "selection_seeds", lambda: [0, 1])
+    monkeypatch.setattr(AS, "selection_seeds", lambda: [0, 1])
     monkeypatch.setattr(S, "held_out_criterion", lambda d, seeds: [r for r in rows if r["seed"] in seeds])
     def verdict(v):
         return {"verdict": v, "within_noise": False, "parts": [("part", None)], "missing": []}
 
     everywhere = {cid: verdict("reproduced") for cid in R.RULES}
-    monkeypatch.setattr(R, "across_seeds", lambda d, seeds, family, data: {**everywhere, "M3": verdict("partly")})
+    monkeypatch.setattr(AS, "across_seeds", lambda d, seeds, family, data: {**everywhere, "M3": verdict("partly")})
     text = "\n".join(R.held_out_section("d", [0, 1, 2, 3, 4], {}, everywhere))
     assert "seeds 2, 3, 4" in text and "| 2 | 2.4 | 2.4 | 0.40 | 0.40 | holds |" in text and "| 3 | 1.6 |" in text
     assert "holds at 2 of the 3 held-out seeds in data/: the selection is **partly confirmed**." in text
@@ -402,5 +405,5 @@ def test_the_held_out_seeds_are_read_on_their_own_beside_all_seeds(monkeypatch):
     monkeypatch.setattr(S, "held_out_criterion", lambda d, seeds: rows[:1])  # one held-out seed so far
     text = "\n".join(R.held_out_section("d", [0, 1, 2], {}, everywhere))
     assert "so far (of 3)" in text and "need at least two" in text
-    monkeypatch.setattr(R, "selection_seeds", lambda: [])  # no selection: nothing is held out
+    monkeypatch.setattr(AS, "selection_seeds", lambda: [])  # no selection: nothing is held out
     assert R.held_out_section("d", [0, 1, 2], {}, everywhere) == []

@@ -1,0 +1,147 @@
+"""The runs of data/ as the report reads them: ``LoadedRun`` (one finished run's block sums and the
+mapping of the paper's episodes onto it) and ``Data`` (the runs of one family at one seed, loaded on
+demand), with the families, seeds and plans that say which runs there should be.
+
+``LoadedRun`` is a run read from data/; the registry's run (an experiment at a seed, not yet
+read) is ``replication.experiments.Run``.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+
+import pandas as pd
+
+from replication.experiments import Run as RegistryRun
+from replication.experiments import EXPERIMENTS, plan, sweep_runs
+from replication.plotting import (
+    PAPER_BLOCK, PAPER_EPISODES, PaperScale, block_size_for, block_sums, data_columns, load_run, load_test_log, n_episodes,
+    role_returns,
+)
+from replication.runfiles import MANIFEST
+
+SWEEP = sweep_runs()  # N_d -> experiment
+"""Experiment holding each N_d of the sweep (N_d = 3 is the main run)."""
+
+
+class LoadedRun:
+    """One finished run of data/: its block sums and the mapping of paper episodes onto it."""
+
+    def __init__(self, data_dir: Path, exp: str, block: int | None = None, folder: str | None = None):
+        self.exp, self.folder = exp, folder or exp
+        self.log, self.test, self.cfg = load_run(data_dir, self.folder)
+        self.data_dir = Path(data_dir)
+        self.n = n_episodes(self.log)
+        self.block = block or block_size_for(self.n)
+        self.scale = PaperScale(self.n, PAPER_EPISODES[exp], self.block)
+        self.n_deceivers = int(self.cfg["scenario"]["n_deceivers"])
+
+    @property
+    def full(self) -> bool:
+        return self.scale.full
+
+    @cached_property
+    def blocks(self) -> pd.DataFrame:
+        """Per block: T, Ta, Tr, role and team returns, each agent's return."""
+        roles = role_returns(self.log)
+        agents = [c for c in self.log.columns if c.startswith("return/")]
+        frame = pd.concat([self.log[["T", "Ta", "Tr", *agents]], roles], axis=1)
+        return block_sums(frame, data_columns(frame), self.block)
+
+    @cached_property
+    def test_log(self) -> pd.DataFrame:
+        return load_test_log(self.data_dir, self.folder)
+
+    def window(self, lo: float, hi: float) -> pd.DataFrame:
+        """Blocks overlapping the paper's episodes (lo, hi), mapped onto this run."""
+        a, b = self.scale.episode(lo), self.scale.episode(hi)
+        end = self.blocks.index.to_numpy() * 1000.0
+        start = end - self.block
+        return self.blocks[(start < b) & (end > a)]
+
+    def last_block_log(self) -> pd.DataFrame:
+        n_blocks = self.n // self.block
+        return self.log[(self.log["episode"] >= (n_blocks - 1) * self.block) & (self.log["episode"] < n_blocks * self.block)]
+
+    def y(self, per_1000: float) -> float:
+        return self.scale.y(per_1000)
+
+    def when(self, x_thousands: float) -> str:
+        """A block end of this run (thousands of our episodes), in the paper's episode numbers."""
+        ep = x_thousands * 1000.0
+        if self.full:
+            return f"episode {ep:,.0f}"
+        return f"paper-scale episode {ep * self.scale.paper_episodes / self.n:,.0f} (our {ep:,.0f})"
+
+    def per_1000(self, count: float) -> float:
+        """A count of one of our blocks, as a count per 1,000 episodes."""
+        return count * PAPER_BLOCK / self.block
+
+
+FAMILIES = {"paper": "constants fixed before any data", "recon": "constants selected by the sensitivity study"}
+"""The families of the paper's experiments the report judges, with their labels: the archive's
+own constants (data/<experiment> at seed 0, data/paper/ at other seeds) and the sensitivity
+study's selection (data/recon/, experiments recon-<name>)."""
+
+
+def family_experiment(exp: str, family: str = "paper") -> str:
+    """The registry's name of the paper's experiment ``exp`` (main, control, ...) in ``family``."""
+    if family not in FAMILIES:
+        raise ValueError(f"unknown family {family!r}; known: {', '.join(FAMILIES)}")
+    return exp if family == "paper" else f"{family}-{exp}"
+
+
+class Data:
+    """The runs of one data folder at one seed of one family, loaded on demand; a missing run (or
+    an experiment the registry does not hold, as the recon family before the study's selection)
+    is ``None``. Runs are named by the paper's experiments (main, control, long, sweep-ndK)."""
+
+    def __init__(self, data_dir: Path, seed: int = 0, family: str = "paper"):
+        self.dir, self.seed, self.family = Path(data_dir), seed, family
+        self._runs: dict[str, LoadedRun | None] = {}
+        self.reads: list[str] = []
+        """Every experiment asked for, in order (``reads_of`` tells which ones a claim's rule reads)."""
+
+    def folder(self, exp: str) -> str | None:
+        name = family_experiment(exp, self.family)
+        return RegistryRun(name, self.seed).folder if name in EXPERIMENTS else None
+
+    def __getitem__(self, exp: str) -> LoadedRun | None:
+        self.reads.append(exp)
+        if exp not in self._runs:
+            folder = self.folder(exp)
+            try:
+                self._runs[exp] = None if folder is None else LoadedRun(self.dir, exp, folder=folder)
+            except FileNotFoundError:
+                self._runs[exp] = None
+        return self._runs[exp]
+
+
+def seeds_present(data_dir: Path, family: str = "paper", max_seed: int = 20) -> list[int]:
+    """Seeds at which data/ holds the family's main run (paper seed 0: data/main)."""
+    folders = {s: Data(data_dir, s, family).folder("main") for s in range(max_seed)}
+    return [s for s, f in folders.items() if f and (Path(data_dir) / f / MANIFEST).exists()]
+
+
+def seed_data(data_dir: Path, seeds: list[int], family: str = "paper") -> dict[int, Data]:
+    """The family's runs at each seed, loaded on demand and once (shared by the verdicts and the
+    tables across seeds)."""
+    return {s: Data(data_dir, s, family) for s in seeds}
+
+
+def planned_seeds(exp: str, family: str = "paper") -> frozenset[int]:
+    """The seeds at which the plans run the paper's experiment ``exp`` (main, control, long, ...) in
+    ``family``: the registry's seeds of the experiment, and for the archive's constants also the
+    archive-seeds plan's (main and sweep-nd0 at seeds 1-2)."""
+    name = family_experiment(exp, family)
+    if name not in EXPERIMENTS:
+        return frozenset()
+    return frozenset(EXPERIMENTS[name].seeds) | {r.seed for r in plan("archive-seeds") if r.experiment == name}
+
+
+def selection_seeds() -> list[int]:
+    """The recon family's seeds whose runs are the sensitivity study's own, and so selected its
+    constants (Experiment.shared); empty before the selection, or if it selected no point."""
+    return sorted({s for e in EXPERIMENTS.values() if e.family == "recon" for s, _ in e.shared
+                   if RegistryRun(e.name, s).folder.startswith("sensitivity/")})
