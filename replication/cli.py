@@ -40,9 +40,6 @@ def cmd_train(args) -> int:
     trainer = prepare_run_dir(cfg, out, args.resume)
     if trainer.episode:
         print(f"resuming {out} at episode {trainer.episode:,} of {cfg.episodes:,}", file=sys.stderr)
-    note = no_learning_note(cfg)
-    if note:
-        print(note, file=sys.stderr)
     try:
         trainer.train(progress=not args.no_progress)
     except OSError as err:
@@ -56,6 +53,9 @@ def cmd_train(args) -> int:
             kept = "nothing of the run was kept: once fixed, run the same command again"
         raise RunError(f"{os_error(err)}; {kept}") from None
     print(f"finished: {out} ({trainer.wall_seconds:.0f} s training)", file=sys.stderr)
+    note = no_learning_note(cfg)
+    if note:
+        print(note, file=sys.stderr)
     if args.test_episodes:
         from replication.evaluate import test_run
 
