@@ -14,6 +14,8 @@
 #   make lock / lock-check    regenerate / check environment.lock from requirements.in
 #   make docker-test          build the Dockerfile with podman and run `make test` inside
 #   make zenodo               regenerate .zenodo.json from CITATION.cff (cffconvert)
+#   make release              check a release: CITATION.cff valid, .zenodo.json made from it, licence files,
+#                             and (on a tagged commit) the tag equal to v<CFF version>
 #
 # Every target runs with one BLAS/OpenMP thread: torch results on CPU are only
 # bit-identical at a fixed thread count (the code also fixes torch's own count).
@@ -57,7 +59,7 @@ UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2
 	--find-links $(TORCH_FIND_LINKS) --custom-compile-command "make lock" $(LOCK_FLAGS) $(REQS)
 
 .PHONY: help venv deps lab test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check \
-	lint-docker docker-test zenodo clean distclean
+	lint-docker docker-test zenodo release clean distclean
 
 help:
 	@sed -n 's/^#   make /  make /p' $(firstword $(MAKEFILE_LIST))
@@ -110,8 +112,10 @@ sensitivity: venv
 seeds: venv
 	$(VPY) -m replication replicate --plan archive-seeds --plan recon $(if $(JOBS),--jobs $(JOBS))
 
+# LAB_FLAGS: e.g. "--ip=0.0.0.0 --no-browser" in a container (root is allowed: containers run as root)
+LAB_FLAGS ?=
 lab: venv
-	$(VENV)/bin/jupyter lab notebooks/
+	$(VENV)/bin/jupyter lab notebooks/ $(if $(filter 0,$(shell id -u)),--allow-root) $(LAB_FLAGS)
 
 figures: venv
 	$(VPY) -m replication.figures --data $(DATA) --results $(RESULTS)
@@ -159,6 +163,15 @@ lint-docker: $(HADOLINT)
 
 docker-test:
 	bash scripts/docker-test.sh
+
+release: $(CFFCONVERT)
+	$(CFFCONVERT) --validate -i CITATION.cff
+	$(CFFCONVERT) -f zenodo -i CITATION.cff | diff - .zenodo.json
+	test -s LICENSE && test -s LICENSE-data
+	version=$$(sed -n 's/^version: *//p' CITATION.cff); \
+	tag=$$(git describe --tags --exact-match 2>/dev/null || true); \
+	if [ -n "$$tag" ] && [ "$$tag" != "v$$version" ]; then echo "tag $$tag is not v$$version (CITATION.cff)"; exit 1; fi; \
+	echo "release checks pass (version $$version$${tag:+, tag $$tag}$${tag:-, commit not tagged})"
 
 zenodo: $(CFFCONVERT)
 	$(CFFCONVERT) -f zenodo -i CITATION.cff > .zenodo.json
