@@ -153,6 +153,12 @@ def build(data_dir: str | Path = "data", results_dir: str | Path = "results", on
         path = generate(data_dir, results_dir)
         log(f"{'report':<22} {time.perf_counter() - t0:6.1f} s -> {path}")
         done.append(path)
+    if not only:
+        from replication.html import render
+
+        t0 = time.perf_counter()
+        pages = render(results_dir)
+        log(f"{'html':<22} {time.perf_counter() - t0:6.1f} s -> {results_dir / 'html'} ({len(pages)} pages)")
     return done
 
 
