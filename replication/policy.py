@@ -50,6 +50,18 @@ class Policy:
         return self.actions.noise_free(out).transpose(0, 1).contiguous().numpy()
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Actions for the agents present in ``observations`` (a PettingZoo observation dict). An
+        environment whose agents are not among the policy's, or whose observations are wider than
+        the policy was trained on, is refused (ValueError naming the difference): another scene's
+        layout would be read silently wrong."""
+        unknown = sorted(set(observations) - set(self.agents))
+        wrong = [f"{name} ({np.shape(observations[name])[-1]} wide, trained on {self.obs_dims[i]})"
+                 for i, name in enumerate(self.agents)
+                 if name in observations and np.shape(observations[name])[-1] != self.obs_dims[i]]
+        if unknown or wrong:
+            raise ValueError(f"this policy ({self.experiment}, agents {', '.join(self.agents)}) does not fit the "
+                             f"environment: " + "; ".join([*(["unknown agents " + ", ".join(unknown)] if unknown else []),
+                                                          *(["observations of " + ", ".join(wrong)] if wrong else [])]))
         obs = np.zeros((1, len(self.agents), self.obs_pad), dtype=np.float32)
         for i, name in enumerate(self.agents):
             if name in observations:

@@ -490,3 +490,15 @@ def test_a_killed_replicate_leaves_no_orphans_and_the_next_one_resumes(tmp_path)
     again = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
     assert again.returncode == 0, again.stdout[-2000:] + again.stderr[-2000:]
     assert "FAILED" not in again.stdout
+
+
+def test_a_policy_refuses_an_environment_of_another_scene():
+    import replication
+    from replication.env import parallel_env
+
+    policy = replication.load_policy(REPO / "data" / "main")  # trained with 3 deceivers
+    obs, _ = parallel_env(n_deceivers=2).reset(seed=0)
+    with pytest.raises(ValueError, match="does not fit the environment: observations of commander_0 .36 wide, trained on 40"):
+        policy(obs)
+    obs, _ = parallel_env().reset(seed=0)
+    assert set(policy(obs)) == set(obs)
