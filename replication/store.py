@@ -147,10 +147,24 @@ def _certificate_problems(data_dir: Path, runs: list[Path]) -> list[str]:
         elif any(entry.get(k) != v for k, v in claims.items()):
             problems.append(f"{path}: its entry for code version {m['code_version'][:12]} disagrees with the "
                             f"certification {d / R.MANIFEST} records")
-        made_on = m["numeric_platform"].get("id") if isinstance(m.get("numeric_platform"), dict) else None
+        made_on = _platform_of(m)
         if made_on is not None and made_on not in platforms:
             problems.append(f"{path}: has no record of platform {made_on}, on which {d / R.MANIFEST} was made")
     return problems
+
+
+def _platform_of(manifest: dict) -> str | None:
+    """The platform id of a manifest's numeric platform, named from its description by the current
+    ``platform_id`` (the "id" a manifest stores is the name at the time it was written)."""
+    p = manifest.get("numeric_platform")
+    if not isinstance(p, dict):
+        return None
+    from replication.numerics import platform_id
+
+    try:
+        return platform_id(p)
+    except (KeyError, TypeError, AttributeError):
+        return p.get("id")
 
 
 def verify(target: Path = Path("data")) -> int:
