@@ -502,3 +502,9 @@ def test_a_policy_refuses_an_environment_of_another_scene():
         policy(obs)
     obs, _ = parallel_env().reset(seed=0)
     assert set(policy(obs)) == set(obs)
+
+
+def test_the_published_data_verifies():
+    """Every file of data/ against its manifest, every manifest against index.json, and
+    certified.json against the manifests."""
+    assert verify(REPO / "data") == 0
