@@ -26,7 +26,6 @@ from replication.env.render import render_frame, save_animation, snapshot
 from replication.metrics import frame_csv_bytes, gzip_bytes, reach_frame, summarize
 from replication.provenance import atomic_write_bytes, atomic_write_json
 from replication.rollout import play, play_test_episodes
-from replication.env.world import BattlefieldEnv
 from replication.rundir import RunError, load_run
 
 RENDER_DIR = Path("scratch/render")
@@ -85,16 +84,16 @@ def trajectory(cfg, policy, episode_seed: int = 0) -> dict:
     """One noise-free episode of the rendering stream: the landmarks, agent names, roles and radii,
     the positions after the reset and after every step, and the episode's log row (None for an
     empty value)."""
-    positions, snap = [], {}
+    positions, snap, names = [], {}, []
 
     def watch(env):
         snap.update(snapshot(env, 0))
+        names[:] = env.names
         positions.append([p for _, p, _ in snap["agents"]])
 
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 7, episode_seed]))
     log = play(cfg, policy, 1, rng, n_worlds=1, on_step=watch)
-    probe = BattlefieldEnv(cfg.scenario, n_worlds=1, seed=None)
-    return {"episode_seed": episode_seed, "names": list(probe.names), "roles": [r for r, _, _ in snap["agents"]],
+    return {"episode_seed": episode_seed, "names": list(names), "roles": [r for r, _, _ in snap["agents"]],
             "radii": [a for _, _, a in snap["agents"]], "landmarks": snap["landmarks"], "positions": positions,
             "log": {k: _plain(v) for k, v in log.iloc[0].items()}}
 
@@ -106,8 +105,6 @@ def add_test_outputs(run_dir: Path) -> str:
     the replayed test log equals test_episodes.csv.gz byte for byte (the same code and numeric
     platform as the run's), and the manifest then lists them, with how they were made. Returns
     "added" or "present"; RunError if the replay differs (nothing is written)."""
-    import json
-
     from replication.provenance import code_version, sha256_file
 
     run_dir = Path(run_dir)
@@ -132,7 +129,6 @@ def add_test_outputs(run_dir: Path) -> str:
             "command": f"python -m replication add-test-outputs {run_dir}",
             "check": f"the replayed {episodes} test episodes equal {R.TEST_LOG} byte for byte"}
         atomic_write_json(run_dir / R.MANIFEST, manifest)
-    json.loads((run_dir / R.MANIFEST).read_text())
     return "added"
 
 

@@ -17,7 +17,7 @@ import pandas as pd
 from replication import mechanism as M
 from replication import sensitivity as S
 from replication.aggregate import PartValue, across_seeds
-from replication.analysis.stats import fmt
+from replication.analysis.stats import fmt, margin_cell
 from replication.experiments import Run
 from replication.metrics import decompose_tr
 from replication.paper import table_tr as paper_sweep_tr
@@ -387,9 +387,8 @@ def _step4_lines(data_dir: Path) -> list[str]:
     texts = (f"(1) Tr(deception) / Tr(no reward) >= {ABLATION_TR_FACTOR:g}",
              f"(2) Ta/T(no reward) - Ta/T(deception) >= {ABLATION_TA_T_DROP:g}")
     for text, a in zip(texts, parts):
-        m = a.margin
         out.append(f"| {text} | {', '.join(f'{v:.2f}' for v in a.values)} | {a.mean:.2f} [{a.ci[0]:.2f}, {a.ci[1]:.2f}] | "
-                   f"{a.n_hold}/{a.n} | {'n/a' if m is None else f'{m:+.1f}'} | {a.seeds_to_flip} |")
+                   f"{a.n_hold}/{a.n} | {margin_cell(a)} | {a.seeds_to_flip} |")
     weak = any(p.fragile for p in parts)
     out += ["", f"**Ablation across seeds {', '.join(map(str, seeds))}: {verdict}**" + (" (fragile)" if weak else "") + ".", ""]
     return out

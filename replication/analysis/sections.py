@@ -6,13 +6,12 @@ reading of the recon family (Markdown lines). The other sections: the sensitivit
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from replication import sensitivity
 from replication.analysis.claims import RULES, Outcome, across_seeds, evaluate
 from replication.analysis.runs import FAMILIES, Data, seed_data, seeds_present, selection_seeds
-from replication.analysis.stats import fmt, stat_digits
+from replication.analysis.stats import fmt, margin_cell, stat_digits
 from replication.analysis.tables import seeds_table, seeds_table_markdown
 from replication.experiments import Run as RegistryRun
 from replication.experiments import EXPERIMENTS
@@ -45,16 +44,6 @@ def _shared_note() -> str:
         out += (f". Seeds {', '.join(map(str, selecting))} are the stage-2 seeds that selected these constants, so "
                 "only the other seeds are independent of the selection")
     return out
-
-
-def _margin(a) -> str:
-    """A part's margin (aggregate.PartAcrossSeeds.margin) as a table cell."""
-    m = a.margin
-    if m is None:
-        return "(indicator)"
-    if math.isinf(m):
-        return "+inf" if m > 0 else "-inf"
-    return f"{m:+.1f}"
 
 
 def _verdict_label(r: dict) -> str:
@@ -152,7 +141,7 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
             shown = label + (" **fragile**" if r.get("fragile") else "")
             out.append(f"| {cid if i == 0 else ''} | {shown if i == 0 else ''} | {before if i == 0 else ''} | {text} | "
                        f"{vals} | {fmt(a.mean, d)} [{fmt(a.ci[0], d)}, {fmt(a.ci[1], d)}] | {_seeds_holding(a, r, seeds)} | "
-                       f"{_margin(a)} | {a.seeds_to_flip} |")
+                       f"{margin_cell(a)} | {a.seeds_to_flip} |")
     testable = sum(bool(r["parts"]) for r in res.values())
     out += ["", f"Of the {testable} claims testable here (each at every seed whose plan runs all of its experiments), "
             + (f"{len(changed)} {'differs' if len(changed) == 1 else 'differ'} from the seed-0 report: {'; '.join(changed)}."

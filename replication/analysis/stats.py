@@ -88,6 +88,13 @@ def fmt(v: float, digits: int = 0) -> str:
     return f"{v:,.{digits}f}"
 
 
+def margin_cell(a) -> str:
+    """A part's margin (aggregate.PartAcrossSeeds.margin, in half-widths of its interval) as a
+    table cell, signed; "(indicator)" for a part without a number."""
+    m = a.margin
+    return "(indicator)" if m is None else f"{m:+.1f}"
+
+
 def stat_digits(values) -> int:
     """Decimals for one row of statistics: none when every value is whole or at least 100 in size
     (counts, episodes, ranks), else 3 (shares, correlations, indicator means)."""
