@@ -32,7 +32,8 @@ from pathlib import Path
 
 from replication import rundir as R
 from replication.numerics import describe, platform_id
-from replication.provenance import CERTIFICATES, REPO_DIR, atomic_write_json, certificates, code_version, git_state, sha256_file
+from replication.provenance import (CERTIFICATES, DIGEST_KEY, REPO_DIR, atomic_write_json, certificates, certificates_digest,
+                                    code_version, git_state, sha256_file)
 
 RECIPE_EPISODES = 60
 RECIPE_TEST_EPISODES = 20
@@ -265,6 +266,7 @@ def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: P
                                f"code equal this code's on platform {pid}"}
         print(f"certified code version {cv[:12]} of commit {baseline_commit}")
         stamp_manifests(data_dir, cv, versions[cv])
+    cert[DIGEST_KEY] = certificates_digest(cert)
     atomic_write_json(REPO_DIR / CERTIFICATES, cert)
     print(f"certified code version {code_version()[:12]} on platform {pid}; fingerprints: "
           + ", ".join(f"{k} {v[:12]}" for k, v in now.items()))

@@ -25,6 +25,8 @@ RESULT_ROOTS = ("replication.learner", "replication.rollout")
 CERTIFICATES = "data/certified.json"
 REFERENCE_COMMIT_KEY = "reference_commit"
 """The key of data/certified.json naming the commit whose code computes a new platform's reference."""
+DIGEST_KEY = "digest"
+"""The key of data/certified.json holding the sha256 of the rest of the file (certificates_digest)."""
 PACKAGES = ("numpy", "torch", "pandas", "safetensors", "pettingzoo", "gymnasium", "matplotlib")
 
 
@@ -96,6 +98,13 @@ def certificates(repo_dir: Path = REPO_DIR) -> dict[str, Any]:
         return {}
 
 
+def certificates_digest(cert: dict[str, Any]) -> str:
+    """The sha256 of a certificates object without its own digest (its JSON as written, keys
+    sorted): certify stores it under ``DIGEST_KEY``, so a changed byte anywhere in the file shows."""
+    rest = {k: v for k, v in cert.items() if k != DIGEST_KEY}
+    return hashlib.sha256((json.dumps(rest, indent=2, sort_keys=True) + "\n").encode()).hexdigest()
+
+
 _HEX64, _HEX40 = re.compile(r"[0-9a-f]{64}"), re.compile(r"[0-9a-f]{40}")
 _DATE = re.compile(r"\d{4}-\d{2}-\d{2}")
 
@@ -114,8 +123,11 @@ def certificate_problems(path: Path | None = None) -> list[str]:
         return [f"{path}: unreadable or not JSON ({type(err).__name__}: {err})"]
     if not isinstance(cert, dict):
         return [f"{path}: corrupt (not a JSON object)"]
-    problems = [f"{path}: corrupt (no {key!r})" for key in ("code_versions", "platforms", REFERENCE_COMMIT_KEY)
+    problems = [f"{path}: corrupt (no {key!r})" for key in ("code_versions", "platforms", REFERENCE_COMMIT_KEY, DIGEST_KEY)
                 if key not in cert]
+    if DIGEST_KEY in cert and cert[DIGEST_KEY] != certificates_digest(cert):
+        problems.append(f"{path}: corrupt or edited (its {DIGEST_KEY!r} is not the sha256 of the rest; "
+                        "only `python -m replication certify` writes this file)")
 
     def bad(where: str, value: Any, pattern: re.Pattern | type) -> bool:
         ok = isinstance(value, pattern) if isinstance(pattern, type) else \

@@ -112,6 +112,28 @@ def lock(folder: Path, what: str = "run folder") -> RunLock:
     return RunLock(folder, what)
 
 
+def lock_holder(folder: Path) -> str | None:
+    """Who holds the folder's .lock: None if there is no .lock file, "" if there is one that no
+    process holds (a command that was killed left it; the folder's other files are as that command
+    left them), else the holder's pid as it wrote it."""
+    path = Path(folder) / LOCK
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        return None
+    except OSError:
+        return "unknown"
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        return os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return ""
+    finally:
+        os.close(fd)
+
+
 # ----------------------------------------------------------------- config and manifest
 def read_json(path: Path, what: str) -> Any:
     try:
@@ -562,16 +584,23 @@ def manifest_problems(run: Path) -> list[str]:
     except (RunFileError, KeyError, TypeError, AssertionError) as err:
         return [f"{mpath}: unreadable or corrupt manifest ({err})"]
     problems = []
+    if mpath.is_symlink():
+        problems.append(f"{mpath}: a symbolic link, not a file (a run's files are its own)")
     for name, rec in outputs.items():
         p = run / name
         if not isinstance(rec, dict) or not isinstance(rec.get("sha256"), str) or Path(name).name != name:
             problems.append(f"{mpath}: corrupt manifest (outputs entry {name!r:.80} is {rec!r:.80})")
+        elif p.is_symlink():
+            problems.append(f"{p}: a symbolic link, not a file (a run's files are its own)")
         elif not p.is_file():
             problems.append(f"{p}: listed in the manifest but missing")
         elif sha256_file(p) != rec.get("sha256"):
             problems.append(f"{p}: sha256 does not match the manifest")
+    holder = lock_holder(run)
+    if holder:
+        problems.append(f"{run / LOCK}: process {holder} is writing this run; verify it when that is done")
     for p in run.iterdir():
-        if p.name != MANIFEST and p.name not in outputs:
+        if p.name != MANIFEST and p.name not in outputs and not (p.name == LOCK and holder == ""):
             problems.append(f"{p}: not listed in the manifest")
     if CONFIG in outputs and (run / CONFIG).exists() and not problems:
         try:

@@ -10,6 +10,7 @@ configuration comes from the caller (the registry's, or the reduced-length one o
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -105,7 +106,9 @@ def run_folders(root: Path) -> tuple[list[Path], list[str]]:
             return True
         has_run = False
         for p in sorted(d.iterdir()):
-            if p.is_dir():
+            if p.is_symlink():
+                stray.append(f"{p}: a symbolic link (a data folder holds its own files only)")
+            elif p.is_dir():
                 has_run |= walk(p, False)
             elif not (top and p.name in TOP_FILES):
                 stray.append(f"{p}: stray file (not part of any run)")
@@ -169,39 +172,25 @@ def _platform_of(manifest: dict) -> str | None:
 
 def verify(target: Path = Path("data")) -> int:
     """Check a data folder (every run, data/index.json, data/certified.json, stray entries) or one
-    run folder against the manifests' sha256. Prints one line per problem and a summary; 0 if all is well."""
+    run folder against the manifests' sha256. A run folder that lies in a data folder is also checked
+    against that folder's index.json and certified.json. Prints one line per problem and a summary;
+    0 if all is well."""
     target = Path(target)
     if not target.is_dir():
         print(f"verify: {target} is not a folder", file=sys.stderr)
         return 1
-    if (target / R.MANIFEST).exists():  # one run folder
-        runs, stray, index = [target], [], None
+    if (target / R.MANIFEST).exists() or (target / R.MANIFEST).is_symlink():  # one run folder
+        runs, stray = [target], []
+        data_dir = next((d for d in target.parents if (d / INDEX).exists()), None)
+        whole = False
     else:
-        runs, stray = run_folders(target)
-        index = target / INDEX
+        (runs, stray), data_dir, whole = run_folders(target), target, True
     problems = list(stray)
     for d in runs:
         problems += R.manifest_problems(d)
-    if index is not None and runs:
-        try:
-            recorded = json.loads(index.read_text())
-        except (OSError, ValueError):
-            problems.append(f"{index}: missing or unreadable (it records each run's manifest sha256)")
-            recorded = None
-        if recorded is not None and not (isinstance(recorded, dict) and all(
-                isinstance(v, str) and len(v) == 64 for v in recorded.values())):
-            problems.append(f"{index}: corrupt (not a map of run id to a manifest's sha256)")
-            recorded = None
-        if recorded is not None:
-            ids = {str(d.relative_to(target)): d for d in runs}
-            for rid, d in ids.items():
-                if rid not in recorded:
-                    problems.append(f"{d / R.MANIFEST}: run not in {index}")
-                elif sha256_file(d / R.MANIFEST) != recorded[rid]:
-                    problems.append(f"{d / R.MANIFEST}: edited (its sha256 differs from {index})")
-            problems += [f"{index}: lists {rid}, which is not in {target}/" for rid in recorded if rid not in ids]
-    if index is not None:
-        problems += _certificate_problems(target, runs)
+    if data_dir is not None and runs:
+        problems += _index_problems(data_dir, runs, whole)
+        problems += _certificate_problems(data_dir, runs)
     checked = 0
     for d in runs:
         try:
@@ -210,9 +199,35 @@ def verify(target: Path = Path("data")) -> int:
             pass
     for line in problems:
         print(f"MISMATCH {line}")
+    for d in runs:
+        if R.lock_holder(d) == "":
+            print(f"note: {d / R.LOCK} was left by a command that was killed (no process holds it); "
+                  "it is not an output, and the next command on the run removes it")
     if not runs:
         print(f"verify: no run folders under {target}/")
         return 1
     verdict = "OK" if not problems else f"{len(problems)} problem(s)"
     print(f"verified {checked} files in {len(runs)} run(s) under {target}/: {verdict}")
     return 0 if not problems else 1
+
+
+def _index_problems(data_dir: Path, runs: list[Path], whole: bool) -> list[str]:
+    """What in ``data_dir``/index.json disagrees with ``runs`` (each run's manifest sha256 is
+    recorded there); with ``whole`` (all of the folder's runs are given) also entries without a run."""
+    index = Path(data_dir) / INDEX
+    try:
+        recorded = json.loads(index.read_text())
+    except (OSError, ValueError):
+        return [f"{index}: missing or unreadable (it records each run's manifest sha256)"]
+    if not (isinstance(recorded, dict) and all(isinstance(v, str) and len(v) == 64 for v in recorded.values())):
+        return [f"{index}: corrupt (not a map of run id to a manifest's sha256)"]
+    problems = []
+    ids = {os.path.relpath(d.resolve(), Path(data_dir).resolve()): d for d in runs}
+    for rid, d in ids.items():
+        if rid not in recorded:
+            problems.append(f"{d / R.MANIFEST}: run not in {index}")
+        elif not (d / R.MANIFEST).is_file() or sha256_file(d / R.MANIFEST) != recorded[rid]:
+            problems.append(f"{d / R.MANIFEST}: edited (its sha256 differs from {index})")
+    if whole:
+        problems += [f"{index}: lists {rid}, which is not in {data_dir}/" for rid in recorded if rid not in ids]
+    return problems

@@ -508,3 +508,77 @@ def test_the_published_data_verifies():
     """Every file of data/ against its manifest, every manifest against index.json, and
     certified.json against the manifests."""
     assert verify(REPO / "data") == 0
+
+
+# ----------------------------------------------------------------- 16. a killed in-place test
+def test_a_sigkilled_in_place_test_leaves_the_run_verifiable(finished, tmp_path, capsys):
+    run = copy(finished, tmp_path)
+    before = snapshot(run)
+    proc = subprocess.Popen([sys.executable, "-m", "replication", "test", str(run), "--episodes", "1000000"],
+                            cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.time()
+    while R.lock_holder(run) in (None, ""):
+        assert proc.poll() is None and time.time() - t0 < 120
+        time.sleep(0.05)
+    capsys.readouterr()
+    assert verify(run) == 1  # while a process writes it, the run is not verified
+    assert "is writing this run" in capsys.readouterr().out
+    proc.kill()
+    proc.wait()
+    assert snapshot(run) == {**before, R.LOCK: (run / R.LOCK).read_bytes()}
+    assert verify(run) == 0
+    assert "left by a command that was killed" in capsys.readouterr().out
+    code, err = main_cli("test", run, "--episodes", 3)
+    assert code == 0, err
+    assert not (run / R.LOCK).exists() and verify(run) == 0
+
+
+# ----------------------------------------------------------------- verify: what a copy of one run can hide
+def test_verify_of_one_published_run_checks_its_manifest_against_the_index(data_copy, capsys):
+    run = data_copy / PILOT.name
+    assert verify(run) == 0
+    manifest = json.loads((run / R.MANIFEST).read_text())
+    manifest["code_version"] = "0" * 64  # a field no other check reads
+    (run / R.MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    capsys.readouterr()
+    assert verify(run) == 1
+    assert "edited (its sha256 differs from" in capsys.readouterr().out
+
+
+def test_verify_refuses_symbolic_links_and_survives_a_loop(data_copy, tmp_path, capsys):
+    run = data_copy / PILOT.name
+    policy = run / R.POLICY
+    elsewhere = tmp_path / "policy.safetensors"
+    shutil.move(policy, elsewhere)
+    policy.symlink_to(elsewhere)  # the same bytes, but not the run's own file
+    capsys.readouterr()
+    assert verify(data_copy) == 1 and verify(run) == 1
+    assert f"MISMATCH {policy}: a symbolic link" in capsys.readouterr().out
+    policy.unlink()
+    shutil.move(elsewhere, policy)
+    loop = data_copy / "loop"
+    loop.symlink_to(loop)
+    (run / "loop").symlink_to(run / "loop")
+    assert verify(data_copy) == 1
+    out = capsys.readouterr().out
+    assert f"MISMATCH {loop}: a symbolic link" in out and f"MISMATCH {run / 'loop'}: not listed" in out
+
+
+@pytest.mark.parametrize("what", ["a fingerprint", "a code version's date", "the reference commit"])
+def test_verify_sees_one_hex_digit_changed_anywhere_in_certified_json(data_copy, capsys, what):
+    cert_path = data_copy / "certified.json"
+    cert = json.loads(cert_path.read_text())
+    platform = next(iter(cert["platforms"].values()))
+    family = next(iter(platform["fingerprints"]))
+    entry = next(iter(cert["code_versions"].values()))
+    swap = lambda h: ("1" if h[0] == "0" else "0") + h[1:]  # noqa: E731  still a valid digest
+    if what == "a fingerprint":
+        platform["fingerprints"][family] = swap(platform["fingerprints"][family])
+    elif what == "a code version's date":
+        entry["date"] = entry["date"][:-1] + ("1" if entry["date"][-1] != "1" else "2")
+    else:
+        cert["reference_commit"] = swap(cert["reference_commit"])
+    cert_path.write_text(json.dumps(cert, indent=2, sort_keys=True) + "\n")
+    capsys.readouterr()
+    assert verify(data_copy) == 1
+    assert f"MISMATCH {cert_path}: corrupt or edited" in capsys.readouterr().out
