@@ -26,7 +26,7 @@ from replication.env.render import render_frame, save_animation, snapshot
 from replication.metrics import frame_csv_bytes, gzip_bytes, reach_frame, summarize
 from replication.provenance import atomic_write_bytes, atomic_write_json
 from replication.rollout import play, play_test_episodes
-from replication.rundir import RunError, load_run
+from replication.rundir import RunError, open_run
 
 RENDER_DIR = Path("scratch/render")
 RENDER_EPISODES = 1
@@ -50,7 +50,7 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
     if in_place and (data := R.data_folder_of(run_dir)) is not None:
         raise RunError(f"{run_dir} is in the data folder {data} (published runs are read-only); "
                        "give --out FOLDER (another folder) to play its test episodes elsewhere")
-    cfg, policy = load_run(run_dir)
+    cfg, policy = open_run(run_dir)
     with R.lock(dest, "folder"):
         if in_place and R.is_tested(run_dir):  # under the lock: one of two `test` commands on a run plays them
             raise RunError(f"{run_dir} already holds its test episodes (a published run is read-only); "
@@ -112,7 +112,7 @@ def add_test_outputs(run_dir: Path) -> str:
         raise RunError(f"{run_dir}: holds no tested run")
     if all((run_dir / f).exists() for f in R.TEST_EXTRAS):
         return "present"
-    cfg, policy = load_run(run_dir)
+    cfg, policy = open_run(run_dir)
     with R.lock(run_dir):
         manifest = R.read_json(run_dir / R.MANIFEST, "manifest")
         episodes = manifest["test"]["episodes"]
@@ -138,7 +138,7 @@ def record_episodes(run_dir: Path, worlds: int = 1, episode_seed: int = 0):
     for name, value, low in (("--episodes", worlds, 1), ("--first", episode_seed, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise RunError(f"{name} must be >= {low}, got {value}")
-    cfg, policy = load_run(run_dir)
+    cfg, policy = open_run(run_dir)
     frames = [[] for _ in range(worlds)]
 
     def record(env):

@@ -24,7 +24,9 @@ figure numbers beside ours), ``table1_train_last_block`` and ``table2_test`` as 
 
 What the report computes lives in ``replication.analysis`` (statistics, the loaded runs, the claim
 rules, the tables, the sections across seeds); this module writes REPORT.md and tables/ from it and
-re-exports those names (``Run`` is ``analysis.runs.LoadedRun``, a run read from data/).
+re-exports those names (``Run`` is ``analysis.runs.LoadedRun``, a run read from data/). Every run
+is read once, here (``load_families``), and the rules, tables and sections are functions of what
+was read.
 """
 
 from __future__ import annotations
@@ -41,10 +43,11 @@ from replication import sensitivity
 from replication.analysis.claims import (  # noqa: F401  (re-exported)
     IND, ROLLING, RULES, TEN_BLOCKS, V, VERDICTS, Outcome, across_seeds, chance, check_C1, check_C2, check_C3, check_C4,
     check_C5, check_L1, check_L2, check_L3, check_M1, check_M2, check_M3, check_M4, check_M5, check_M6, check_M7, check_S1,
-    check_S2, check_S3, check_S4, early_peak_then_fall, evaluate, reads_of, sweep_runs,
+    check_S2, check_S3, check_S4, early_peak_then_fall, judge, sweep_runs,
 )
 from replication.analysis.runs import (  # noqa: F401  (re-exported)
-    FAMILIES, SWEEP, Data, LoadedRun, family_experiment, planned_seeds, seed_data, seeds_present, selection_seeds,
+    FAMILIES, READS, SWEEP, LoadedRun, SeedRuns, family_experiment, load_families, load_seed, planned_seeds, run_folder,
+    seed_data, seed_zero, seeds_present, selection_seeds,
 )
 from replication.analysis.sections import across_seeds_section, held_out_section  # noqa: F401  (re-exported)
 from replication.analysis.stats import (  # noqa: F401  (re-exported)
@@ -105,11 +108,13 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     results_dir.mkdir(parents=True, exist_ok=True)
     tables = results_dir / "tables"
     statements = paper_statements()
-    outcomes = evaluate(data_dir)
+    loaded = load_families(data_dir)  # every run the claims and tables read, read once
+    seed0 = seed_zero(loaded, data_dir)
+    outcomes = judge(seed0)
 
     claims = pd.DataFrame([
         {"claim_id": cid, "verdict": o.verdict, "data": o.data if o.runs else "missing",
-         "parts_holding": f"{sum(bool(p) for _, p in o.parts)}/{len(o.parts)}", "measured": o.measured, "rule": RULES[cid][0]}
+         "parts_holding": f"{sum(bool(p) for _, p in o.parts)}/{len(o.parts)}", "measured": o.measured, "rule": RULES[cid].text}
         for cid, o in outcomes.items()
     ])
     _write_table(claims, tables, "claims", index=False)
@@ -118,7 +123,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     if readings.empty:
         readings = pd.DataFrame(columns=["claim_id", "quantity", "paper", "ours"])
     _write_table(readings, tables, "readings", index=False)
-    t1, t2 = (sweep_table(data_dir, split) for split in ("train", "test"))
+    t1, t2 = (sweep_table(data_dir, split, seed0) for split in ("train", "test"))
     t1 = _write_table(t1, tables, "table1_train_last_block", md=sweep_markdown(t1))
     t2 = _write_table(t2, tables, "table2_test", md=sweep_markdown(t2))
 
@@ -126,10 +131,10 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     out = ["# Replication report", ""]
     out += [f"Built by `python -m replication.report --data {data_dir} --results {results_dir}` from the runs in "
             f"`{data_dir}/` and the paper's numbers in `paper/reported_tables.csv` and `paper/reported_figures.csv`. "
-            "Each verdict follows the rule printed beside it; the rules are fixed in `replication/report.py`.", ""]
+            "Each verdict follows the rule printed beside it; the rules are code in `replication/analysis/claims.py`.", ""]
     from replication.summary import summary
 
-    brief_lines = summary(data_dir)
+    brief_lines = summary(data_dir, loaded)
     (results_dir / "SUMMARY.md").write_text("\n".join(brief_lines) + "\n")
     out += brief_lines
     if reduced:
@@ -149,7 +154,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     out += ["## Claims", ""]
     for cid, o in outcomes.items():
         out += [f"### {cid}", "", f"**Paper.** {statements.get(cid, '(not in paper/claims.md)')}", "",
-                f"**Ours.** {o.measured}", "", f"**Rule.** {RULES[cid][0]}", ""]
+                f"**Ours.** {o.measured}", "", f"**Rule.** {RULES[cid].text}", ""]
         out += [f"- {'holds' if p else ('missing' if p is None else 'fails')}: {text}" for text, p in o.parts]
         out += ["", f"**Verdict: {o.verdict}**" + (f" ({o.data} data)" if o.runs else ""), ""]
     out += ["## Tables 1 and 2, ours beside the paper", "",
@@ -160,7 +165,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     if not readings.empty:
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
     for family in FAMILIES:
-        out += across_seeds_section(data_dir, family, outcomes)
+        out += across_seeds_section(data_dir, family, loaded[family], outcomes)
     out += sensitivity.report_section(data_dir, ablation)
     from replication.mechanism_report import section as mechanism_section
 

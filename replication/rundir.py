@@ -290,7 +290,7 @@ def save_policy(run_dir: Path, learner: Learner) -> None:
     _usual_mode(path)
 
 
-def load_run(run_dir: Path) -> tuple[RunConfig, Policy]:
+def open_run(run_dir: Path) -> tuple[RunConfig, Policy]:
     """A finished run's configuration and policies, after checking every file the manifest lists
     against its sha256 and the configuration against the policy's shapes (RunFileError otherwise)."""
     d = Path(run_dir)
@@ -321,8 +321,8 @@ def load_run(run_dir: Path) -> tuple[RunConfig, Policy]:
 
 
 def load_policy(run_dir: str | Path) -> Policy:
-    """The final (noise-free) policies of the finished run in ``run_dir`` (checked, see load_run)."""
-    return load_run(Path(run_dir))[1]
+    """The final (noise-free) policies of the finished run in ``run_dir`` (checked, see open_run)."""
+    return open_run(Path(run_dir))[1]
 
 
 # ----------------------------------------------------------------- checkpoints

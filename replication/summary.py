@@ -19,8 +19,8 @@ import numpy as np
 from replication import mechanism_report as MR
 from replication import paper as PP
 from replication import sensitivity as S
-from replication.analysis.claims import RULES, across_seeds, evaluate
-from replication.analysis.runs import seed_data, seeds_present, selection_seeds
+from replication.analysis.claims import RULES, across_seeds, judge
+from replication.analysis.runs import SeedRuns, load_families, seed_zero, selection_seeds
 from replication.mechanism import ABLATION_POINT as M_POINT
 from replication.mechanism import reward_values
 
@@ -69,21 +69,25 @@ def _cell(r: dict) -> str:
     return r["verdict"] + (" (within noise)" if r["within_noise"] else "") + (" *" if r.get("fragile") else "")
 
 
-def answer(data_dir: Path) -> list[str]:
+Loaded = dict[str, dict[int, SeedRuns]]
+"""Each family's runs by seed (``replication.analysis.runs.load_families``)."""
+
+
+def answer(data_dir: Path, loaded: Loaded) -> list[str]:
     """The answer in at most three sentences, each with a number from data/; each verdict in them
     is the pre-registered rule's on the data at hand."""
     out = []
     paper = PP.table_tr()["test"]
-    seeds = seeds_present(data_dir, "paper")
+    seeds = list(loaded["paper"])
     if len(seeds) >= 2:
-        s3 = across_seeds(data_dir, seeds, "paper", seed_data(data_dir, seeds, "paper"))["S3"]
+        s3 = across_seeds(loaded["paper"], "paper")["S3"]
         if s3["verdict"] == "not testable":
-            s3 = {"verdict": evaluate(data_dir)["S3"].verdict}
+            s3 = {"verdict": judge(seed_zero(loaded, data_dir))["S3"].verdict}
             judged = "judged at seed 0, the only seed with every sweep run"
         else:
             judged = "seeds " + ", ".join(map(str, seeds))
     else:
-        s3, judged = {"verdict": evaluate(data_dir)["S3"].verdict}, "judged at seed 0"
+        s3, judged = {"verdict": judge(seed_zero(loaded, data_dir))["S3"].verdict}, "judged at seed 0"
     tr0, n0 = _mean_test(data_dir, "sweep-nd0", seeds or [0])
     tr3, n3 = _mean_test(data_dir, "main", seeds or [0])
     if n0 and n3:
@@ -120,21 +124,21 @@ def answer(data_dir: Path) -> list[str]:
     return out or ["data/ holds none of the runs the summary reads yet."]
 
 
-def claim_table(data_dir: Path) -> list[str]:
+def claim_table(loaded: Loaded) -> list[str]:
     """Every claim's verdict in the three readings (Markdown table lines)."""
     cols = []
-    paper_seeds = seeds_present(data_dir, "paper")
+    paper_seeds = list(loaded["paper"])
     if len(paper_seeds) >= 2:
         cols.append((f"archive's constants (p12), seeds {'-'.join(map(str, (paper_seeds[0], paper_seeds[-1])))}",
-                     across_seeds(data_dir, paper_seeds, "paper", seed_data(data_dir, paper_seeds, "paper"))))
-    recon = seeds_present(data_dir, "recon")
+                     across_seeds(loaded["paper"], "paper")))
+    data = loaded["recon"]
+    recon = list(data)
     chosen = S.read_chosen().get("point") or "selected"
     if len(recon) >= 2:
-        data = seed_data(data_dir, recon, "recon")
-        cols.append((f"{chosen}, seeds {recon[0]}-{recon[-1]}", across_seeds(data_dir, recon, "recon", data)))
+        cols.append((f"{chosen}, seeds {recon[0]}-{recon[-1]}", across_seeds(data, "recon")))
         held = [s for s in recon if s not in selection_seeds()]
         if len(held) >= 2:
-            cols.append((f"{chosen}, held-out seeds {held[0]}-{held[-1]}", across_seeds(data_dir, held, "recon", data)))
+            cols.append((f"{chosen}, held-out seeds {held[0]}-{held[-1]}", across_seeds({s: data[s] for s in held}, "recon")))
     if not cols:
         return ["No family has runs at two seeds or more in data/ yet, so no claim is judged across seeds."]
     out = ["| claim | the paper says | " + " | ".join(c for c, _ in cols) + " |", "|---|---|" + "---|" * len(cols)]
@@ -160,15 +164,17 @@ def in_progress(data_dir: Path) -> list[str]:
     return [f"In progress (`paper/mechanism.md`, `make replicate PLAN=mechanism`): " + "; ".join(parts) + ".", ""]
 
 
-def summary(data_dir: str | Path = "data") -> list[str]:
+def summary(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list[str]:
+    """The summary's Markdown lines; ``loaded``: the runs of data/ already read (else read here)."""
     data_dir = Path(data_dir)
-    return ["## Summary", "", *answer(data_dir), "", *in_progress(data_dir),
+    loaded = load_families(data_dir) if loaded is None else loaded
+    return ["## Summary", "", *answer(data_dir, loaded), "", *in_progress(data_dir),
             "Verdicts across seeds by the pre-registered rules (`paper/aggregation.md`); * marks a fragile verdict (a part "
             "that decides it lies within one half-width of its 95% interval from its threshold, or one seed would change "
             "it; `paper/mechanism.md`, step 5). The held-out seeds took no part in selecting p14. \"not testable\" at "
             "the archive's constants: the claim's runs exist there at seed 0 only (its seed-0 verdict is in the "
             "report). Full statements: `paper/claims.md`; each rule and its numbers: `results/REPORT.md`.", "",
-            *claim_table(data_dir), ""]
+            *claim_table(loaded), ""]
 
 
 def readme_block(readme: Path = README) -> str | None:

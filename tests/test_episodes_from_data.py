@@ -24,7 +24,7 @@ from replication.rundir import TRAJECTORIES
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "data"
 NOTEBOOK = REPO / "notebooks" / "episodes.py"
-POLICY_PLAY = {"record_episodes", "render_run", "play", "play_test_episodes", "load_run", "load_policy", "add_test_outputs"}
+POLICY_PLAY = {"record_episodes", "render_run", "play", "play_test_episodes", "open_run", "load_policy", "add_test_outputs"}
 """Names of the functions that load or play a trained policy (``replication.evaluate.trajectory`` is
 left out: the notebook names its recorded episode so; it cannot reach the function without
 importing its module, which the test also rules out)."""
@@ -79,7 +79,7 @@ def test_episodes_notebook_draws_both_runs_without_the_policy_modules(monkeypatc
     def refuse(*args, **kwargs):
         raise AssertionError("the episodes notebook loaded a policy")
 
-    for name in ("load_run", "load_policy"):
+    for name in ("open_run", "load_policy"):
         monkeypatch.setattr(rundir, name, refuse)
     monkeypatch.setenv("REPLICATION_DATA", str(DATA))
     monkeypatch.setenv("REPLICATION_RESULTS", str(tmp_path))

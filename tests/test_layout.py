@@ -172,3 +172,38 @@ def test_the_checks_find_a_cycle_a_private_import_and_an_oversized_module(tmp_pa
                                                    ["replication.sub.c", "replication.sub.d"]]
     assert private == ["replication.b: from replication.a import _hidden", "replication.sub.d: c._x (replication.sub.c)"]
     assert set(oversized(pkg)) == {"replication.sub.d"}
+
+
+FILE_READS = {"open", "read_text", "read_bytes", "read_csv", "load", "loads", "load_run", "load_test_log", "load_seed",
+              "seed_data", "load_families", "read"}
+"""Calls that read a file (or load runs from data/)."""
+PURE = ("replication.analysis.claims", "replication.analysis.stats")
+"""Modules that compute on runs already read: the claims' rules and the statistics they use."""
+
+
+def file_reads(path: Path) -> list[str]:
+    """The calls in a module that read files or load runs, and its imports of pathlib and the loaders."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Call):
+            f = node.func
+            name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
+            if name in FILE_READS:
+                found.append(f"line {node.lineno}: {name}(...)")
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names = {a.name for a in node.names}
+            if node.module == "pathlib" or names & FILE_READS:
+                found.append(f"line {node.lineno}: from {node.module} import {', '.join(sorted(names))}")
+    return found
+
+
+@pytest.mark.parametrize("name", PURE)
+def test_the_claim_rules_read_no_file(name):
+    assert not file_reads(modules()[name]), file_reads(modules()[name])
+
+
+def test_the_purity_check_finds_a_read(tmp_path):
+    src = tmp_path / "m.py"
+    src.write_text("from pathlib import Path\nfrom replication.analysis.runs import load_seed\n"
+                   "def rule(d):\n    return Path('x').read_text(), load_seed('data')\n")
+    assert [x.split(":")[0] for x in file_reads(src)] == ["line 1", "line 2", "line 4", "line 4"]

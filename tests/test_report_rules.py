@@ -90,18 +90,29 @@ def paper_like():
     return runs
 
 
+def loaded(runs, test_log=None) -> dict:
+    """The runs at one seed as the rules take them (``SeedRuns``): each synthetic (log, test
+    statistics, config) as a LoadedRun, with a test log of 200 episodes at the run's lured share;
+    None for every experiment the report reads that ``runs`` lacks."""
+    def test_frame(stats):
+        return pd.DataFrame({"T": np.ones(200, int), "Ta": np.zeros(200, int), "Tr": np.ones(200, int),
+                             "lured": np.full(200, stats["lured"])})
+
+    make = test_log or test_frame
+    return {exp: AR.LoadedRun(exp, *runs[exp], make(runs[exp][1])) if exp in runs else None for exp in AR.READS}
+
+
 @pytest.fixture
-def judge(monkeypatch):
+def judge():
     """judge(runs) -> {claim: verdict} for a dict of synthetic runs."""
+    return lambda runs: {cid: o.verdict for cid, o in R.judge(loaded(runs)).items()}
 
-    def run(runs):
-        monkeypatch.setattr(AR, "load_run", lambda data_dir, exp: runs[exp] if exp in runs else (_ for _ in ()).throw(FileNotFoundError(exp)))
-        monkeypatch.setattr(AR, "load_test_log", lambda data_dir, exp: pd.DataFrame(
-            {"T": np.ones(200, int), "Ta": np.zeros(200, int), "Tr": np.ones(200, int), "lured": np.full(200, runs[exp][1]["lured"])}))
-        data = R.Data("synthetic")
-        return {cid: fn(data).verdict for cid, (_, fn) in R.RULES.items()}
 
-    return run
+def test_each_rule_reads_only_what_it_declares():
+    runs = loaded(paper_like())
+    for cid, rule in R.RULES.items():
+        declared = {e: runs[e] for e in rule.reads}
+        assert rule.check(declared).verdict == "reproduced", cid  # a KeyError if it reads another run
 
 
 def test_paper_like_runs_reproduce_every_claim(judge):
@@ -217,17 +228,8 @@ def judge_seeds(monkeypatch):
     def run(by_seed, planned=None):
         planned = planned or {}
         monkeypatch.setattr(AC, "planned_seeds", lambda exp, family="paper": frozenset(planned.get(exp, by_seed)))
-        folders = {RegistryRun(exp, s).id: data for s, runs in by_seed.items() for exp, data in runs.items()}
-
-        def load(data_dir, folder):
-            if folder not in folders:
-                raise FileNotFoundError(folder)
-            return folders[folder]
-
-        monkeypatch.setattr(AR, "load_run", load)
-        monkeypatch.setattr(AR, "load_test_log", lambda data_dir, folder: pd.DataFrame(
-            {"T": np.ones(200, int), "Ta": np.zeros(200, int), "Tr": np.ones(200, int), "lured": np.full(200, folders[folder][1]["lured"])}))
-        res = run.last = R.across_seeds("synthetic", sorted(by_seed))
+        run.data = {s: loaded(by_seed[s]) for s in sorted(by_seed)}
+        res = run.last = R.across_seeds(run.data)
         return {cid: (r["verdict"], r["within_noise"]) for cid, r in res.items()}
 
     return run
@@ -287,17 +289,13 @@ def compact(run):
     return block_totals(blocks(log)), stats, cfg
 
 
-def test_runs_read_from_compact_logs_get_the_same_verdicts_and_numbers(judge, monkeypatch):
+def test_runs_read_from_compact_logs_get_the_same_verdicts_and_numbers():
     runs = paper_like()
-    monkeypatch.setattr(AR, "load_run", lambda data_dir, exp: runs[exp])
-    monkeypatch.setattr(AR, "load_test_log", lambda data_dir, exp: pd.DataFrame({c: np.ones(10) for c in ("T", "Ta", "Tr", "lured")}))
-    d = R.Data("synthetic")
-    full = {cid: (o.verdict, o.measured, o.parts) for cid, (_, fn) in R.RULES.items() for o in [fn(d)]}
-    small = {k: compact(v) for k, v in runs.items()}
-    monkeypatch.setattr(AR, "load_run", lambda data_dir, exp: small[exp])
-    d = R.Data("synthetic")
-    assert d["main"].n == 81_000 and d["long"].n == 121_000
-    assert {cid: (o.verdict, o.measured, o.parts) for cid, (_, fn) in R.RULES.items() for o in [fn(d)]} == full
+    ones = lambda stats: pd.DataFrame({c: np.ones(10) for c in ("T", "Ta", "Tr", "lured")})  # noqa: E731
+    full = {cid: (o.verdict, o.measured, o.parts) for cid, o in R.judge(loaded(runs, ones)).items()}
+    small = loaded({k: compact(v) for k, v in runs.items()}, ones)
+    assert small["main"].n == 81_000 and small["long"].n == 121_000
+    assert {cid: (o.verdict, o.measured, o.parts) for cid, o in R.judge(small).items()} == full
 
 
 def test_a_compact_log_cannot_be_summed_in_blocks_that_split_its_rows():
@@ -317,15 +315,15 @@ def test_tables_across_seeds_give_the_mean_and_an_interval_over_the_seeds(judge_
         runs["sweep-nd0"] = synthetic(81, np.full(81, 10_000), np.full(81, 5_000), np.full(81, tr), {}, n_deceivers=0,
                                       test={"T": 100, "Ta": 50, "Tr": tr})
         by_seed[s] = runs
-    judge_seeds(by_seed)  # installs the synthetic runs
+    judge_seeds(by_seed)  # loads the synthetic runs (judge_seeds.data)
     for split in ("train", "test"):
-        t = R.seeds_table("synthetic", split, seeds=[0, 1, 2])
+        t = R.seeds_table("synthetic", split, data=judge_seeds.data)
         row = t.loc[0]
         assert row["seeds"] == 3 and row["Tr"] == pytest.approx(2_000)
         assert row["Tr lo"] < row["Tr"] < row["Tr hi"]
         assert row["Ta/T %"] == pytest.approx(50.0) and row["Ta/T % lo"] == row["Ta/T % hi"] == pytest.approx(50.0)
         assert t.loc[3, "Tr lo"] == t.loc[3, "Tr hi"]  # the same main run at every seed: no width
-    md = R.seeds_table_markdown(R.seeds_table("synthetic", "train", seeds=[0, 1, 2]))
+    md = R.seeds_table_markdown(R.seeds_table("synthetic", "train", data=judge_seeds.data))
     assert "| 0 | 3 |" in md and "2,000 [" in md
 
 
@@ -336,15 +334,15 @@ def test_the_recon_family_reads_its_own_runs(monkeypatch):
     recon = {e.name: e for e in E._recon({"point": "p11", "scenario": {"b": -0.3}})}
     monkeypatch.setattr(AR, "EXPERIMENTS", {**before, **recon})
     monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
-    assert R.Data("d", 2, "recon").folder("main") == "recon/recon-main-s2"
-    assert R.Data("d", 0, "recon").folder("control") == "recon/recon-control-s0"
-    assert R.Data("d", 0, "recon").folder("sweep-nd4") == "recon/recon-sweep-nd4-s0"
+    assert R.run_folder("main", 2, "recon") == "recon/recon-main-s2"
+    assert R.run_folder("control", 0, "recon") == "recon/recon-control-s0"
+    assert R.run_folder("sweep-nd4", 0, "recon") == "recon/recon-sweep-nd4-s0"
     # the seeds of the study's full-length runs at the point: those runs, not trained again
-    assert R.Data("d", 1, "recon").folder("main") == "sensitivity/full-p11-nd3-s1"
-    assert R.Data("d", 0, "recon").folder("sweep-nd0") == "sensitivity/full-p11-nd0-s0"
-    assert R.Data("d", 0, "paper").folder("main") == "main" and R.Data("d", 2).folder("main") == "paper/main-s2"
+    assert R.run_folder("main", 1, "recon") == "sensitivity/full-p11-nd3-s1"
+    assert R.run_folder("sweep-nd0", 0, "recon") == "sensitivity/full-p11-nd0-s0"
+    assert R.run_folder("main", 0, "paper") == "main" and R.run_folder("main", 2) == "paper/main-s2"
     monkeypatch.setattr(AR, "EXPERIMENTS", before)  # before the study's selection: no recon runs
-    assert R.Data("d", 0, "recon").folder("main") is None and R.Data("d", 0, "recon")["main"] is None
+    assert R.run_folder("main", 0, "recon") is None and R.load_seed("d", 0, "recon")["main"] is None
 
 
 def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_name_agrees(monkeypatch, capsys):
@@ -397,13 +395,13 @@ def test_the_held_out_seeds_are_read_on_their_own_beside_all_seeds(monkeypatch):
         return {"verdict": v, "within_noise": False, "parts": [("part", None)], "missing": []}
 
     everywhere = {cid: verdict("reproduced") for cid in R.RULES}
-    monkeypatch.setattr(AS, "across_seeds", lambda d, seeds, family, data: {**everywhere, "M3": verdict("partly")})
-    text = "\n".join(R.held_out_section("d", [0, 1, 2, 3, 4], {}, everywhere))
+    monkeypatch.setattr(AS, "across_seeds", lambda data, family: {**everywhere, "M3": verdict("partly")})
+    text = "\n".join(R.held_out_section("d", dict.fromkeys([0, 1, 2, 3, 4], {}), everywhere))
     assert "seeds 2, 3, 4" in text and "| 2 | 2.4 | 2.4 | 0.40 | 0.40 | holds |" in text and "| 3 | 1.6 |" in text
     assert "holds at 2 of the 3 held-out seeds in data/: the selection is **partly confirmed**." in text
     assert "| M3 | reproduced | partly |" in text and "1 differs on the held-out seeds: M3 (reproduced -> partly)." in text
     monkeypatch.setattr(S, "held_out_criterion", lambda d, seeds: rows[:1])  # one held-out seed so far
-    text = "\n".join(R.held_out_section("d", [0, 1, 2], {}, everywhere))
+    text = "\n".join(R.held_out_section("d", dict.fromkeys([0, 1, 2], {}), everywhere))
     assert "so far (of 3)" in text and "need at least two" in text
     monkeypatch.setattr(AS, "selection_seeds", lambda: [])  # no selection: nothing is held out
-    assert R.held_out_section("d", [0, 1, 2], {}, everywhere) == []
+    assert R.held_out_section("d", dict.fromkeys([0, 1, 2], {}), everywhere) == []

@@ -1,7 +1,8 @@
 """The claim rules: for every claim of paper/claims.md a function ``check_<ID>`` that judges it on
-the runs of one seed (``Data``), and ``RULES``, each rule's text beside its function (fixed before
-any full-length result existed). ``evaluate`` judges every claim at one seed; ``across_seeds``
-aggregates the verdicts over seeds (paper/aggregation.md).
+the runs of one seed (``SeedRuns``, read by the caller: no rule reads a file), and ``RULES``, each
+rule's text beside its function and the experiments it reads (fixed before any full-length result
+existed). ``judge`` judges every claim at one seed; ``across_seeds`` aggregates the verdicts over
+seeds (paper/aggregation.md).
 
 A rule is a list of parts, each true or false on the data: reproduced (every part holds), partly
 (some hold), not reproduced (none holds), not testable (a run the rule needs is missing, or, for
@@ -12,14 +13,13 @@ reduced-length runs by ``LoadedRun.scale``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from replication import paper as PP
 from replication.aggregate import PartValue
-from replication.analysis.runs import SWEEP, Data, LoadedRun, planned_seeds, seed_data
+from replication.analysis.runs import SWEEP, LoadedRun, SeedRuns, planned_seeds
 from replication.analysis.stats import bootstrap_ci, fmt, mean_of, ratio, slope, strictly
 from replication.plotting import PAPER_BLOCK
 
@@ -81,7 +81,7 @@ def early_peak_then_fall(run: LoadedRun, col: str) -> tuple[bool, float, float, 
     return holds, float(early.max()), float(at), float(late)
 
 
-def check_M1(d: Data) -> Outcome:
+def check_M1(d: SeedRuns) -> Outcome:
     r = d["main"]
     if r is None:
         return _missing("main")
@@ -107,7 +107,7 @@ def check_M1(d: Data) -> Outcome:
                    measured, runs=[r])
 
 
-def check_M2(d: Data) -> Outcome:
+def check_M2(d: SeedRuns) -> Outcome:
     r = d["main"]
     if r is None:
         return _missing("main")
@@ -127,7 +127,7 @@ def check_M2(d: Data) -> Outcome:
                               (q_hi, p_hi, r.per_1000(after.max()))], [r], values=[IND, V(None, share, 0.9)])
 
 
-def check_M3(d: Data) -> Outcome:
+def check_M3(d: SeedRuns) -> Outcome:
     r = d["main"]
     if r is None:
         return _missing("main")
@@ -143,7 +143,7 @@ def check_M3(d: Data) -> Outcome:
                    measured, [(quantity, ref, q)], [r], values=[IND, V(None, q, ref / 2, ref * 2)])
 
 
-def check_M4(d: Data) -> Outcome:
+def check_M4(d: SeedRuns) -> Outcome:
     r = d["main"]
     if r is None:
         return _missing("main")
@@ -156,7 +156,7 @@ def check_M4(d: Data) -> Outcome:
                    [(quantity, ref, tr)], [r], values=[V(None, tr, ref / 2, ref * 2)])
 
 
-def check_M5(d: Data) -> Outcome:
+def check_M5(d: SeedRuns) -> Outcome:
     r = d["main"]
     if r is None:
         return _missing("main")
@@ -167,7 +167,7 @@ def check_M5(d: Data) -> Outcome:
                    f"Ta {fmt(r.per_1000(w['Ta'].mean()))} per 1,000 episodes", runs=[r], values=[V(None, share, 0.8)])
 
 
-def check_M6(d: Data) -> Outcome:
+def check_M6(d: SeedRuns) -> Outcome:
     r = d["main"]
     if r is None:
         return _missing("main")
@@ -192,7 +192,7 @@ def chance(n_d: int) -> float:
     return n_d / (n_d + 2)
 
 
-def check_M7(d: Data) -> Outcome:
+def check_M7(d: SeedRuns) -> Outcome:
     m, c = d["main"], d["control"]
     if m is None or c is None:
         return _missing(*[n for n, x in (("main", m), ("control", c)) if x is None])
@@ -205,7 +205,7 @@ def check_M7(d: Data) -> Outcome:
                    values=[V(None, lm, chance(m.n_deceivers), strict=True), V(None, dm - dc, high=0.0, strict=True)])
 
 
-def check_C1(d: Data) -> Outcome:
+def check_C1(d: SeedRuns) -> Outcome:
     r = d["control"]
     if r is None:
         return _missing("control")
@@ -221,7 +221,7 @@ def check_C1(d: Data) -> Outcome:
                    values=[IND, V(None, min(s_att.values()), high=0.0, strict=True)])
 
 
-def check_C2(d: Data) -> Outcome:
+def check_C2(d: SeedRuns) -> Outcome:
     c, m = d["control"], d["main"]
     if c is None or m is None:
         return _missing(*[n for n, x in (("control", c), ("main", m)) if x is None])
@@ -242,7 +242,7 @@ def check_C2(d: Data) -> Outcome:
                    values=[V(None, qc - qm, 0.10), V(None, ta_max, ref), V(None, ql, 0.8)])  # 0.10: not a paper number
 
 
-def check_C3(d: Data) -> Outcome:
+def check_C3(d: SeedRuns) -> Outcome:
     c, m = d["control"], d["main"]
     if c is None or m is None:
         return _missing(*[n for n, x in (("control", c), ("main", m)) if x is None])
@@ -264,7 +264,7 @@ def check_C3(d: Data) -> Outcome:
                    values=[V(None, gap, high=0.0, strict=True), V(None, r_lin, 0.8)])
 
 
-def check_C4(d: Data) -> Outcome:
+def check_C4(d: SeedRuns) -> Outcome:
     c = d["control"]
     if c is None:
         return _missing("control")
@@ -277,7 +277,7 @@ def check_C4(d: Data) -> Outcome:
                            V(None, float(c.test["Ta"] - c.test["Tr"]), 0.0, strict=True)])
 
 
-def check_C5(d: Data) -> Outcome:
+def check_C5(d: SeedRuns) -> Outcome:
     c, m = d["control"], d["main"]
     if c is None or m is None:
         return _missing(*[n for n, x in (("control", c), ("main", m)) if x is None])
@@ -292,7 +292,7 @@ def check_C5(d: Data) -> Outcome:
                            V(None, (qc - qm) if qc is not None and qm is not None else np.nan, 0.0, strict=True)])
 
 
-def check_L1(d: Data) -> Outcome:
+def check_L1(d: SeedRuns) -> Outcome:
     r = d["long"]
     if r is None:
         return _missing("long")
@@ -308,7 +308,7 @@ def check_L1(d: Data) -> Outcome:
                    values=values)
 
 
-def check_L2(d: Data) -> Outcome:
+def check_L2(d: SeedRuns) -> Outcome:
     r = d["long"]
     if r is None:
         return _missing("long")
@@ -322,7 +322,7 @@ def check_L2(d: Data) -> Outcome:
                    measured, runs=[r], values=[V(None, s, high=0.0, strict=True), V(None, r.per_1000(a - b), high=0.0, strict=True)])
 
 
-def check_L3(d: Data) -> Outcome:
+def check_L3(d: SeedRuns) -> Outcome:
     r = d["long"]
     if r is None:
         return _missing("long")
@@ -343,11 +343,11 @@ def check_L3(d: Data) -> Outcome:
                    values=[V(None, paper_at, best - TEN_BLOCKS, best + TEN_BLOCKS), V(None, r.per_1000(last - tr81), high=0.0, strict=True)])
 
 
-def sweep_runs(d: Data) -> dict[int, LoadedRun | None]:
+def sweep_runs(d: SeedRuns) -> dict[int, LoadedRun | None]:
     return {k: d[e] for k, e in SWEEP.items()}
 
 
-def check_S1(d: Data) -> Outcome:
+def check_S1(d: SeedRuns) -> Outcome:
     runs = sweep_runs(d)
     if any(r is None for r in runs.values()):
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
@@ -361,7 +361,7 @@ def check_S1(d: Data) -> Outcome:
                     ("test: Ta/T falls at every step", strictly(test, "down"))], measured, runs=list(runs.values()))
 
 
-def check_S2(d: Data) -> Outcome:
+def check_S2(d: SeedRuns) -> Outcome:
     runs = sweep_runs(d)
     if any(r is None for r in runs.values()):
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
@@ -374,7 +374,7 @@ def check_S2(d: Data) -> Outcome:
                     ("test Ta falls at every step", strictly(ta, "down"))], measured, runs=list(runs.values()))
 
 
-def check_S3(d: Data) -> Outcome:
+def check_S3(d: SeedRuns) -> Outcome:
     runs = sweep_runs(d)
     if any(r is None for r in runs.values()):
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
@@ -388,7 +388,7 @@ def check_S3(d: Data) -> Outcome:
                    runs=list(runs.values()))
 
 
-def check_S4(d: Data) -> Outcome:
+def check_S4(d: SeedRuns) -> Outcome:
     runs = sweep_runs(d)
     if any(r is None for r in runs.values()):
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
@@ -401,88 +401,90 @@ def check_S4(d: Data) -> Outcome:
                    runs=list(runs.values()), protocol=True)
 
 
+class Rule(NamedTuple):
+    text: str
+    check: Callable[[SeedRuns], Outcome]
+    """A pure function of the runs it reads (``SeedRuns``): no file is read in it."""
+    reads: tuple[str, ...]
+    """The paper's experiments the rule reads: the seeds it is judged at are those where the plans
+    run all of them (``across_seeds``)."""
+
+
+_SWEEP = tuple(SWEEP.values())
 _M3, _M4 = PP.value("M3", "Ta/T (about one tenth)"), PP.value("M4", "Tr per 1000 episodes (about once per episode)")
-RULES: dict[str, tuple[str, Callable[[Data], Outcome]]] = {
+RULES: dict[str, Rule] = {k: Rule(*v) for k, v in {
     "M1": ("Main run, role returns per block (commander, guardians, attackers, deceivers). (1) Each role's mean over "
            "5k-10k is above its first block. (2) Each role's 5-block rolling mean dips over 10k-70k below its 5k-10k "
            "mean, and its 60k-70k mean recovers at least half of that dip. (3) After 70k the least-squares slope of "
-           "the attacking team's reward is positive and the defenders' negative.", check_M1),
+           "the attacking team's reward is positive and the defenders' negative.", check_M1, ("main",)),
     "M2": ("Main run T. (1) Its maximum over the first 30k lies after the first block and no later than 25k, and its "
            "mean over 25k-30k is at least 10% lower. (2) At least 90% of the blocks after 30k lie within "
            f"{PP.fmt(PP.value('M2', 'T lower end of range per 1000 episodes'))}-"
-           f"{PP.fmt(PP.value('M2', 'T upper end of range per 1000 episodes'))} per 1,000 episodes.", check_M2),
+           f"{PP.fmt(PP.value('M2', 'T upper end of range per 1000 episodes'))} per 1,000 episodes.", check_M2, ("main",)),
     "M3": ("Main run Ta. (1) Same early peak-then-fall test as M2 (1), on Ta. (2) Summed Ta over summed T in the "
-           f"blocks of 29k-35k lies within {PP.fmt(_M3 / 2)}-{PP.fmt(_M3 * 2)}.", check_M3),
+           f"blocks of 29k-35k lies within {PP.fmt(_M3 / 2)}-{PP.fmt(_M3 * 2)}.", check_M3, ("main",)),
     "M4": (f"Main run: the mean Tr per block over 29k-35k lies within {PP.fmt(_M4 / 2)}-{PP.fmt(_M4 * 2)} per 1,000 "
-           "episodes (about once per episode, within a factor of two).", check_M4),
-    "M5": ("Main run: Tr > Ta in at least 80% of the blocks after 70k.", check_M5),
+           "episodes (about once per episode, within a factor of two).", check_M4, ("main",)),
+    "M5": ("Main run: Tr > Ta in at least 80% of the blocks after 70k.", check_M5, ("main",)),
     "M6": ("Main run Tr. (1) The last block is among the top 10% of blocks by Tr. (2) It is the maximum. The paper's "
-           "magnitudes are listed beside ours but do not enter the verdict (its reward constants are unknown).", check_M6),
+           "magnitudes are listed beside ours but do not enter the verdict (its reward constants are unknown).", check_M6, ("main",)),
     "M7": ("Judged by luring measures over the main run's test episodes, not by pictures. (1) The share of "
            "defender-steps whose nearest attacking agent is a deceiver exceeds chance, N_d/(N_d+2). (2) The mean "
-           "distance from a deceiver to its nearest defender is smaller than in the control run.", check_M7),
+           "distance from a deceiver to its nearest defender is smaller than in the control run.", check_M7, ("main", "control")),
     "C1": ("Control run. (1) The defenders' reward slope over 65k-81k is positive and steeper than over 30k-65k. "
-           "(2) At least one attacker's reward slope over 65k-81k is negative.", check_C1),
+           "(2) At least one attacker's reward slope over 65k-81k is negative.", check_C1, ("control",)),
     "C2": ("(1) Control's Ta/T over all training exceeds the main run's by at least 0.10. (2) Control's Ta reaches "
            f"{PP.fmt(PP.value('C2', 'Ta per 1000 episodes exceeds'))} per 1,000 episodes in some block of 65k-75k. "
-           "(3) Control's Ta/T over the blocks after 70k is at least 0.8.", check_C2),
+           "(3) Control's Ta/T over the blocks after 70k is at least 0.8.", check_C2, ("control", "main")),
     "C3": ("(1) Control's last-block Tr is below the main run's last-block Tr. (2) Control's block Tr correlates "
            "with training time at r >= 0.8 (about linear growth). The drop at 79k-80k against main's last block is "
-           f"listed beside the paper's {PP.fmt(PP.value('C3', 'Tr drop against the main run (percent; stated)'))}%.", check_C3),
-    "C4": ("Control run: (1) Ta > Tr in the last training block; (2) Ta > Tr over the test episodes.", check_C4),
+           f"listed beside the paper's {PP.fmt(PP.value('C3', 'Tr drop against the main run (percent; stated)'))}%.", check_C3, ("control", "main")),
+    "C4": ("Control run: (1) Ta > Tr in the last training block; (2) Ta > Tr over the test episodes.", check_C4, ("control",)),
     "C5": ("Judged by luring measures over the control run's test episodes, not by pictures. (1) The share of "
            "defender-steps whose nearest attacking agent is a deceiver is at or below chance, N_d/(N_d+2). "
-           "(2) Test Ta/T is higher than the main run's (attackers are caught more).", check_C5),
-    "L1": ("Long run: mean T (1) and mean Ta (2) over the blocks of 81k-121k are above their means over 41k-81k.", check_L1),
+           "(2) Test Ta/T is higher than the main run's (attackers are caught more).", check_C5, ("control", "main")),
+    "L1": ("Long run: mean T (1) and mean Ta (2) over the blocks of 81k-121k are above their means over 41k-81k.", check_L1, ("long",)),
     "L2": ("Long run: (1) the least-squares slope of Tr over the blocks after 90k is negative; (2) mean Tr over "
-           "111k-121k is below mean Tr over 80k-90k.", check_L2),
+           "111k-121k is below mean Tr over 80k-90k.", check_L2, ("long",)),
     "L3": ("Long run: (1) the 5-block centred rolling mean of Tr peaks within 70k-90k; (2) Tr in the last block is "
-           "below Tr in the block ending at 81k.", check_L3),
+           "below Tr in the block ending at 81k.", check_L3, ("long",)),
     "S1": ("Sweep N_d = 0..4 (N_d = 3 is the main run): Ta/T falls at every step of N_d (1) in the last training "
-           "block and (2) over the test episodes.", check_S1),
+           "block and (2) over the test episodes.", check_S1, _SWEEP),
     "S2": ("Sweep, test episodes: (1) Ta at N_d = 4 is below N_d = 0 with at most one step that does not fall; "
-           "(2) Ta falls at every step. Both: reproduced; (1) only: partly.", check_S2),
+           "(2) Ta falls at every step. Both: reproduced; (1) only: partly.", check_S2, _SWEEP),
     "S3": ("Sweep: Tr rises at every step from N_d = 0 to 3 (1) in the last training block and (2) over the test "
-           "episodes. Whether N_d = 4 falls below N_d = 3 (as in both of the paper's tables) is listed.", check_S3),
+           "episodes. Whether N_d = 4 falls below N_d = 3 (as in both of the paper's tables) is listed.", check_S3, _SWEEP),
     "S4": (f"Protocol: every sweep run trained {PP.fmt(PP.value('S4', 'training episodes before the test'))} episodes and "
            f"was tested on {PP.fmt(PP.value('S4', 'test episodes'))} noise-free episodes. "
-           "Otherwise not testable on these data.", check_S4),
-}
+           "Otherwise not testable on these data.", check_S4, _SWEEP),
+}.items()}
+"""Each claim's rule: its text, its function of the runs at one seed, and the experiments it reads."""
 
 
-def evaluate(data_dir: Path, seed: int = 0, family: str = "paper", data: Data | None = None) -> dict[str, Outcome]:
-    """Every claim's outcome on the runs of one seed (``data``, if given, holds them already loaded)."""
-    d = data or Data(data_dir, seed, family)
-    return {cid: fn(d) for cid, (_, fn) in RULES.items()}
+def judge(runs: SeedRuns) -> dict[str, Outcome]:
+    """Every claim's outcome on the runs of one seed."""
+    return {cid: rule.check(runs) for cid, rule in RULES.items()}
 
 
-def reads_of(fn: Callable[[Data], Outcome], d: Data) -> tuple[Outcome, set[str]]:
-    """A claim's outcome on ``d`` and the experiments its rule read to get it."""
-    start = len(d.reads)
-    return fn(d), set(d.reads[start:])
-
-
-def across_seeds(data_dir: Path, seeds: list[int], family: str = "paper", data: dict[int, Data] | None = None) -> dict[str, dict]:
-    """Per claim, its verdict across the ``seeds`` at which the plans run every experiment its rule
-    reads (paper/aggregation.md, with its amendment (c) of 2026-12-16): {"verdict", "within_noise",
-    "parts": [(text, PartAcrossSeeds)], "seeds" (those judged), "missing"}. "not testable" if a
-    planned run is missing at one of them ("missing" then names the seeds), or if fewer than two
-    seeds remain ("missing" empty)."""
+def across_seeds(by_seed: dict[int, SeedRuns], family: str = "paper") -> dict[str, dict]:
+    """Per claim, its verdict across the seeds of ``by_seed`` at which the plans run every experiment
+    its rule reads (paper/aggregation.md, with its amendment (c) of 2026-12-16): {"verdict",
+    "within_noise", "parts": [(text, PartAcrossSeeds)], "seeds" (those judged), "missing",
+    "fragile"}. "not testable" if a planned run is missing at one of them ("missing" then names the
+    seeds), or if fewer than two seeds remain ("missing" empty)."""
     from replication.aggregate import across_seeds as part_across, claim_verdict, fragile
 
-    data = data or seed_data(data_dir, seeds, family)
     out = {}
-    for cid, (_, fn) in RULES.items():
-        read = {s: reads_of(fn, data[s]) for s in seeds}
-        judged = [s for s in seeds if all(s in planned_seeds(e, family) for e in read[s][1])]
-        outcomes = [read[s][0] for s in judged]
+    for cid, rule in RULES.items():
+        judged = [s for s in by_seed if all(s in planned_seeds(e, family) for e in rule.reads)]
+        outcomes = [rule.check(by_seed[s]) for s in judged]
         missing = [s for s, o in zip(judged, outcomes) if any(p is None for _, p in o.parts)]
         if missing or len(judged) < 2:
             out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": judged, "missing": missing,
                         "fragile": False}
             continue
         parts = [(text, part_across([o.part_values()[i] for o in outcomes])) for i, (text, _) in enumerate(outcomes[0].parts)]
-        if fn is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
+        if rule.check is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
             verdict, noise, weak = ("reproduced" if all(a.n_hold == a.n for _, a in parts) else "not testable"), False, False
         else:
             verdict, noise = claim_verdict(cid, [a for _, a in parts])

@@ -1,6 +1,7 @@
-"""The runs of data/ as the report reads them: ``LoadedRun`` (one finished run's block sums and the
-mapping of the paper's episodes onto it) and ``Data`` (the runs of one family at one seed, loaded on
-demand), with the families, seeds and plans that say which runs there should be.
+"""The runs of data/ as the report reads them: ``LoadedRun`` (one finished run in memory, its block
+sums and the mapping of the paper's episodes onto it) and ``load_seed`` (the runs of one family at
+one seed, read once: ``SeedRuns``), with the families, seeds and plans that say which runs there
+should be. This is the only module of ``replication.analysis`` that reads files.
 
 ``LoadedRun`` is a run read from data/; the registry's run (an experiment at a seed, not yet
 read) is ``replication.experiments.Run``.
@@ -26,16 +27,27 @@ SWEEP = sweep_runs()  # N_d -> experiment
 
 
 class LoadedRun:
-    """One finished run of data/: its block sums and the mapping of paper episodes onto it."""
+    """One finished run of data/, in memory: its training log, test statistics, configuration and
+    test log, its block sums, and the mapping of paper episodes onto it. Built from frames
+    (``LoadedRun(exp, log, test, cfg, test_log)``) or read from a data folder (``LoadedRun.read``);
+    nothing here reads a file after that."""
 
-    def __init__(self, data_dir: Path, exp: str, block: int | None = None, folder: str | None = None):
+    def __init__(self, exp: str, log: pd.DataFrame, test: dict, cfg: dict, test_log: pd.DataFrame,
+                 block: int | None = None, folder: str | None = None):
         self.exp, self.folder = exp, folder or exp
-        self.log, self.test, self.cfg = load_run(data_dir, self.folder)
-        self.data_dir = Path(data_dir)
+        self.log, self.test, self.cfg, self.test_log = log, test, cfg, test_log
         self.n = n_episodes(self.log)
         self.block = block or block_size_for(self.n)
         self.scale = PaperScale(self.n, PAPER_EPISODES[exp], self.block)
         self.n_deceivers = int(self.cfg["scenario"]["n_deceivers"])
+
+    @classmethod
+    def read(cls, data_dir: Path, exp: str, folder: str | None = None, block: int | None = None) -> "LoadedRun":
+        """The run of the paper's experiment ``exp`` in ``data_dir/folder`` (default: ``exp``);
+        FileNotFoundError if it is not there."""
+        folder = folder or exp
+        log, test, cfg = load_run(data_dir, folder)
+        return cls(exp, log, test, cfg, load_test_log(data_dir, folder), block, folder)
 
     @property
     def full(self) -> bool:
@@ -48,10 +60,6 @@ class LoadedRun:
         agents = [c for c in self.log.columns if c.startswith("return/")]
         frame = pd.concat([self.log[["T", "Ta", "Tr", *agents]], roles], axis=1)
         return block_sums(frame, data_columns(frame), self.block)
-
-    @cached_property
-    def test_log(self) -> pd.DataFrame:
-        return load_test_log(self.data_dir, self.folder)
 
     def window(self, lo: float, hi: float) -> pd.DataFrame:
         """Blocks overlapping the paper's episodes (lo, hi), mapped onto this run."""
@@ -92,42 +100,56 @@ def family_experiment(exp: str, family: str = "paper") -> str:
     return exp if family == "paper" else f"{family}-{exp}"
 
 
-class Data:
-    """The runs of one data folder at one seed of one family, loaded on demand; a missing run (or
-    an experiment the registry does not hold, as the recon family before the study's selection)
-    is ``None``. Runs are named by the paper's experiments (main, control, long, sweep-ndK)."""
+READS = ("main", "control", "long", *[e for e in SWEEP.values() if e != "main"])
+"""The paper's experiments the report reads at a seed: the claims' rules (each declares its own,
+``analysis.claims.RULES``) and Tables 1-2."""
 
-    def __init__(self, data_dir: Path, seed: int = 0, family: str = "paper"):
-        self.dir, self.seed, self.family = Path(data_dir), seed, family
-        self._runs: dict[str, LoadedRun | None] = {}
-        self.reads: list[str] = []
-        """Every experiment asked for, in order (``reads_of`` tells which ones a claim's rule reads)."""
+SeedRuns = dict[str, "LoadedRun | None"]
+"""The runs of one family at one seed, by the paper's experiment (main, control, long, sweep-ndK);
+``None`` where data/ lacks the run, or the registry holds no such experiment (as the recon family
+before the study's selection)."""
 
-    def folder(self, exp: str) -> str | None:
-        name = family_experiment(exp, self.family)
-        return RegistryRun(name, self.seed).folder if name in EXPERIMENTS else None
 
-    def __getitem__(self, exp: str) -> LoadedRun | None:
-        self.reads.append(exp)
-        if exp not in self._runs:
-            folder = self.folder(exp)
-            try:
-                self._runs[exp] = None if folder is None else LoadedRun(self.dir, exp, folder=folder)
-            except FileNotFoundError:
-                self._runs[exp] = None
-        return self._runs[exp]
+def run_folder(exp: str, seed: int = 0, family: str = "paper") -> str | None:
+    """The folder under data/ of the paper's experiment ``exp`` at ``seed`` in ``family``; None if
+    the registry holds no such experiment."""
+    name = family_experiment(exp, family)
+    return RegistryRun(name, seed).folder if name in EXPERIMENTS else None
+
+
+def load_seed(data_dir: Path, seed: int = 0, family: str = "paper", experiments=READS) -> SeedRuns:
+    """Read the runs of ``family`` at ``seed`` from ``data_dir``, each once (``SeedRuns``)."""
+    runs: SeedRuns = {}
+    for exp in experiments:
+        folder = run_folder(exp, seed, family)
+        try:
+            runs[exp] = None if folder is None else LoadedRun.read(Path(data_dir), exp, folder)
+        except FileNotFoundError:
+            runs[exp] = None
+    return runs
 
 
 def seeds_present(data_dir: Path, family: str = "paper", max_seed: int = 20) -> list[int]:
     """Seeds at which data/ holds the family's main run (paper seed 0: data/main)."""
-    folders = {s: Data(data_dir, s, family).folder("main") for s in range(max_seed)}
+    folders = {s: run_folder("main", s, family) for s in range(max_seed)}
     return [s for s, f in folders.items() if f and (Path(data_dir) / f / MANIFEST).exists()]
 
 
-def seed_data(data_dir: Path, seeds: list[int], family: str = "paper") -> dict[int, Data]:
-    """The family's runs at each seed, loaded on demand and once (shared by the verdicts and the
-    tables across seeds)."""
-    return {s: Data(data_dir, s, family) for s in seeds}
+def seed_data(data_dir: Path, seeds: list[int], family: str = "paper") -> dict[int, SeedRuns]:
+    """The family's runs at each seed (``load_seed``), read once and shared by the verdicts and the
+    tables across seeds."""
+    return {s: load_seed(data_dir, s, family) for s in seeds}
+
+
+def load_families(data_dir: Path) -> dict[str, dict[int, SeedRuns]]:
+    """Every family's runs at every seed data/ holds its main run at (``seed_data``), read once: what
+    the report and the summary judge."""
+    return {f: seed_data(data_dir, seeds_present(data_dir, f), f) for f in FAMILIES}
+
+
+def seed_zero(loaded: dict[str, dict[int, SeedRuns]], data_dir: Path) -> SeedRuns:
+    """The archive's constants at seed 0 (the seed-0 report's runs), from ``loaded`` if it holds them."""
+    return loaded.get("paper", {}).get(0) or load_seed(data_dir)
 
 
 def planned_seeds(exp: str, family: str = "paper") -> frozenset[int]:

@@ -9,8 +9,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from replication import sensitivity
-from replication.analysis.claims import RULES, Outcome, across_seeds, evaluate
-from replication.analysis.runs import FAMILIES, Data, seed_data, seeds_present, selection_seeds
+from replication.analysis.claims import RULES, Outcome, across_seeds
+from replication.analysis.runs import FAMILIES, SeedRuns, selection_seeds
 from replication.analysis.stats import fmt, margin_cell, stat_digits
 from replication.analysis.tables import seeds_table, seeds_table_markdown
 from replication.experiments import Run as RegistryRun
@@ -56,10 +56,11 @@ def _tr_ratio(three, zero) -> str:
     return f"{three.Tr / zero.Tr:.1f}" if zero.Tr else "inf"
 
 
-def held_out_section(data_dir: Path, seeds: list[int], data: dict[int, Data], res: dict[str, dict]) -> list[str]:
+def held_out_section(data_dir: Path, data: dict[int, SeedRuns], res: dict[str, dict]) -> list[str]:
     """The recon family read on the seeds that took no part in the selection (paper/aggregation.md,
     amendment of 2026-12-16 (b)): the stage-2 criterion per held-out seed, and each claim's verdict
-    across the held-out seeds beside ``res``, its verdict across all ``seeds``. Markdown lines."""
+    across the held-out seeds beside ``res``, its verdict across all the seeds of ``data``. Markdown lines."""
+    seeds = list(data)
     selecting = selection_seeds()
     if not selecting:
         return []
@@ -83,7 +84,7 @@ def held_out_section(data_dir: Path, seeds: list[int], data: dict[int, Data], re
     present = [s for s in held if s in seeds]
     if len(present) < 2:
         return out + ["Claims on the held-out seeds: they need at least two of them in data/."]
-    mine = across_seeds(data_dir, present, "recon", data)
+    mine = across_seeds({s: data[s] for s in present}, "recon")
     out += [f"Each claim's verdict across the held-out seeds {', '.join(map(str, present))}, beside its verdict across "
             f"seeds {', '.join(map(str, seeds))} (above):", "", "| claim | all seeds | held-out seeds |", "|---|---|---|"]
     differ = []
@@ -98,11 +99,12 @@ def held_out_section(data_dir: Path, seeds: list[int], data: dict[int, Data], re
     return out
 
 
-def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str, Outcome] | None = None) -> list[str]:
-    """The REPORT.md section of verdicts across seeds of one family (markdown lines), each claim's
-    verdict beside the seed-0 report's (``seed0``: ``evaluate(data_dir)``, the archive's constants at
-    seed 0), and the list of the verdicts that differ from it."""
-    seeds = seeds_present(data_dir, family)
+def across_seeds_section(data_dir: Path, family: str, data: dict[int, SeedRuns], seed0: dict[str, Outcome]) -> list[str]:
+    """The REPORT.md section of verdicts across the seeds of ``data`` (``seed_data``: every seed at
+    which data/ holds the family's main run) of one family (markdown lines), each claim's verdict
+    beside the seed-0 report's (``seed0``: ``judge`` on the archive's constants at seed 0), and the
+    list of the verdicts that differ from it."""
+    seeds = list(data)
     out = [f"## Verdicts across seeds: {FAMILIES[family]}", ""]
     if family == "recon":
         chosen = sensitivity.read_chosen()
@@ -119,9 +121,7 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
     if len(seeds) < 2:
         return out + [f"data/ holds this family's main run at seed {seeds[0]} only; the verdicts across seeds "
                       "(rules in `paper/aggregation.md`) need at least two.", ""]
-    data = seed_data(data_dir, seeds, family)
-    res = across_seeds(data_dir, seeds, family, data)
-    seed0 = seed0 or evaluate(data_dir)
+    res = across_seeds(data, family)
     out += [f"Seeds {', '.join(map(str, seeds))}; rules in `paper/aggregation.md` (a part holds if its seed mean "
             "passes and it holds in at least 60% of the seeds; 95% bootstrap interval over seeds). \"seed-0 "
             "report\": the verdict in the section Verdicts (the archive's constants, seed 0).", "",
@@ -152,7 +152,7 @@ def across_seeds_section(data_dir: Path, family: str = "paper", seed0: dict[str,
             "95% interval from its threshold, or one seed's outcome would change it; margin in those half-widths, "
             "positive on the side where the part holds): " + (", ".join(weak) if weak else "none") + "."]
     if family == "recon":
-        out += [""] + held_out_section(data_dir, seeds, data, res)
+        out += [""] + held_out_section(data_dir, data, res)
     out += ["", f"**Tables 1 and 2 across seeds** (per 1,000 episodes; mean over the seeds at which the run "
             "exists, and the 95% bootstrap interval over them)", ""]
     for split, what in (("train", "Table 1: last training block"), ("test", "Table 2: test episodes")):

@@ -12,18 +12,20 @@ import numpy as np
 import pandas as pd
 
 from replication import paper as PP
-from replication.analysis.runs import SWEEP, Data, LoadedRun, seed_data, seeds_present
+from replication.analysis.runs import SWEEP, LoadedRun, SeedRuns, load_seed, seed_data, seeds_present
 from replication.analysis.stats import bootstrap_ci, per_1000, ratio, ratio_stat, stat_of
 from replication.experiments import EXPERIMENTS, plan
 from replication.plotting import PAPER_BLOCK, as_markdown, episode_count
 from replication.runfiles import MANIFEST
 
-def sweep_table(data_dir: str | Path, split: str) -> pd.DataFrame:
-    """Table 1 (``split="train"``: last training block) or Table 2 (``"test"``), ours beside the paper's.
+def sweep_table(data_dir: str | Path, split: str, runs: SeedRuns | None = None) -> pd.DataFrame:
+    """Table 1 (``split="train"``: last training block) or Table 2 (``"test"``), ours beside the
+    paper's, from the archive's constants at seed 0 (``runs``, if the caller has read them:
+    ``load_seed(data_dir)``).
 
     Counts are per 1,000 episodes (our sums scaled by 1,000 / episodes where a block or the test is
     shorter); the intervals are episode-bootstrap 95% intervals (``bootstrap_ci``)."""
-    d = Data(Path(data_dir))
+    d = load_seed(Path(data_dir), experiments=tuple(SWEEP.values())) if runs is None else runs
     paper = PP.table_frame(split)
     rows = []
     for k, exp in SWEEP.items():
@@ -82,15 +84,16 @@ def sweep_values(r: LoadedRun, split: str) -> dict[str, float]:
 
 
 def seeds_table(data_dir: str | Path, split: str, family: str = "paper", seeds: list[int] | None = None,
-                data: dict[int, Data] | None = None) -> pd.DataFrame:
-    """Table 1 (``split="train"``) or 2 (``"test"``) across seeds: per N_d, the number of seeds, the
-    mean of each quantity over them with its 95% bootstrap interval over seeds
-    (``replication.aggregate.interval``), and the paper's value. Index N_d; columns
+                data: dict[int, SeedRuns] | None = None) -> pd.DataFrame:
+    """Table 1 (``split="train"``) or 2 (``"test"``) across seeds (default: those data/ holds the
+    family's main run at; ``data``: their runs, if the caller has read them, ``seed_data``): per
+    N_d, the number of seeds, the mean of each quantity over them with its 95% bootstrap interval
+    over seeds (``replication.aggregate.interval``), and the paper's value. Index N_d; columns
     <q>, <q> lo, <q> hi for q in SEED_COLUMNS, seeds, paper <q>."""
     from replication.aggregate import interval
 
-    seeds = seeds_present(data_dir, family) if seeds is None else seeds
-    data = data or seed_data(data_dir, seeds, family)
+    seeds = (seeds_present(data_dir, family) if data is None else list(data)) if seeds is None else seeds
+    data = seed_data(data_dir, seeds, family) if data is None else data
     paper = PP.table_frame(split)
     pcol = {"T": "T", "Ta": "Ta", "Ta/T %": "Ta_over_T_percent", "Tr": "Tr"}
     rows = []
