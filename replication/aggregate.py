@@ -106,7 +106,7 @@ def interval(values, confidence: float = CONFIDENCE) -> tuple[float, float]:
     return float(x.min()), float(x.max())
 
 
-def across_seeds(parts: list[PartValue]) -> PartAcrossSeeds:
+def part_across_seeds(parts: list[PartValue]) -> PartAcrossSeeds:
     """One part over its seeds (each seed's ``PartValue``); see the module docstring."""
     if not parts or any(p.holds is None for p in parts):
         raise ValueError("every seed must give the part a result")

@@ -257,7 +257,7 @@ def _sensitivity_plan() -> list[Run]:
 def _mechanism_plan() -> list[Run]:
     """paper/mechanism.md: step 4's no-reward ablation at p14, seeds 1-4; step 1, point by point
     (N_d = 3 then 0, seeds 0-1); step 3's sweeps at the points paper/mechanism-step1.json names."""
-    runs = [Run(S.ablation_name(M.ABLATION_POINT, "none"), s) for s in M.ABLATION_SEEDS]
+    runs = [Run(S.ablation_name(M.ABLATION_POINT, "none"), s) for s in M.NO_REWARD_SEEDS]
     runs += [Run(S.full_name(pid, nd), s) for pid in M.step1_points() for nd in (3, 0) for s in M.SEEDS]
     runs += [Run(M.sweep_name(pid, nd), s) for pid in M.read_step1().get("sweep_points", [])
              for nd in M.SWEEP_NDS for s in M.SEEDS]

@@ -32,7 +32,7 @@ from pathlib import Path
 
 from replication import rundir as R
 from replication.numerics import describe, platform_id
-from replication.provenance import (CERTIFICATES, DIGEST_KEY, REPO_DIR, atomic_write_json, certificates, certificates_digest,
+from replication.provenance import (CERTIFICATES, DIGEST_KEY, REFERENCE_COMMIT_KEY, REPO_DIR, atomic_write_json, certificates, certificates_digest,
                                     code_version, git_state, sha256_file)
 
 RECIPE_EPISODES = 60
@@ -157,8 +157,6 @@ def train_at_commit(commit: str, argv: list[str], out: Path) -> Path:
     return out
 
 
-REFERENCE_COMMIT_KEY = "reference_commit"
-"""certified.json: the commit whose own code computes the reference on a platform without a record."""
 CACHE_ENV = "REPLICATION_CACHE"
 
 

@@ -16,11 +16,11 @@ from pathlib import Path
 
 from replication import sensitivity_design as S
 
-REPO_DIR = Path(__file__).resolve().parents[1]
+REPO_DIR = S.REPO_DIR
 STEP1_FILE = Path("paper/mechanism-step1.json")
 SEEDS = (0, 1)
 ABLATION_POINT = "p14"
-ABLATION_SEEDS = (1, 2, 3, 4)
+NO_REWARD_SEEDS = (1, 2, 3, 4)
 SWEEP_NDS = (1, 2, 4)
 """The deceiver counts step 3 adds to step 1's N_d = 0 and 3."""
 BUDGET_CORE_HOURS = 20.0

@@ -16,7 +16,7 @@ import pandas as pd
 
 from replication import mechanism as M
 from replication import sensitivity as S
-from replication.aggregate import PartValue, across_seeds
+from replication.aggregate import PartValue, part_across_seeds
 from replication.analysis.stats import fmt, margin_cell
 from replication.experiments import Run
 from replication.metrics import decompose_tr
@@ -232,7 +232,7 @@ def ablation_counts(data_dir: Path) -> dict[str, dict[int, S.Counts]]:
     out = {}
     for arm, exp in ARMS.items():
         out[arm] = {}
-        for s in (0, *M.ABLATION_SEEDS):
+        for s in (0, *M.NO_REWARD_SEEDS):
             got = S.run_counts(data_dir, exp, s, S.FULL_WINDOW)
             if got is not None:
                 out[arm][s] = got[1]
@@ -244,7 +244,7 @@ def ablation_verdict(counts: dict[str, dict[int, S.Counts]]):
     [part (1), part (2)] as aggregate.PartAcrossSeeds, seeds) or (None, [], seeds) with fewer than
     two such seeds, or while a planned seed is missing."""
     seeds = sorted(set(counts["deception"]) & set(counts["none"]))
-    if len(seeds) < 2 or len(seeds) < 1 + len(M.ABLATION_SEEDS):
+    if len(seeds) < 2 or len(seeds) < 1 + len(M.NO_REWARD_SEEDS):
         return None, [], seeds
     p1 = [PartValue(None, counts["deception"][s].Tr / max(counts["none"][s].Tr, 1.0), low=ABLATION_TR_FACTOR) for s in seeds]
     p2 = [PartValue(None, counts["none"][s].ta_over_t - counts["deception"][s].ta_over_t, low=ABLATION_TA_T_DROP)
@@ -252,7 +252,7 @@ def ablation_verdict(counts: dict[str, dict[int, S.Counts]]):
     parts = []
     for ps in (p1, p2):
         ps = [PartValue(p.low <= p.value, p.value, low=p.low) for p in ps]
-        parts.append(across_seeds(ps))
+        parts.append(part_across_seeds(ps))
     k = sum(p.holds for p in parts)
     verdict = {2: "deception beyond bodies", 0: "bodies, not deception", 1: "mixed"}[k]
     return verdict, parts, seeds

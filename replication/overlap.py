@@ -25,7 +25,7 @@ import pandas as pd
 from replication.metrics import BLOCK, blocks, frame_csv_bytes
 from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, POLICY
 
-__all__ = ["compare", "overlap_table", "summary", "training_key"]
+__all__ = ["compare", "overlap_sentence", "overlap_table", "training_key"]
 
 COLUMNS = ["shorter", "longer", "level", "compared", "identical", "first difference", "policy", "CPU model", "commit"]
 
@@ -96,7 +96,7 @@ def overlap_table(data_dir: str | Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=COLUMNS).sort_values("shorter", ignore_index=True)
 
 
-def summary(table: pd.DataFrame) -> str:
+def overlap_sentence(table: pd.DataFrame) -> str:
     """The table in one sentence."""
     if table.empty:
         return "data/ holds no two runs that trained the same episodes."

@@ -25,7 +25,8 @@ from replication.runfiles import BLOCKS, CONFIG, LOG, TEST_LOG, TEST_STATS
 
 PAPER_BLOCK = 1000
 """Episodes per block in the paper's figures and Table 1."""
-ROLES = ("commander", "guardians", "attackers", "deceivers")
+ROLE_GROUPS = ("commander", "guardians", "attackers", "deceivers")
+"""The paper's role groups, as its reward figures draw them (an agent's role: env.world.ROLES)."""
 ROLE_PREFIX = {"commander": "commander_", "guardians": "guardian_", "attackers": "attacker_", "deceivers": "deceiver_"}
 ROLE_COLOURS = {
     "commander": COLOURS["commander"],
@@ -158,7 +159,7 @@ def role_returns(log: pd.DataFrame) -> pd.DataFrame:
 
     Also ``defenders`` (commander + guardians) and ``attacking team`` (attackers + deceivers)."""
     out = {}
-    for role in ROLES:
+    for role in ROLE_GROUPS:
         cols = ["return/" + a for a in agents_of(log, role)]
         if cols:
             out[role] = log[cols].sum(axis=1)
@@ -245,7 +246,7 @@ def paper_legend_handle(label: str = "paper (reported)"):
 
 # --- curves --------------------------------------------------------------------------------------
 
-def plot_reward_curves(ax, rewards: pd.DataFrame, roles: Iterable[str] = ROLES, label_suffix: str = "",
+def plot_reward_curves(ax, rewards: pd.DataFrame, roles: Iterable[str] = ROLE_GROUPS, label_suffix: str = "",
                        block: int = PAPER_BLOCK, **line_kw) -> None:
     """Block sums of role returns (a ``block_sums`` of ``role_returns``), one line per role."""
     for role in roles:

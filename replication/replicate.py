@@ -101,7 +101,8 @@ def _episodes_done(work: Path) -> int:
         return 0
 
 
-def publish(run: Run, work: Path, data_dir: Path) -> None:
+def publish_into(run: Run, work: Path, data_dir: Path) -> None:
+    """Publish the finished, tested run in ``work`` as ``data_dir/<run id>`` and record it in index.json."""
     manifest = R.publish(work, Path(data_dir) / run.id, run.exp.log)
     update_index(data_dir, run.id, manifest)
 
@@ -218,7 +219,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
                 work, cfg = runs_dir / run.id, cfgs[run.id]
                 state = work_state(work, cfg)
                 if state == "tested":
-                    publish(run, work, data_dir)
+                    publish_into(run, work, data_dir)
                     published.add(run.id)
                     seen[run.id] = base[run.id] = cfg.episodes  # done before this call: not in the rate
                     tqdm.write(f"published {run.id} from {work}")
@@ -254,7 +255,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
                 proc, work, log, run = running.pop(rid)
                 log.close()
                 if proc.returncode == 0 and work_state(work, cfgs[rid]) == "tested":
-                    publish(run, work, data_dir)
+                    publish_into(run, work, data_dir)
                     published.add(rid)
                     seen[rid] = cfgs[rid].episodes
                     tqdm.write(f"finished {rid}: {data_dir / rid}")

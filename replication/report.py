@@ -24,7 +24,7 @@ figure numbers beside ours), ``table1_train_last_block`` and ``table2_test`` as 
 
 What the report computes lives in ``replication.analysis`` (statistics, the loaded runs, the claim
 rules, the tables, the sections across seeds); this module writes REPORT.md and tables/ from it and
-re-exports those names (``Run`` is ``analysis.runs.LoadedRun``, a run read from data/). Every run
+re-exports those names (a run read from data/ is ``LoadedRun``; ``Run`` is the registry's). Every run
 is read once, here (``load_families``), and the rules, tables and sections are functions of what
 was read.
 """
@@ -43,7 +43,7 @@ from replication import sensitivity
 from replication.analysis.claims import (  # noqa: F401  (re-exported)
     IND, ROLLING, RULES, TEN_BLOCKS, V, VERDICTS, Outcome, across_seeds, chance, check_C1, check_C2, check_C3, check_C4,
     check_C5, check_L1, check_L2, check_L3, check_M1, check_M2, check_M3, check_M4, check_M5, check_M6, check_M7, check_S1,
-    check_S2, check_S3, check_S4, early_peak_then_fall, judge, sweep_runs,
+    check_S2, check_S3, check_S4, early_peak_then_fall, judge_claims, sweep_of,
 )
 from replication.analysis.runs import (  # noqa: F401  (re-exported)
     FAMILIES, READS, SWEEP, LoadedRun, SeedRuns, family_experiment, load_families, load_seed, planned_seeds, run_folder,
@@ -59,17 +59,14 @@ from replication.analysis.tables import (  # noqa: F401  (re-exported)
     sweep_table, sweep_values,
 )
 from replication.overlap import overlap_table
-from replication.overlap import summary as overlap_summary
+from replication.overlap import overlap_sentence
+from replication.paper import PAPER_DIR
 from replication.paper import statements as paper_statements
 from replication.plotting import as_markdown
 from replication.runfiles import MANIFEST
 
-Run = LoadedRun
-"""A run read from data/ (``replication.analysis.runs.LoadedRun``), by its former name here."""
 
 
-REPO = Path(__file__).resolve().parents[1]
-PAPER_DIR = REPO / "paper"
 
 
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:
@@ -110,7 +107,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     statements = paper_statements()
     loaded = load_families(data_dir)  # every run the claims and tables read, read once
     seed0 = seed_zero(loaded, data_dir)
-    outcomes = judge(seed0)
+    outcomes = judge_claims(seed0)
 
     claims = pd.DataFrame([
         {"claim_id": cid, "verdict": o.verdict, "data": o.data if o.runs else "missing",
@@ -182,7 +179,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     out += ["## Runs that trained the same episodes", "",
             "Runs whose settings differ only in their name and length train the same episodes at the same seed, so "
             "the shorter run's training log must be the start of the longer run's, and runs of equal length must end "
-            "with the same policy (`replication/overlap.py`; `tables/overlap.csv`). " + overlap_summary(ov), "", ov_md]
+            "with the same policy (`replication/overlap.py`; `tables/overlap.csv`). " + overlap_sentence(ov), "", ov_md]
     figs = sorted((results_dir / "figures").glob("*.png")) if (results_dir / "figures").exists() else []
     if figs:
         out += ["## Figures", ""] + [f"- [{p.stem}](figures/{p.name})" for p in figs] + [""]

@@ -279,7 +279,7 @@ def _usual_mode(path: Path) -> None:
     os.chmod(path, 0o666 & ~umask)
 
 
-def save_policy(run_dir: Path, learner: Learner) -> None:
+def write_policy(run_dir: Path, learner: Learner) -> None:
     info = policy_info(learner.names, learner.obs_dims, learner.cfg)
     path = Path(run_dir) / POLICY
     try:

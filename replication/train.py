@@ -171,7 +171,7 @@ class Trainer:
         d, learner = self.dir, self.learner
         (d / R.PROGRESS).unlink(missing_ok=True)
         atomic_write_bytes(d / R.LOG, gzip_bytes((d / R.PARTIAL_LOG).read_bytes()))
-        R.save_policy(d, learner)
+        R.write_policy(d, learner)
         R.write_manifest(d, self.cfg, {"train_wall_seconds": round(self.wall_seconds, 1), "updates": learner.updates,
                                        "transitions": learner.transitions, "git": self.git}, self.command,
                          reproduce=reproduce_line(self.cfg))

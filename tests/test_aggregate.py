@@ -18,22 +18,22 @@ def test_every_claim_has_a_partly_rule():
 def test_a_part_holds_when_its_mean_passes_and_60_percent_of_seeds_hold():
     # Ta/T within 0.05-0.2 at 4 of 5 seeds, mean 0.14
     parts = [P(True, v, 0.05, 0.2) for v in (0.1, 0.12, 0.15, 0.18)] + [P(False, 0.15 + 0.1, 0.05, 0.2)]
-    a = A.across_seeds(parts)
+    a = A.part_across_seeds(parts)
     assert a.n_hold == 4 and a.mean == pytest.approx(0.16) and a.holds
 
 
 def test_a_mean_that_passes_is_not_enough_when_most_seeds_fail():
     # two seeds far inside, three just outside: the mean passes, 2 of 5 seeds do not reach 60%
     parts = [P(True, 0.1, 0.05, 0.2)] * 2 + [P(False, 0.21, 0.05, 0.2)] * 3
-    a = A.across_seeds(parts)
-    assert A.across_seeds(parts).mean <= 0.2 and not a.holds
+    a = A.part_across_seeds(parts)
+    assert A.part_across_seeds(parts).mean <= 0.2 and not a.holds
 
 
 def test_an_interval_straddling_the_threshold_is_within_noise():
     parts = [P(v >= 0.8, v, 0.8) for v in (0.70, 0.78, 0.82, 0.90, 0.85)]
-    a = A.across_seeds(parts)
+    a = A.part_across_seeds(parts)
     assert a.ci[0] < 0.8 < a.ci[1] and a.within_noise
-    far = A.across_seeds([P(True, v, 0.8) for v in (0.95, 0.96, 0.97, 0.98, 0.99)])
+    far = A.part_across_seeds([P(True, v, 0.8) for v in (0.95, 0.96, 0.97, 0.98, 0.99)])
     assert far.holds and not far.within_noise
 
 
@@ -46,9 +46,9 @@ def test_interval_is_reproducible_and_brackets_the_mean():
 
 
 def test_indicator_parts_count_seeds():
-    a = A.across_seeds([P(True), P(True), P(False)])
+    a = A.part_across_seeds([P(True), P(True), P(False)])
     assert a.holds and a.mean == pytest.approx(2 / 3) and a.within_noise
-    b = A.across_seeds([P(True), P(False), P(False), P(False), P(False)])
+    b = A.part_across_seeds([P(True), P(False), P(False), P(False), P(False)])
     assert not b.holds
 
 
@@ -79,7 +79,7 @@ def test_a_deciding_part_within_noise_marks_the_verdict():
 
 def test_missing_seed_results_are_refused():
     with pytest.raises(ValueError):
-        A.across_seeds([P(True, 1.0), P(None)])
+        A.part_across_seeds([P(True, 1.0), P(None)])
     assert math.isinf(P(True).low)
 
 

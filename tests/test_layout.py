@@ -207,3 +207,34 @@ def test_the_purity_check_finds_a_read(tmp_path):
     src.write_text("from pathlib import Path\nfrom replication.analysis.runs import load_seed\n"
                    "def rule(d):\n    return Path('x').read_text(), load_seed('data')\n")
     assert [x.split(":")[0] for x in file_reads(src)] == ["line 1", "line 2", "line 4", "line 4"]
+
+
+SHARED_NAMES = {
+    "REPO_DIR": "the one checkout path; the design modules name it without importing provenance",
+    "fmt": "paper.fmt prints a paper number as the paper does; analysis.stats.fmt prints ours to given digits",
+    "load_policy": "the package's entry point (replication.load_policy) is rundir's, imported when called",
+}
+"""Public names defined at the top level of more than one module, and why each may be."""
+
+
+def top_level_names(package: Path = PACKAGE) -> dict[str, list[str]]:
+    """Public name -> modules defining it at their top level (functions, classes, assignments)."""
+    found: dict[str, list[str]] = {}
+    for mod, path in modules(package).items():
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+                names = [node.name]
+            elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                names = [t.id for t in targets if isinstance(t, ast.Name)]
+            else:
+                names = []
+            for n in names:
+                if not n.startswith("_") and n not in ("main", "__all__"):
+                    found.setdefault(n, []).append(mod)
+    return found
+
+
+def test_each_public_name_means_one_thing():
+    twice = {n: m for n, m in top_level_names().items() if len(m) > 1 and n not in SHARED_NAMES}
+    assert not twice, f"names defined in several modules: {twice}"

@@ -11,7 +11,7 @@ import pytest
 from replication import mechanism as M
 from replication import mechanism_report as MR
 from replication import rundir as R
-from replication.aggregate import PartValue, across_seeds
+from replication.aggregate import PartValue, part_across_seeds
 from replication.experiments import plan
 from replication.metrics import decompose_tr
 from replication.sensitivity import Counts
@@ -93,15 +93,15 @@ def test_the_ablation_reading_across_seeds():
 
 
 def test_margins_and_seeds_to_flip():
-    holds = across_seeds([PartValue(True, v, low=0.1) for v in (0.30, 0.32, 0.28, 0.31, 0.29)])
+    holds = part_across_seeds([PartValue(True, v, low=0.1) for v in (0.30, 0.32, 0.28, 0.31, 0.29)])
     assert holds.holds and holds.margin > 1 and holds.seeds_to_flip == 3 and not holds.fragile  # 5 hold, 3 needed
-    close = across_seeds([PartValue(v >= 0.1, v, low=0.1) for v in (0.09, 0.13, 0.11, 0.12, 0.07)])
+    close = part_across_seeds([PartValue(v >= 0.1, v, low=0.1) for v in (0.09, 0.13, 0.11, 0.12, 0.07)])
     assert close.holds and abs(close.margin) < 1 and close.seeds_to_flip == 1 and close.fragile
-    fails = across_seeds([PartValue(False, v, high=0.6) for v in (0.8, 0.9, 0.85)])
+    fails = part_across_seeds([PartValue(False, v, high=0.6) for v in (0.8, 0.9, 0.85)])
     assert not fails.holds and fails.margin < -1 and fails.seeds_to_flip == 2
-    flag = across_seeds([PartValue(h) for h in (True, True, False, True, True)])
+    flag = part_across_seeds([PartValue(h) for h in (True, True, False, True, True)])
     assert flag.margin is None and flag.seeds_to_flip == 2
-    point = across_seeds([PartValue(True, 0.3, high=0.6)] * 3)
+    point = part_across_seeds([PartValue(True, 0.3, high=0.6)] * 3)
     assert point.margin == math.inf
 
 

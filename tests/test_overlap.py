@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
-from replication.overlap import overlap_table, summary, training_key
+from replication.overlap import overlap_sentence, overlap_table, training_key
 from replication.rundir import BLOCKS, LOG
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -33,7 +33,7 @@ def _copy(quick_data: Path, dest: Path, runs=("main", "long")) -> Path:
 def test_the_quick_long_run_begins_as_the_quick_main_run(quick_data, tmp_path):
     t = overlap_table(_copy(quick_data, tmp_path))
     assert t[["shorter", "longer", "level", "compared", "identical"]].values.tolist() == [["main", "long", "episodes", 300, True]]
-    assert summary(t).startswith("1 of 1 pairs agree byte for byte over 300 episodes")
+    assert overlap_sentence(t).startswith("1 of 1 pairs agree byte for byte over 300 episodes")
 
 
 def test_a_changed_episode_is_found_at_its_episode(quick_data, tmp_path):
@@ -43,7 +43,7 @@ def test_a_changed_episode_is_found_at_its_episode(quick_data, tmp_path):
     (data / "long" / LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
     row = overlap_table(data).iloc[0]
     assert not row["identical"] and row["first difference"] == "episode 123"
-    assert summary(overlap_table(data)).startswith("1 of 1 pairs differ: main against long")
+    assert overlap_sentence(overlap_table(data)).startswith("1 of 1 pairs differ: main against long")
 
 
 def test_a_run_kept_in_blocks_is_compared_block_by_block(quick_data, tmp_path):
@@ -62,7 +62,7 @@ def test_a_run_kept_in_blocks_is_compared_block_by_block(quick_data, tmp_path):
 
 def test_runs_without_a_partner_make_no_pairs(quick_data, tmp_path):
     t = overlap_table(_copy(quick_data, tmp_path, runs=("main", "control")))
-    assert t.empty and summary(t) == "data/ holds no two runs that trained the same episodes."
+    assert t.empty and overlap_sentence(t) == "data/ holds no two runs that trained the same episodes."
 
 
 def test_every_pair_of_published_runs_that_trained_the_same_episodes_agrees():

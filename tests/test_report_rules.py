@@ -105,7 +105,7 @@ def loaded(runs, test_log=None) -> dict:
 @pytest.fixture
 def judge():
     """judge(runs) -> {claim: verdict} for a dict of synthetic runs."""
-    return lambda runs: {cid: o.verdict for cid, o in R.judge(loaded(runs)).items()}
+    return lambda runs: {cid: o.verdict for cid, o in R.judge_claims(loaded(runs)).items()}
 
 
 def test_each_rule_reads_only_what_it_declares():
@@ -292,10 +292,10 @@ def compact(run):
 def test_runs_read_from_compact_logs_get_the_same_verdicts_and_numbers():
     runs = paper_like()
     ones = lambda stats: pd.DataFrame({c: np.ones(10) for c in ("T", "Ta", "Tr", "lured")})  # noqa: E731
-    full = {cid: (o.verdict, o.measured, o.parts) for cid, o in R.judge(loaded(runs, ones)).items()}
+    full = {cid: (o.verdict, o.measured, o.parts) for cid, o in R.judge_claims(loaded(runs, ones)).items()}
     small = loaded({k: compact(v) for k, v in runs.items()}, ones)
     assert small["main"].n == 81_000 and small["long"].n == 121_000
-    assert {cid: (o.verdict, o.measured, o.parts) for cid, o in R.judge(small).items()} == full
+    assert {cid: (o.verdict, o.measured, o.parts) for cid, o in R.judge_claims(small).items()} == full
 
 
 def test_a_compact_log_cannot_be_summed_in_blocks_that_split_its_rows():

@@ -1,7 +1,7 @@
 """The claim rules: for every claim of paper/claims.md a function ``check_<ID>`` that judges it on
 the runs of one seed (``SeedRuns``, read by the caller: no rule reads a file), and ``RULES``, each
 rule's text beside its function and the experiments it reads (fixed before any full-length result
-existed). ``judge`` judges every claim at one seed; ``across_seeds`` aggregates the verdicts over
+existed). ``judge_claims`` judges every claim at one seed; ``across_seeds`` aggregates the verdicts over
 seeds (paper/aggregation.md).
 
 A rule is a list of parts, each true or false on the data: reproduced (every part holds), partly
@@ -343,12 +343,13 @@ def check_L3(d: SeedRuns) -> Outcome:
                    values=[V(None, paper_at, best - TEN_BLOCKS, best + TEN_BLOCKS), V(None, r.per_1000(last - tr81), high=0.0, strict=True)])
 
 
-def sweep_runs(d: SeedRuns) -> dict[int, LoadedRun | None]:
+def sweep_of(d: SeedRuns) -> dict[int, LoadedRun | None]:
+    """The sweep's runs in ``d`` by N_d (N_d = 3 is the main run)."""
     return {k: d[e] for k, e in SWEEP.items()}
 
 
 def check_S1(d: SeedRuns) -> Outcome:
-    runs = sweep_runs(d)
+    runs = sweep_of(d)
     if any(r is None for r in runs.values()):
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
     train = [ratio(r.last_block_log()) for r in runs.values()]
@@ -362,7 +363,7 @@ def check_S1(d: SeedRuns) -> Outcome:
 
 
 def check_S2(d: SeedRuns) -> Outcome:
-    runs = sweep_runs(d)
+    runs = sweep_of(d)
     if any(r is None for r in runs.values()):
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
     ta = [r.test["Ta"] * PAPER_BLOCK / r.test["episodes"] for r in runs.values()]
@@ -375,7 +376,7 @@ def check_S2(d: SeedRuns) -> Outcome:
 
 
 def check_S3(d: SeedRuns) -> Outcome:
-    runs = sweep_runs(d)
+    runs = sweep_of(d)
     if any(r is None for r in runs.values()):
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
     train = [r.per_1000(r.last_block_log()["Tr"].sum()) for r in runs.values()]
@@ -389,7 +390,7 @@ def check_S3(d: SeedRuns) -> Outcome:
 
 
 def check_S4(d: SeedRuns) -> Outcome:
-    runs = sweep_runs(d)
+    runs = sweep_of(d)
     if any(r is None for r in runs.values()):
         return _missing(*[SWEEP[k] for k, r in runs.items() if r is None])
     n_train = sorted({r.n for r in runs.values()})
@@ -461,7 +462,7 @@ RULES: dict[str, Rule] = {k: Rule(*v) for k, v in {
 """Each claim's rule: its text, its function of the runs at one seed, and the experiments it reads."""
 
 
-def judge(runs: SeedRuns) -> dict[str, Outcome]:
+def judge_claims(runs: SeedRuns) -> dict[str, Outcome]:
     """Every claim's outcome on the runs of one seed."""
     return {cid: rule.check(runs) for cid, rule in RULES.items()}
 
@@ -472,7 +473,7 @@ def across_seeds(by_seed: dict[int, SeedRuns], family: str = "paper") -> dict[st
     "within_noise", "parts": [(text, PartAcrossSeeds)], "seeds" (those judged), "missing",
     "fragile"}. "not testable" if a planned run is missing at one of them ("missing" then names the
     seeds), or if fewer than two seeds remain ("missing" empty)."""
-    from replication.aggregate import across_seeds as part_across, claim_verdict, fragile
+    from replication.aggregate import claim_verdict, fragile, part_across_seeds
 
     out = {}
     for cid, rule in RULES.items():
@@ -483,7 +484,7 @@ def across_seeds(by_seed: dict[int, SeedRuns], family: str = "paper") -> dict[st
             out[cid] = {"verdict": "not testable", "within_noise": False, "parts": [], "seeds": judged, "missing": missing,
                         "fragile": False}
             continue
-        parts = [(text, part_across([o.part_values()[i] for o in outcomes])) for i, (text, _) in enumerate(outcomes[0].parts)]
+        parts = [(text, part_across_seeds([o.part_values()[i] for o in outcomes])) for i, (text, _) in enumerate(outcomes[0].parts)]
         if rule.check is check_S4:  # a protocol claim: reproduced only if every seed follows the protocol
             verdict, noise, weak = ("reproduced" if all(a.n_hold == a.n for _, a in parts) else "not testable"), False, False
         else:

@@ -102,7 +102,7 @@ def held_out_section(data_dir: Path, data: dict[int, SeedRuns], res: dict[str, d
 def across_seeds_section(data_dir: Path, family: str, data: dict[int, SeedRuns], seed0: dict[str, Outcome]) -> list[str]:
     """The REPORT.md section of verdicts across the seeds of ``data`` (``seed_data``: every seed at
     which data/ holds the family's main run) of one family (markdown lines), each claim's verdict
-    beside the seed-0 report's (``seed0``: ``judge`` on the archive's constants at seed 0), and the
+    beside the seed-0 report's (``seed0``: ``judge_claims`` on the archive's constants at seed 0), and the
     list of the verdicts that differ from it."""
     seeds = list(data)
     out = [f"## Verdicts across seeds: {FAMILIES[family]}", ""]
