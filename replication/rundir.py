@@ -11,6 +11,7 @@ import fcntl
 import json
 import os
 import shutil
+import stat
 import sys
 from pathlib import Path
 from typing import Any
@@ -113,16 +114,20 @@ def lock(folder: Path, what: str = "run folder") -> RunLock:
 
 
 def lock_holder(folder: Path) -> str | None:
-    """Who holds the folder's .lock: None if there is no .lock file, "" if there is one that no
-    process holds (a command that was killed left it; the folder's other files are as that command
-    left them), else the holder's pid as it wrote it."""
+    """Who holds the folder's .lock: None if there is no .lock file (an entry of that name that is
+    not a plain file is no lock), "" if there is one that no process holds (a command that was
+    killed left it; the folder's other files are as that command left them), else the holder's
+    pid as it wrote it."""
     path = Path(folder) / LOCK
     try:
-        fd = os.open(path, os.O_RDONLY)
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
     except FileNotFoundError:
         return None
-    except OSError:
-        return "unknown"
+    except OSError as err:
+        return None if err.errno == errno.ELOOP else "unknown"  # ELOOP: a symbolic link
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        return None
     try:
         fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
     except OSError:

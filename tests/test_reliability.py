@@ -582,3 +582,15 @@ def test_verify_sees_one_hex_digit_changed_anywhere_in_certified_json(data_copy,
     capsys.readouterr()
     assert verify(data_copy) == 1
     assert f"MISMATCH {cert_path}: corrupt or edited" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("kind", ["folder", "symbolic link"])
+def test_a_lock_that_is_not_a_plain_file_is_reported(tested, tmp_path, kind, capsys):
+    run = copy(tested, tmp_path)
+    if kind == "folder":
+        (run / R.LOCK).mkdir()
+    else:
+        (run / R.LOCK).symlink_to(tmp_path / "elsewhere")
+    capsys.readouterr()
+    assert R.lock_holder(run) is None and verify(run) == 1
+    assert f"MISMATCH {run / R.LOCK}: not listed in the manifest" in capsys.readouterr().out
