@@ -181,7 +181,7 @@ def verify(target: Path = Path("data")) -> int:
         return 1
     if (target / R.MANIFEST).exists() or (target / R.MANIFEST).is_symlink():  # one run folder
         runs, stray = [target], []
-        data_dir = next((d for d in target.parents if (d / INDEX).exists()), None)
+        data_dir = next((d for d in target.resolve().parents if (d / INDEX).exists()), None)
         whole = False
     else:
         (runs, stray), data_dir, whole = run_folders(target), target, True

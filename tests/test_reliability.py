@@ -534,7 +534,7 @@ def test_a_sigkilled_in_place_test_leaves_the_run_verifiable(finished, tmp_path,
 
 
 # ----------------------------------------------------------------- verify: what a copy of one run can hide
-def test_verify_of_one_published_run_checks_its_manifest_against_the_index(data_copy, capsys):
+def test_verify_of_one_published_run_checks_its_manifest_against_the_index(data_copy, capsys, monkeypatch):
     run = data_copy / PILOT.name
     assert verify(run) == 0
     manifest = json.loads((run / R.MANIFEST).read_text())
@@ -542,6 +542,9 @@ def test_verify_of_one_published_run_checks_its_manifest_against_the_index(data_
     (run / R.MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     capsys.readouterr()
     assert verify(run) == 1
+    assert "edited (its sha256 differs from" in capsys.readouterr().out
+    monkeypatch.chdir(run)
+    assert verify(Path(".")) == 1  # named from inside the run folder
     assert "edited (its sha256 differs from" in capsys.readouterr().out
 
 
