@@ -9,7 +9,7 @@ from torch.profiler import ProfilerActivity, profile
 
 from replication import bench
 from replication.maddpg import MADDPG, MADDPGConfig
-from replication.maddpg_bench import bench_update, synthetic_batch, update_matmuls
+from replication.bench.update import bench_update, synthetic_batch, update_matmuls
 
 
 def test_update_benchmark_reports_all_figures_on_a_small_problem():
@@ -59,7 +59,7 @@ def test_benchmark_counts_exactly_the_matmuls_that_the_update_runs():
 
 
 def test_checkpoint_benchmark_times_each_kind_of_checkpoint():
-    from replication.checkpoint_bench import bench_checkpoint
+    from replication.bench.checkpoint import bench_checkpoint
 
     res = bench_checkpoint(repeats=1, small=True)
     assert set(res["seconds"]) == {"whole_format1", "whole", "periodic", "stop"}

@@ -31,7 +31,7 @@ from replication.env.config import ScenarioConfig
 from replication.env.world import BattlefieldEnv
 from replication.experiments import resolve
 from replication.maddpg import MADDPG, MADDPGConfig
-from replication.maddpg_bench import synthetic_batch
+from replication.bench.update import synthetic_batch
 from replication.rundir import LOG
 from replication.train import prepare_run_dir
 

@@ -22,7 +22,7 @@ _CHILD = """
 import json, time, torch
 torch.set_num_threads(1)
 from replication.maddpg import MADDPG, MADDPGConfig
-from replication.maddpg_bench import DEFAULT_OBS_DIMS, synthetic_batch
+from replication.bench.update import DEFAULT_OBS_DIMS, synthetic_batch
 from replication.numerics import platform_id
 cfg = MADDPGConfig(batch_size=1024)
 model = MADDPG(list(DEFAULT_OBS_DIMS), 5, cfg, seed=0)

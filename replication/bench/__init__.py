@@ -1,4 +1,8 @@
-"""Benchmarks: ``python -m replication.bench env``, ``... train`` and ``... checkpoint``.
+"""Benchmarks: ``python -m replication.bench env``, ``... train``, ``... checkpoint`` and ``... kernels``.
+
+The environment's is here; the others are modules of this package: ``update`` (one MADDPG update
+round, batched against a per-agent loop), ``training`` (update round and end-to-end training),
+``checkpoint`` (a checkpoint of a full replay buffer) and ``kernels`` (CPU kernel settings).
 
 Both run on one thread and print a table; ``--json FILE`` writes the same figures. Timings are
 medians over repeats, and every ratio is against a baseline measured in the same process.
@@ -104,17 +108,17 @@ def main(argv=None) -> int:
         res = bench_env(steps=50 if args.quick else 200, repeats=2 if args.quick else 5)
         print_env(res)
     elif args.what == "kernels":
-        from replication.kernel_bench import bench_kernels, print_kernels
+        from replication.bench.kernels import bench_kernels, print_kernels
 
         res = bench_kernels(rounds=2 if args.quick else 5, repeats=5 if args.quick else 20)
         print_kernels(res)
     elif args.what == "checkpoint":
-        from replication.checkpoint_bench import bench_checkpoint, print_checkpoint
+        from replication.bench.checkpoint import bench_checkpoint, print_checkpoint
 
         res = bench_checkpoint(repeats=1 if args.quick else 3, small=args.quick)
         print_checkpoint(res)
     else:
-        from replication.train_bench import bench_train as run, print_train
+        from replication.bench.training import bench_train as run, print_train
 
         res = run(quick=args.quick)
         print_train(res)
@@ -123,6 +127,3 @@ def main(argv=None) -> int:
             json.dump(res, f, indent=2)
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

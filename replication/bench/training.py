@@ -15,7 +15,7 @@ import time
 
 import torch
 
-from replication.maddpg_bench import bench_buffer_memory, bench_update
+from replication.bench.update import bench_buffer_memory, bench_update
 
 
 def bench_end_to_end(episodes: int = 1200, repeats: int = 1) -> dict:
