@@ -32,8 +32,9 @@ from pathlib import Path
 
 from replication import rundir as R
 from replication.numerics import describe, platform_id
-from replication.provenance import (CERTIFICATES, DIGEST_KEY, REFERENCE_COMMIT_KEY, REPO_DIR, atomic_write_json, certificates, certificates_digest,
-                                    code_version, git_state, sha256_file)
+from replication.provenance import (CERTIFICATES, DIGEST_KEY, REFERENCE_COMMIT_KEY, REPO_DIR, atomic_write_json,
+                                    certificate_problems, certificates, certificates_digest, code_version, git_state,
+                                    sha256_file)
 
 RECIPE_EPISODES = 60
 RECIPE_TEST_EPISODES = 20
@@ -223,7 +224,12 @@ def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: P
     """Compute the fingerprints on this numeric platform and certify this checkout's code version
     if they equal the platform's reference (see ``reference``; a platform without a record gains
     one, computed with the reference commit's code). ``reset`` starts a new certificate with this
-    platform's fingerprints only (data/ then goes stale)."""
+    platform's fingerprints only (data/ then goes stale). A damaged or hand-edited certificates
+    file is refused (restore it from git), never sealed with a new digest."""
+    path = REPO_DIR / CERTIFICATES
+    if not reset and path.exists() and (bad := certificate_problems(path)):
+        print(f"certify: {bad[0]}; restore it (e.g. `git checkout {CERTIFICATES}`) first", file=sys.stderr)
+        return 1
     now = fingerprints()
     cert = certificates()
     pid = platform_id()

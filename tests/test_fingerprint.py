@@ -65,20 +65,43 @@ def test_recipes_are_deterministic_and_tell_families_apart(now):
     assert len(set(now.values())) == len(now)
 
 
-def test_certify_refuses_when_a_fingerprint_changes(monkeypatch, tmp_path, now):
+def sealed(cert: dict) -> str:
+    """A certificates file's text as certify writes it (with its digest)."""
+    return json.dumps({**cert, P.DIGEST_KEY: P.certificates_digest(cert)}, indent=2, sort_keys=True) + "\n"
+
+
+@pytest.fixture
+def fake_checkout(monkeypatch, tmp_path, now):
+    """certify pointed at a checkout in tmp_path whose certificate records ``now`` but for main."""
     (tmp_path / "data").mkdir()
     from replication.numerics import platform_id
 
-    (tmp_path / P.CERTIFICATES).write_text(json.dumps({"platforms": {platform_id(): {"fingerprints": {**now, "main": "0" * 64}}},
-                                                       "code_versions": {"x": {}}, F.REFERENCE_COMMIT_KEY: "0" * 40}))
+    old = "a" * 64
+    (tmp_path / P.CERTIFICATES).write_text(sealed({
+        "platforms": {platform_id(): {"fingerprints": {**now, "main": "0" * 64}}},
+        "code_versions": {old: {"fingerprint": "b" * 64}}, F.REFERENCE_COMMIT_KEY: "0" * 40}))
     monkeypatch.setattr(F, "REPO_DIR", tmp_path)
     monkeypatch.setattr(F, "certificates", lambda: P.certificates(tmp_path))
     monkeypatch.setattr(F, "fingerprints", lambda families=None: dict(now))
+    return tmp_path / P.CERTIFICATES, old
+
+
+def test_certify_refuses_when_a_fingerprint_changes(fake_checkout, capsys):
+    path, old = fake_checkout
     assert F.certify() == 1
-    assert "x" in json.loads((tmp_path / P.CERTIFICATES).read_text())["code_versions"]
+    assert "fingerprints changed" in capsys.readouterr().err
+    assert old in json.loads(path.read_text())["code_versions"]
     assert F.certify(reset=True) == 0
-    versions = json.loads((tmp_path / P.CERTIFICATES).read_text())["code_versions"]
-    assert list(versions) == [P.code_version()]
+    versions = json.loads(path.read_text())["code_versions"]
+    assert list(versions) == [P.code_version()] and not P.certificate_problems(path)
+
+
+def test_certify_refuses_an_edited_certificate_instead_of_sealing_it(fake_checkout, capsys):
+    path, old = fake_checkout
+    edited = path.read_text().replace("b" * 64, "c" * 64)  # still well formed; the digest no longer fits
+    path.write_text(edited)
+    assert F.certify() == 1
+    assert "corrupt or edited" in capsys.readouterr().err and path.read_text() == edited
 
 
 def test_a_checkout_is_dirty_when_its_code_differs_not_when_data_or_results_do(tmp_path, monkeypatch):
