@@ -105,36 +105,57 @@ P.savefig(fig, RESULTS_DIR, "mechanism_decomposition");
 #
 # Tr3/Tr0 in the test episodes per point and seed, against c' + c''. The stage-2 criterion needs
 # at least 2 (dashed line) at every seed, in training too, with Ta/T at N_d = 3 at most 0.6.
-# Filled markers: the criterion holds at the point; open: it fails; grey crosses: runs missing.
+# Colour: the prediction (red: the criterion should hold, c' + c'' <= 0; blue: it should fail).
+# Filled markers: the criterion holds at the point; open: it fails; a point agrees with the
+# prediction when it is red and filled, or blue and open. A thin line joins a point's two seeds;
+# grey crosses: runs missing.
 
 # %%
 rows = MR.step1_rows(DATA_DIR)
 fig, ax = plt.subplots(figsize=(8, 4.5))
 markers = {-0.05: "s", -0.3: "o", -1.0: "^"}
 offset = {-0.05: -0.45, -0.3: 0.0, -1.0: 0.45}  # points that share c' + c'' side by side, by b
+colour = {True: "tab:red", False: "tab:blue"}
+placed = []  # (x, log10 y) of the labels drawn so far: a label near one is raised above it
+
+
+def label(text, x, y, **kw):
+    near = sum(abs(x - a) < 0.7 and abs(np.log10(y) - b) < 0.12 for a, b in placed)
+    placed.append((x, np.log10(y)))
+    ax.annotate(text, (x, y), xytext=(0, 6 + 9 * near), textcoords="offset points", fontsize=7, ha="center", **kw)
+
+
+missing_x = []
 for r in rows:
     x = r["c_prime"] + r["c_dprime"] + offset[r["b"]] + (0.9 if r["secondary"] else 0.0)
-    for s, p in r["pairs"].items():
-        if p is None:
-            ax.scatter(x, 0.5, marker="x", color="0.6", s=20)
-            if s == 0:
-                ax.annotate(r["point"], (x, 0.5), xytext=(-6, -12), textcoords="offset points", fontsize=7, color="0.5")
-            continue
-        tr0, te0, tr3, te3 = p
-        y = S.tr_ratio(te3.Tr, te0.Tr)
-        face = "tab:red" if r["criterion"] else "none"
-        ax.scatter(x + (s - 0.5) * 0.15, y, marker=markers[r["b"]], facecolors=face, edgecolors="tab:red", s=40)
-        if s == 0:
-            ax.annotate(r["point"], (x, y), xytext=(-6, 7), textcoords="offset points", fontsize=7)
+    c = colour[bool(r["predicted"])]
+    done = {s: p for s, p in r["pairs"].items() if p is not None}
+    if len(done) < len(r["pairs"]):
+        while any(abs(x - m) < 0.3 for m in missing_x):  # two points at one place: side by side
+            x += 0.3
+        missing_x.append(x)
+        ax.scatter(x, 0.5, marker="x", color="0.6", s=20)
+        ax.annotate(r["point"], (x, 0.5), xytext=(0, -8), textcoords="offset points", fontsize=7, color="0.5",
+                    rotation=90, ha="center", va="top")
+        continue
+    ys = {s: S.tr_ratio(te3.Tr, te0.Tr) for s, (tr0, te0, tr3, te3) in done.items()}
+    xs = {s: x + (s - 0.5) * 0.15 for s in ys}
+    ax.plot(list(xs.values()), list(ys.values()), color=c, lw=0.6, alpha=0.6)
+    for s in ys:
+        ax.scatter(xs[s], ys[s], marker=markers[r["b"]], facecolors=c if r["criterion"] else "none", edgecolors=c, s=40)
+    top = max(ys, key=ys.get)
+    label(r["point"] + ("" if r["agrees"] else " (disagrees)"), xs[top], ys[top])
 ax.axhline(S.TR_RATIO_MIN, ls="--", color="0.4", lw=1)
 ax.axvline(0.0, ls=":", color="0.6", lw=1)
 ax.set_yscale("log")
 ax.set_yticks([0.5, 1, 2, 4, 8])
 ax.set_yticklabels(["runs\nmissing", "1", "2", "4", "8"])
-ax.set_ylim(0.4, 10)
+ax.set_ylim(0.3, 12)
 ax.set_xlabel("c' + c''  (a step on a target pays c'; one interception costs c''); secondary points shifted right")
-ax.set_ylabel("test Tr3 / Tr0")
-handles = [plt.Line2D([], [], marker=m, ls="", color="tab:red", label=f"b = {b:g}") for b, m in markers.items()]
+ax.set_ylabel("test Tr3 / Tr0 (seeds 0 and 1)")
+handles = [plt.Line2D([], [], marker=m, ls="", color="0.3", label=f"b = {b:g}") for b, m in markers.items()]
+handles += [plt.Line2D([], [], marker="o", ls="", color=colour[v], label=f"predicted to {'hold' if v else 'fail'}")
+            for v in (True, False)]
 ax.legend(handles=handles, fontsize=8, loc="upper right")
 verdict, k, n = MR.mechanism_verdict(rows)
 ax.set_title(f"Step 1: mechanism {verdict} ({k} of {n} reward-only points agree)", fontsize=10)
