@@ -102,7 +102,7 @@ def certificates_digest(cert: dict[str, Any]) -> str:
     """The sha256 of a certificates object without its own digest (its JSON as written, keys
     sorted): certify stores it under ``DIGEST_KEY``, so a changed byte anywhere in the file shows."""
     rest = {k: v for k, v in cert.items() if k != DIGEST_KEY}
-    return hashlib.sha256((json.dumps(rest, indent=2, sort_keys=True) + "\n").encode()).hexdigest()
+    return hashlib.sha256(json_text(rest).encode()).hexdigest()
 
 
 _HEX64, _HEX40 = re.compile(r"[0-9a-f]{64}"), re.compile(r"[0-9a-f]{40}")
@@ -248,5 +248,10 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
+def json_text(obj: Any) -> str:
+    """The project's JSON form of ``obj``: keys sorted, two-space indent, a final newline."""
+    return json.dumps(obj, indent=2, sort_keys=True) + "\n"
+
+
 def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+    atomic_write_bytes(path, json_text(obj).encode())

@@ -19,7 +19,7 @@ import numpy as np
 from replication import mechanism_report as MR
 from replication import paper as PP
 from replication import sensitivity as S
-from replication.analysis.claims import RULES, across_seeds, judge_claims
+from replication.analysis.claims import RULES, across_seeds
 from replication.analysis.runs import SeedRuns, load_families, seed_zero, selection_seeds
 from replication.mechanism import ABLATION_POINT as M_POINT
 from replication.mechanism import reward_values
@@ -82,12 +82,12 @@ def answer(data_dir: Path, loaded: Loaded) -> list[str]:
     if len(seeds) >= 2:
         s3 = across_seeds(loaded["paper"], "paper")["S3"]
         if s3["verdict"] == "not testable":
-            s3 = {"verdict": judge_claims(seed_zero(loaded, data_dir))["S3"].verdict}
+            s3 = {"verdict": RULES["S3"].check(seed_zero(loaded, data_dir)).verdict}
             judged = "judged at seed 0, the only seed with every sweep run"
         else:
             judged = "seeds " + ", ".join(map(str, seeds))
     else:
-        s3, judged = {"verdict": judge_claims(seed_zero(loaded, data_dir))["S3"].verdict}, "judged at seed 0"
+        s3, judged = {"verdict": RULES["S3"].check(seed_zero(loaded, data_dir)).verdict}, "judged at seed 0"
     tr0, n0 = _mean_test(data_dir, "sweep-nd0", seeds or [0])
     tr3, n3 = _mean_test(data_dir, "main", seeds or [0])
     if n0 and n3:

@@ -67,7 +67,7 @@ def test_recipes_are_deterministic_and_tell_families_apart(now):
 
 def sealed(cert: dict) -> str:
     """A certificates file's text as certify writes it (with its digest)."""
-    return json.dumps({**cert, P.DIGEST_KEY: P.certificates_digest(cert)}, indent=2, sort_keys=True) + "\n"
+    return P.json_text({**cert, P.DIGEST_KEY: P.certificates_digest(cert)})
 
 
 @pytest.fixture

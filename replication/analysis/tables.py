@@ -92,8 +92,11 @@ def seeds_table(data_dir: str | Path, split: str, family: str = "paper", seeds: 
     <q>, <q> lo, <q> hi for q in SEED_COLUMNS, seeds, paper <q>."""
     from replication.aggregate import interval
 
-    seeds = (seeds_present(data_dir, family) if data is None else list(data)) if seeds is None else seeds
-    data = seed_data(data_dir, seeds, family) if data is None else data
+    if data is None:
+        seeds = seeds_present(data_dir, family) if seeds is None else seeds
+        data = seed_data(data_dir, seeds, family)
+    elif seeds is None:
+        seeds = list(data)
     paper = PP.table_frame(split)
     pcol = {"T": "T", "Ta": "Ta", "Ta/T %": "Ta_over_T_percent", "Tr": "Tr"}
     rows = []
