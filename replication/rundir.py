@@ -429,7 +429,7 @@ def _write_checkpoint(d: Path, tmp: Path, learner: Learner, extra: dict) -> None
         digests = {a: _write_rows(rows, f"{name}.{a}.npy", getattr(buf, a)[r0:r1]) for a in BUFFER_ARRAYS}
         chunks.append({"name": name, "first": first, "last": first + r1 - r0, "row": r0, "sha256": digests})
     meta = {"format": CKPT_FORMAT, "code_version": code_version(), "config_digest": learner.cfg.digest(),
-            "experiment": learner.cfg.experiment, **scalars, **extra, "buffer_counters": arrays["counters"].tolist(),
+            "experiment": learner.cfg.experiment, "numeric_platform": platform_id(describe(THREADS)), **scalars, **extra, "buffer_counters": arrays["counters"].tolist(),
             "replay": chunks, "files": files}
     meta[META_DIGEST] = _meta_digest(json.loads(json.dumps(meta)))
     with open(tmp / "model.safetensors", "rb") as fh:
@@ -485,6 +485,14 @@ def load_checkpoint(run_dir: Path, learner: Learner) -> dict:
     if meta["format"] == CKPT_FORMAT and META_DIGEST in meta and meta[META_DIGEST] != _meta_digest(meta):
         raise RunFileError(f"{src / 'meta.json'}: edited or corrupt (its content does not match the sha256 it records); "
                            "the run cannot resume from this checkpoint")
+    here = platform_id(describe(THREADS))
+    if meta.get("numeric_platform", here) != here:  # checkpoints written before the key existed: not known
+        raise RunError(
+            f"checkpoint {src} was written on numeric platform {meta['numeric_platform']}, and this machine is {here}; "
+            "training amplifies their rounding differences, so the resumed run would match no run trained on either: "
+            "resume it where it started (the same CPU kind and ATEN_CPU_CAPABILITY/MKL_CBWR settings), or train it "
+            "again here in a new folder"
+        )
     for name, digest in meta["files"].items():
         path = src / name
         if not path.is_file() or sha256_file(path) != digest:

@@ -13,7 +13,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from replication import rundir as R
 from replication.experiments import EXPERIMENTS, resolve
+from replication.learner import THREADS
+from replication.numerics import describe, platform_id
 from replication.rundir import CKPT, CKPT_TMP, CONFIG, LOG, MANIFEST, POLICY, PROGRESS, REPLAY, TEST_LOG, TEST_STATS
 from replication.train import prepare_run_dir
 
@@ -293,6 +296,17 @@ def test_checkpoint_of_another_code_version_is_refused(tmp_path):
     (out / CKPT / "meta.json").write_text(json.dumps(meta))
     code, err = main_cli("train", "main", "--episodes", "120", "--out", out, "--no-progress", *SMALL, "--resume")
     assert code == 2 and "another code version" in err
+
+
+def test_checkpoint_of_another_numeric_platform_is_refused(tmp_path, monkeypatch):
+    out = stopped_run(tmp_path)
+    meta = json.loads((out / CKPT / "meta.json").read_text())
+    assert meta["numeric_platform"] == platform_id(describe(THREADS))
+    snapshot = {p.name: p.read_bytes() for p in (out / CKPT).iterdir()}
+    monkeypatch.setattr(R, "platform_id", lambda desc: "x86_64-other-avx2-mkl_2024.2-torch2.13.0-numpy2.4.6-t1")
+    code, err = main_cli("train", "main", "--episodes", "120", "--out", out, "--no-progress", *SMALL, "--resume")
+    assert code == 2 and "written on numeric platform" in err and "x86_64-other-avx2" in err, err
+    assert {p.name: p.read_bytes() for p in (out / CKPT).iterdir()} == snapshot  # the checkpoint is kept
 
 
 # ----------------------------------------------------------------------------- registry
