@@ -8,6 +8,7 @@ deceivers at one point.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -21,7 +22,8 @@ from replication.analysis.stats import fmt, margin_cell
 from replication.experiments import Run
 from replication.metrics import decompose_tr
 from replication.paper import table_tr as paper_sweep_tr
-from replication.runfiles import LOG, TEST_REACH
+from replication.numerics import short_label
+from replication.runfiles import LOG, MANIFEST, TEST_REACH
 
 FIRST_SHARE_MAX = 0.5
 """Shape criterion (b): the first deceiver gives less than this share of the rise from 0 to 3."""
@@ -43,6 +45,19 @@ def step1_rows(data_dir: Path) -> list[dict]:
                      "criterion": outcome, "agrees": None if outcome is None else outcome == pred,
                      "secondary": pid in M.SECONDARY})
     return rows
+
+
+def made_on(data_dir: Path, pid: str) -> list[str]:
+    """The numeric platforms (numerics.short_label) of a point's step-1 runs in data/, sorted."""
+    labels = set()
+    for nd in (0, 3):
+        for s in S.FULL_SEEDS:
+            path = Path(data_dir) / Run(S.full_name(pid, nd), s).folder / MANIFEST
+            try:
+                labels.add(short_label(json.loads(path.read_text())["numeric_platform"]))
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+    return sorted(labels)
 
 
 def mechanism_verdict(rows: list[dict]) -> tuple[str, int, int]:
@@ -285,8 +300,8 @@ def _step1_lines(data_dir: Path) -> list[str]:
            "Prediction: the stage-2 criterion (every seed, training window and test: Tr3 >= 2 x Tr0 and Ta/T3 <= 0.6) "
            "holds where c' + c'' <= 0 and b is -0.3 or -1, and fails where c' + c'' > 0. Runs at 81,000 episodes, "
            "seeds 0-1.", "",
-           "| point | c' | c'' | b | c' + c'' | predicted | Tr3/Tr0 train, test (seed 0; seed 1) | Ta/T3 test | criterion | agrees |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+           "| point | c' | c'' | b | c' + c'' | predicted | Tr3/Tr0 train, test (seed 0; seed 1) | Ta/T3 test | criterion | agrees | made on |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         cells = []
         tat = []
@@ -302,7 +317,8 @@ def _step1_lines(data_dir: Path) -> list[str]:
         agree = "n/a" if r["agrees"] is None else ("yes" if r["agrees"] else "**no**")
         label = r["point"] + (" (secondary)" if r["secondary"] else "")
         out.append(f"| {label} | {r['c_prime']:g} | {r['c_dprime']:g} | {r['b']:g} | {r['c_prime'] + r['c_dprime']:g} | "
-                   f"{'holds' if r['predicted'] else 'fails'} | {'; '.join(cells)} | {', '.join(tat) or 'n/a'} | {crit} | {agree} |")
+                   f"{'holds' if r['predicted'] else 'fails'} | {'; '.join(cells)} | {', '.join(tat) or 'n/a'} | {crit} | {agree} | "
+                   f"{', '.join(made_on(data_dir, r['point'])) or 'n/a'} |")
     sec = [r for r in rows if r["secondary"] and r["agrees"] is not None]
     out += ["", f"**Mechanism: {verdict}** ({k} of {n} reward-only points agree with the prediction"
             + ("" if verdict != "not yet testable" else f"; {sum(r['agrees'] is None for r in rows if not r['secondary'])} "

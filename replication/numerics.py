@@ -86,3 +86,14 @@ def platform_id(p: dict | None = None) -> str:
     parts += [f"{'cbwr' if k == 'MKL_CBWR' else 'aten'}_{v.lower()}" for k, v in sorted(p["overrides"].items())]
     parts += [f"torch{p['torch'].split('+')[0]}", f"numpy{p['numpy']}", f"t{p['threads']}"]
     return "-".join(re.sub(r"[^A-Za-z0-9._]+", "_", x) for x in parts)
+
+
+_VENDOR_NAMES = {"GenuineIntel": "Intel", "AuthenticAMD": "AMD", "0x41": "Arm", "0x61": "Apple"}
+
+
+def short_label(p: dict) -> str:
+    """A few words for tables: vendor and kernel capability, and any override, e.g. "Intel AVX512",
+    "AMD AVX2", "Intel AVX2 (MKL_CBWR=AVX2)"."""
+    label = f"{_VENDOR_NAMES.get(p.get('cpu_vendor'), p.get('cpu_vendor') or 'unknown')} {p.get('torch_cpu_capability', '?')}"
+    over = p.get("overrides") or {}
+    return label + (f" ({', '.join(f'{k}={v}' for k, v in sorted(over.items()))})" if over else "")
