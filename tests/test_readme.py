@@ -44,3 +44,16 @@ def test_write_readme_replaces_only_the_block(tmp_path):
     SU.write_readme(["## Summary", "", "new line", ""], readme)
     assert readme.read_text() == f"top\n\n{SU.BEGIN}\nnew line\n{SU.END}\n\nbottom\n"
     assert SU.readme_block(readme) == "new line"
+
+
+def test_the_readme_names_every_platform_that_made_a_run_in_data():
+    import json
+
+    from replication.numerics import platform_id
+    from replication.store import run_folders
+
+    made_on = {platform_id(json.loads((d / "manifest.json").read_text())["numeric_platform"])
+               for d in run_folders(ROOT / "data")[0]}
+    readme = (ROOT / "README.md").read_text()
+    assert made_on and not {p for p in made_on if f"`{p}`" not in readme}, \
+        "README.md's 'What reproduces where' must name every platform that made a run in data/"
