@@ -6,7 +6,9 @@ the shorter run's training log must be, row for row, the first rows of the longe
 run of the sensitivity study (25,000 episodes) is the start of the full-length run at its point,
 and main (81,000) is the start of long (121,000). Runs of equal length must also end with the same
 policy. Such pairs were often trained on other machines, by other commits of the code, at other
-times; their agreement is the archive's evidence that its runs can be made again.
+times; their agreement is the archive's evidence that its runs can be made again. That holds on
+one numeric platform (replication.numerics): a pair made on two platforms is listed with its first
+difference, and is expected to drift apart once learning starts.
 
 The comparison is made at the finest level both runs keep: the per-episode log (episodes.csv.gz,
 its text lines) where both have one, else the log in blocks of 100 episodes (blocks.csv.gz, or the
@@ -23,11 +25,13 @@ from pathlib import Path
 import pandas as pd
 
 from replication.metrics import BLOCK, blocks, frame_csv_bytes
+from replication.numerics import platform_id
 from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, POLICY
 
-__all__ = ["compare", "overlap_sentence", "overlap_table", "training_key"]
+__all__ = ["compare", "must_agree", "overlap_sentence", "overlap_table", "training_key"]
 
-COLUMNS = ["shorter", "longer", "level", "compared", "identical", "first difference", "policy", "CPU model", "commit"]
+COLUMNS = ["shorter", "longer", "level", "compared", "identical", "first difference", "policy", "CPU model",
+           "numeric platform", "commit"]
 
 
 def training_key(config: dict) -> str:
@@ -73,6 +77,7 @@ def compare(data_dir: Path, shorter: str, longer: str) -> dict:
         "first difference": "" if diff is None else ("header" if diff == 0 else f"episode {(diff - 1) * unit:,}"),
         "policy": policy,
         "CPU model": "same" if ms["environment"]["cpu"] == ml["environment"]["cpu"] else "different",
+        "numeric platform": "same" if platform_id(ms["numeric_platform"]) == platform_id(ml["numeric_platform"]) else "different",
         "commit": "same" if ms["git"]["commit"] == ml["git"]["commit"] else "different",
     }
 
@@ -81,8 +86,8 @@ def overlap_table(data_dir: str | Path) -> pd.DataFrame:
     """Every overlapping pair of the runs in data/index.json: each run of a group with the same
     training key against the group's longest run (ties: the first in the index).
     Columns ``COLUMNS``; ``compared`` counts episodes; ``policy`` is "same" or "differs" for runs of
-    equal length, else empty; ``CPU model`` and ``commit`` say whether the two manifests' CPU model
-    and git commit are the same."""
+    equal length, else empty; ``CPU model``, ``numeric platform`` and ``commit`` say whether the two
+    manifests' CPU model, numeric platform (``numerics.platform_id``) and git commit are the same."""
     data_dir = Path(data_dir)
     index = json.loads((data_dir / "index.json").read_text()) if (data_dir / "index.json").exists() else {}
     groups: dict[str, list[tuple[int, str]]] = {}
@@ -96,14 +101,35 @@ def overlap_table(data_dir: str | Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=COLUMNS).sort_values("shorter", ignore_index=True)
 
 
+def must_agree(table: pd.DataFrame) -> pd.Series:
+    """The pairs that must agree byte for byte: those made on one numeric platform."""
+    return table["numeric platform"] == "same"
+
+
 def overlap_sentence(table: pd.DataFrame) -> str:
-    """The table in one sentence."""
+    """The table in one sentence (two where some pairs were made on two numeric platforms)."""
     if table.empty:
         return "data/ holds no two runs that trained the same episodes."
-    bad = table[~table["identical"] | (table["policy"] == "differs")]
-    where = (f"; {(table['CPU model'] == 'different').sum()} of them between runs on different CPU models and "
-             f"{(table['commit'] == 'different').sum()} between different commits of the code")
-    if bad.empty:
-        return (f"{len(table)} of {len(table)} pairs agree byte for byte over {table['compared'].sum():,} episodes in all" + where + ".")
-    return (f"{len(bad)} of {len(table)} pairs differ: " + ", ".join(f"{r.shorter} against {r.longer}" for r in bad.itertuples())
-            + where + ".")
+    same, across = table[must_agree(table)], table[~must_agree(table)]
+    bad = same[~same["identical"] | (same["policy"] == "differs")]
+    where = (f"; {(same['CPU model'] == 'different').sum()} of them between runs on different CPU models and "
+             f"{(same['commit'] == 'different').sum()} between different commits of the code")
+    if same.empty:
+        out = "No pair was made on one numeric platform."
+    elif bad.empty:
+        out = f"{len(same)} of {len(same)} pairs made on one numeric platform agree byte for byte over {same['compared'].sum():,} episodes in all" + where + "."
+    else:
+        out = (f"{len(bad)} of {len(same)} pairs made on one numeric platform differ: "
+               + ", ".join(f"{r.shorter} against {r.longer}" for r in bad.itertuples()) + where + ".")
+    if not across.empty:
+        split = across[~across["identical"]]
+        out += (f" {len(across)} pairs were made on two numeric platforms, where only the warm-up episodes are expected "
+                f"to agree: {len(across) - len(split)} agree byte for byte"
+                + (f", {len(split)} first differ at " + ", ".join(sorted(set(split["first difference"]), key=_episode_key))
+                   if len(split) else "") + ".")
+    return out
+
+
+def _episode_key(text: str) -> int:
+    """Sort key of a "first difference" cell ("header" first, then by episode)."""
+    return -1 if text == "header" else int(text.split()[-1].replace(",", ""))

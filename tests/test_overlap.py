@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
-from replication.overlap import overlap_sentence, overlap_table, training_key
+from replication.overlap import must_agree, overlap_sentence, overlap_table, training_key
 from replication.rundir import BLOCKS, LOG
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -33,7 +33,7 @@ def _copy(quick_data: Path, dest: Path, runs=("main", "long")) -> Path:
 def test_the_quick_long_run_begins_as_the_quick_main_run(quick_data, tmp_path):
     t = overlap_table(_copy(quick_data, tmp_path))
     assert t[["shorter", "longer", "level", "compared", "identical"]].values.tolist() == [["main", "long", "episodes", 300, True]]
-    assert overlap_sentence(t).startswith("1 of 1 pairs agree byte for byte over 300 episodes")
+    assert overlap_sentence(t).startswith("1 of 1 pairs made on one numeric platform agree byte for byte over 300 episodes")
 
 
 def test_a_changed_episode_is_found_at_its_episode(quick_data, tmp_path):
@@ -43,7 +43,7 @@ def test_a_changed_episode_is_found_at_its_episode(quick_data, tmp_path):
     (data / "long" / LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
     row = overlap_table(data).iloc[0]
     assert not row["identical"] and row["first difference"] == "episode 123"
-    assert overlap_sentence(overlap_table(data)).startswith("1 of 1 pairs differ: main against long")
+    assert overlap_sentence(overlap_table(data)).startswith("1 of 1 pairs made on one numeric platform differ: main against long")
 
 
 def test_a_run_kept_in_blocks_is_compared_block_by_block(quick_data, tmp_path):
@@ -60,6 +60,21 @@ def test_a_run_kept_in_blocks_is_compared_block_by_block(quick_data, tmp_path):
     assert not row["identical"] and row["first difference"] == "episode 200"
 
 
+def test_a_pair_made_on_two_numeric_platforms_need_not_agree(quick_data, tmp_path):
+    data = _copy(quick_data, tmp_path)
+    log = pd.read_csv(data / "long" / LOG)
+    log.loc[log["episode"] == 150, "Tr"] += 1  # as if the other platform's rounding had drifted from episode 150
+    (data / "long" / LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
+    m = json.loads((data / "long" / "manifest.json").read_text())
+    m["numeric_platform"] = {**m["numeric_platform"], "arch": "aarch64", "cpu_vendor": "0x41", "torch_cpu_capability": "SVE256"}
+    (data / "long" / "manifest.json").write_text(json.dumps(m))
+    t = overlap_table(data)
+    assert t.iloc[0]["numeric platform"] == "different" and not must_agree(t).any()
+    assert overlap_sentence(t) == ("No pair was made on one numeric platform. 1 pairs were made on two numeric platforms, "
+                                   "where only the warm-up episodes are expected to agree: 0 agree byte for byte, 1 first "
+                                   "differ at episode 150.")
+
+
 def test_runs_without_a_partner_make_no_pairs(quick_data, tmp_path):
     t = overlap_table(_copy(quick_data, tmp_path, runs=("main", "control")))
     assert t.empty and overlap_sentence(t) == "data/ holds no two runs that trained the same episodes."
@@ -73,5 +88,7 @@ def test_every_pair_of_published_runs_that_trained_the_same_episodes_agrees():
     t = overlap_table(DATA)
     if t.empty:
         pytest.skip("data/ holds no overlapping runs")
+    t = t[must_agree(t)]
+    assert not t.empty
     assert t["identical"].all(), t[~t["identical"]].to_string()
     assert (t["policy"] != "differs").all(), t[t["policy"] == "differs"].to_string()
