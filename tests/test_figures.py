@@ -238,7 +238,7 @@ def test_report_lists_the_runs_that_trained_the_same_episodes(built):
     """The quick main run is the start of the quick long run, and the report says they agree."""
     text = (built / "REPORT.md").read_text()
     section = text.split("## Runs that trained the same episodes", 1)[1].split("\n## ", 1)[0]
-    assert "| main | long | episodes | 300 | yes |" in section and "pairs agree byte for byte" in section
+    assert "| main | long | episodes | 300 | yes |" in section and "pairs made on one numeric platform agree byte for byte" in section
 
 
 def test_compute_groups_follow_the_registry():
