@@ -30,8 +30,10 @@ from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, POLICY
 
 __all__ = ["compare", "must_agree", "overlap_sentence", "overlap_table", "training_key"]
 
-COLUMNS = ["shorter", "longer", "level", "compared", "identical", "first difference", "policy", "CPU model",
-           "numeric platform", "commit"]
+COLUMNS = ["shorter", "longer", "level", "compared", "identical", "first difference", "counts differ from", "first update",
+           "policy", "CPU model", "numeric platform", "commit"]
+COUNTS = (b"T", b"Ta", b"Tr")
+"""The log's count columns (steps in contact), which agree exactly wherever the episodes agree."""
 
 
 def training_key(config: dict) -> str:
@@ -66,6 +68,9 @@ def compare(data_dir: Path, shorter: str, longer: str) -> dict:
     diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
     if diff is None and len(a) != len(b):
         diff = min(len(a), len(b))
+    cols = [a[0].split(b",").index(c) for c in COUNTS] if a and all(c in a[0].split(b",") for c in COUNTS) else []
+    counts_diff = next((i for i, (x, y) in enumerate(zip(a[1:], b[1:]), 1)
+                        if [x.split(b",")[k] for k in cols] != [y.split(b",")[k] for k in cols]), None) if cols else None
     same_length = n == ml["config"]["episodes"]
     policy = ""
     if same_length:
@@ -75,6 +80,9 @@ def compare(data_dir: Path, shorter: str, longer: str) -> dict:
         "level": level, "compared": rows * unit, "identical": diff is None,
         # the first differing row as the first episode it covers (row 0 is the header)
         "first difference": "" if diff is None else ("header" if diff == 0 else f"episode {(diff - 1) * unit:,}"),
+        "counts differ from": "" if counts_diff is None else f"episode {(counts_diff - 1) * unit:,}",
+        # the episode in which the first MADDPG update comes (transitions are counted 25 per episode)
+        "first update": f"episode {ms['config']['maddpg']['learning_starts'] // ms['config']['scenario']['episode_len']:,}",
         "policy": policy,
         "CPU model": "same" if ms["environment"]["cpu"] == ml["environment"]["cpu"] else "different",
         "numeric platform": "same" if platform_id(ms["numeric_platform"]) == platform_id(ml["numeric_platform"]) else "different",
@@ -86,7 +94,9 @@ def overlap_table(data_dir: str | Path) -> pd.DataFrame:
     """Every overlapping pair of the runs in data/index.json: each run of a group with the same
     training key against the group's longest run (ties: the first in the index).
     Columns ``COLUMNS``; ``compared`` counts episodes; ``policy`` is "same" or "differs" for runs of
-    equal length, else empty; ``CPU model``, ``numeric platform`` and ``commit`` say whether the two
+    equal length, else empty; ``counts differ from``: the first episode whose T, Ta or Tr differ (empty
+    where none does); ``first update``: the episode of the shorter run's first MADDPG update;
+    ``CPU model``, ``numeric platform`` and ``commit`` say whether the two
     manifests' CPU model, numeric platform (``numerics.platform_id``) and git commit are the same."""
     data_dir = Path(data_dir)
     index = json.loads((data_dir / "index.json").read_text()) if (data_dir / "index.json").exists() else {}
@@ -123,11 +133,19 @@ def overlap_sentence(table: pd.DataFrame) -> str:
                + ", ".join(f"{r.shorter} against {r.longer}" for r in bad.itertuples()) + where + ".")
     if not across.empty:
         split = across[~across["identical"]]
-        out += (f" {len(across)} pairs were made on two numeric platforms, where only the warm-up episodes are expected "
-                f"to agree: {len(across) - len(split)} agree byte for byte"
-                + (f", {len(split)} first differ at " + ", ".join(sorted(set(split["first difference"]), key=_episode_key))
-                   if len(split) else "") + ".")
+        drift = across[across["counts differ from"] != ""]
+        out += (f" {len(across)} pairs were made on two numeric platforms, where only the counts of the episodes before "
+                f"the first update (at {_episodes(across['first update'])}) are expected to agree, and their returns to "
+                f"about the log's last digit: {len(across) - len(split)} agree byte for byte"
+                + (f"; the logs of {len(split)} first differ at " + _episodes(split["first difference"]) if len(split) else "")
+                + (f", and their counts at " + _episodes(drift["counts differ from"]) if len(drift) else "")
+                + ".")
     return out
+
+
+def _episodes(cells: pd.Series) -> str:
+    """Distinct "episode N" cells, in order, as one phrase."""
+    return ", ".join(sorted(set(cells), key=_episode_key))
 
 
 def _episode_key(text: str) -> int:

@@ -42,7 +42,7 @@ def test_a_changed_episode_is_found_at_its_episode(quick_data, tmp_path):
     log.loc[log["episode"] == 123, "Tr"] += 1
     (data / "long" / LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
     row = overlap_table(data).iloc[0]
-    assert not row["identical"] and row["first difference"] == "episode 123"
+    assert not row["identical"] and row["first difference"] == "episode 123" and row["counts differ from"] == "episode 123"
     assert overlap_sentence(overlap_table(data)).startswith("1 of 1 pairs made on one numeric platform differ: main against long")
 
 
@@ -70,9 +70,11 @@ def test_a_pair_made_on_two_numeric_platforms_need_not_agree(quick_data, tmp_pat
     (data / "long" / "manifest.json").write_text(json.dumps(m))
     t = overlap_table(data)
     assert t.iloc[0]["numeric platform"] == "different" and not must_agree(t).any()
+    assert t.iloc[0]["counts differ from"] == "episode 150" and t.iloc[0]["first update"] == "episode 100"
     assert overlap_sentence(t) == ("No pair was made on one numeric platform. 1 pairs were made on two numeric platforms, "
-                                   "where only the warm-up episodes are expected to agree: 0 agree byte for byte, 1 first "
-                                   "differ at episode 150.")
+                                   "where only the counts of the episodes before the first update (at episode 100) are "
+                                   "expected to agree, and their returns to about the log's last digit: 0 agree byte for "
+                                   "byte; the logs of 1 first differ at episode 150, and their counts at episode 150.")
 
 
 def test_runs_without_a_partner_make_no_pairs(quick_data, tmp_path):
