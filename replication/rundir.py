@@ -429,8 +429,8 @@ def _write_checkpoint(d: Path, tmp: Path, learner: Learner, extra: dict) -> None
         digests = {a: _write_rows(rows, f"{name}.{a}.npy", getattr(buf, a)[r0:r1]) for a in BUFFER_ARRAYS}
         chunks.append({"name": name, "first": first, "last": first + r1 - r0, "row": r0, "sha256": digests})
     meta = {"format": CKPT_FORMAT, "code_version": code_version(), "config_digest": learner.cfg.digest(),
-            "experiment": learner.cfg.experiment, "numeric_platform": platform_id(describe(THREADS)), **scalars, **extra, "buffer_counters": arrays["counters"].tolist(),
-            "replay": chunks, "files": files}
+            "experiment": learner.cfg.experiment, "numeric_platform": platform_id(describe(THREADS)), **scalars, **extra,
+            "buffer_counters": arrays["counters"].tolist(), "replay": chunks, "files": files}
     meta[META_DIGEST] = _meta_digest(json.loads(json.dumps(meta)))
     with open(tmp / "model.safetensors", "rb") as fh:
         os.fsync(fh.fileno())
