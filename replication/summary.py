@@ -73,9 +73,10 @@ Loaded = dict[str, dict[int, SeedRuns]]
 """Each family's runs by seed (``replication.analysis.runs.load_families``)."""
 
 
-def answer(data_dir: Path, loaded: Loaded) -> list[str]:
+def answer(data_dir: Path, loaded: Loaded, step1: list[dict] | None = None) -> list[str]:
     """The answer in at most four sentences, each with a number from data/; each verdict in them
-    is the pre-registered rule's on the data at hand."""
+    is the pre-registered rule's on the data at hand. ``step1``: mechanism_report.step1_rows of
+    data/, if already read."""
     out = []
     paper = PP.table_tr()["test"]
     seeds = list(loaded["paper"])
@@ -121,7 +122,7 @@ def answer(data_dir: Path, loaded: Loaded) -> list[str]:
                    f"{none[0].Tr:,.0f}, against {dec[0].Tr:,.0f} with the deception reward, so by the pre-registered "
                    f"reading deception {'is' if beyond else 'is not'} more than extra bodies there; the reading across "
                    f"seeds waits for the no-reward arm at seeds {', '.join(str(s) for s in (1, 2, 3, 4) if s not in none)}.")
-    out += mechanism_sentence(data_dir)
+    out += mechanism_sentence(MR.step1_rows(data_dir) if step1 is None else step1)
     return out or ["data/ holds none of the runs the summary reads yet."]
 
 
@@ -157,9 +158,9 @@ def _against(rows: list[dict]) -> str:
     return "; ".join(parts)
 
 
-def mechanism_sentence(data_dir: Path) -> list[str]:
-    """The answer's sentence on step 1 of paper/mechanism.md, once every reward-only point is judged."""
-    rows = MR.step1_rows(data_dir)
+def mechanism_sentence(rows: list[dict]) -> list[str]:
+    """The answer's sentence on step 1 of paper/mechanism.md (``rows``: mechanism_report.step1_rows),
+    once every reward-only point is judged."""
     verdict, k, n = MR.mechanism_verdict(rows)
     if verdict == "not yet testable":
         return []
@@ -176,9 +177,10 @@ def mechanism_sentence(data_dir: Path) -> list[str]:
             + (f"; {against}." if against else ".") + tail]
 
 
-def in_progress(data_dir: Path) -> list[str]:
-    """One line on the mechanism study while its runs are still landing (empty once complete)."""
-    rows = MR.step1_rows(data_dir)
+def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
+    """One line on the mechanism study while its runs are still landing (empty once complete).
+    ``step1``: mechanism_report.step1_rows of data/, if already read."""
+    rows = MR.step1_rows(data_dir) if step1 is None else step1
     verdict, k, n = MR.mechanism_verdict(rows)
     primary = [r for r in rows if not r["secondary"]]
     missing = sum(r["criterion"] is None for r in primary)
@@ -206,7 +208,8 @@ def summary(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list
     """The summary's Markdown lines; ``loaded``: the runs of data/ already read (else read here)."""
     data_dir = Path(data_dir)
     loaded = load_families(data_dir) if loaded is None else loaded
-    return ["## Summary", "", *answer(data_dir, loaded), "", *in_progress(data_dir),
+    step1 = MR.step1_rows(data_dir)  # read once: the answer and the in-progress line both use it
+    return ["## Summary", "", *answer(data_dir, loaded, step1), "", *in_progress(data_dir, step1),
             "Verdicts across seeds by the pre-registered rules (`paper/aggregation.md`); * marks a fragile verdict (a part "
             "that decides it lies within one half-width of its 95% interval from its threshold, or one seed would change "
             "it; `paper/mechanism.md`, step 5). The held-out seeds took no part in selecting p14. \"not testable\" at "

@@ -111,7 +111,7 @@ def test_step_one_record_waits_for_every_run(tmp_path):
         assert not (tmp_path / M.STEP1_FILE).exists()
 
 
-def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed(monkeypatch):
+def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed():
     from replication import summary as SU
 
     def row(pid, predicted, criterion, secondary=False):
@@ -120,11 +120,9 @@ def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed
 
     judged = [row(f"q{i:02d}", True, True) for i in range(9)] + [row("q09", True, False), row("q10", False, True),
                                                                    row("q11", False, False), row("q12", False, False)]
-    monkeypatch.setattr(MR, "step1_rows", lambda data_dir: judged + [row("q19", True, None, secondary=True)])
-    (line,) = SU.mechanism_sentence(Path("data"))
+    (line,) = SU.mechanism_sentence(judged + [row("q19", True, None, secondary=True)])
     assert "**partly supported**" in line and "11 of 13 points" in line
     assert "fails at q09, where it was predicted to hold" in line and "holds at q10, where it was predicted to fail" in line
     assert "secondary" not in line  # q19 is not judged yet
 
-    monkeypatch.setattr(MR, "step1_rows", lambda data_dir: judged[:-1] + [row("q12", False, None)])
-    assert SU.mechanism_sentence(Path("data")) == []  # one reward-only point missing: no verdict yet
+    assert SU.mechanism_sentence(judged[:-1] + [row("q12", False, None)]) == []  # one reward-only point missing: no verdict yet
