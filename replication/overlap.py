@@ -68,9 +68,7 @@ def compare(data_dir: Path, shorter: str, longer: str) -> dict:
     diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
     if diff is None and len(a) != len(b):
         diff = min(len(a), len(b))
-    cols = [a[0].split(b",").index(c) for c in COUNTS] if a and all(c in a[0].split(b",") for c in COUNTS) else []
-    counts_diff = next((i for i, (x, y) in enumerate(zip(a[1:], b[1:]), 1)
-                        if [x.split(b",")[k] for k in cols] != [y.split(b",")[k] for k in cols]), None) if cols else None
+    counts_diff = None if diff is None else _first_count_difference(a, b, max(diff, 1))
     same_length = n == ml["config"]["episodes"]
     policy = ""
     if same_length:
@@ -88,6 +86,17 @@ def compare(data_dir: Path, shorter: str, longer: str) -> dict:
         "numeric platform": "same" if platform_id(ms["numeric_platform"]) == platform_id(ml["numeric_platform"]) else "different",
         "commit": "same" if ms["git"]["commit"] == ml["git"]["commit"] else "different",
     }
+
+
+def _first_count_difference(a: list[bytes], b: list[bytes], start: int) -> int | None:
+    """The first row from ``start`` on (row 0 is the header) whose COUNTS fields differ, or None;
+    rows before the first differing line are equal, so the scan starts there."""
+    header = a[0].split(b",") if a else []
+    if not all(c in header for c in COUNTS):
+        return None
+    cols = [header.index(c) for c in COUNTS]
+    return next((i for i, (x, y) in enumerate(zip(a[start:], b[start:]), start)
+                 if [x.split(b",")[k] for k in cols] != [y.split(b",")[k] for k in cols]), None)
 
 
 def overlap_table(data_dir: str | Path) -> pd.DataFrame:
