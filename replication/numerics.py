@@ -70,7 +70,9 @@ def describe(threads: int | None = None) -> dict:
     }
 
 
-_VENDORS = {"GenuineIntel": "intel", "AuthenticAMD": "amd", "0x41": "arm", "0x61": "apple"}
+_VENDOR_NAMES = {"GenuineIntel": "Intel", "AuthenticAMD": "AMD", "0x41": "Arm", "0x61": "Apple"}
+"""CPU vendor as /proc/cpuinfo reports it -> its name (lower case in platform ids)."""
+_VENDORS = {k: v.lower() for k, v in _VENDOR_NAMES.items()}
 
 
 def platform_id(p: dict | None = None) -> str:
@@ -86,9 +88,6 @@ def platform_id(p: dict | None = None) -> str:
     parts += [f"{'cbwr' if k == 'MKL_CBWR' else 'aten'}_{v.lower()}" for k, v in sorted(p["overrides"].items())]
     parts += [f"torch{p['torch'].split('+')[0]}", f"numpy{p['numpy']}", f"t{p['threads']}"]
     return "-".join(re.sub(r"[^A-Za-z0-9._]+", "_", x) for x in parts)
-
-
-_VENDOR_NAMES = {"GenuineIntel": "Intel", "AuthenticAMD": "AMD", "0x41": "Arm", "0x61": "Apple"}
 
 
 def short_label(p: dict) -> str:
