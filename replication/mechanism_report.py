@@ -60,15 +60,43 @@ def made_on(data_dir: Path, pid: str) -> list[str]:
     return sorted(labels)
 
 
+def _count_verdict(k: int, n: int) -> str:
+    """The verdict when ``k`` of ``n`` reward-only points agree with the prediction."""
+    if k == n:
+        return "supported"
+    return "partly supported" if 3 * k >= 2 * n else "not supported"
+
+
 def mechanism_verdict(rows: list[dict]) -> tuple[str, int, int]:
     """(verdict, points agreeing, points judged) over the reward-only points (paper/mechanism.md)."""
     primary = [r for r in rows if not r["secondary"]]
+    k = sum(bool(r["agrees"]) for r in primary)
     if any(r["agrees"] is None for r in primary):
-        return "not yet testable", sum(bool(r["agrees"]) for r in primary), len(primary)
-    k = sum(r["agrees"] for r in primary)
-    if k == len(primary):
-        return "supported", k, len(primary)
-    return ("partly supported" if 3 * k >= 2 * len(primary) else "not supported"), k, len(primary)
+        return "not yet testable", k, len(primary)
+    return _count_verdict(k, len(primary)), k, len(primary)
+
+
+def verdicts_still_open(rows: list[dict]) -> list[str]:
+    """The verdicts step 1 can still reach, whatever its missing reward-only points show, best first.
+    One verdict means the count is settled before its last runs land (the verdict is still
+    reported "not yet testable" until they do: the rule waits for every point)."""
+    primary = [r for r in rows if not r["secondary"]]
+    k = sum(bool(r["agrees"]) for r in primary)
+    missing = sum(r["agrees"] is None for r in primary)
+    reach = {_count_verdict(k + j, len(primary)) for j in range(missing + 1)}
+    return [v for v in ("supported", "partly supported", "not supported") if v in reach]
+
+
+def still_open_phrase(rows: list[dict]) -> str:
+    """What the missing reward-only points can still decide, in words ("" once none is missing)."""
+    missing = sum(r["agrees"] is None for r in rows if not r["secondary"])
+    if not missing:
+        return ""
+    open_ = verdicts_still_open(rows)
+    if len(open_) == 1:
+        who = "the missing point shows" if missing == 1 else f"the {missing} missing points show"
+        return f"whatever {who}, the verdict will be *{open_[0]}*"
+    return "the verdict can still be " + " or ".join(f"*{v}*" for v in open_)
 
 
 def step1_record(data_dir: Path) -> dict:
@@ -322,7 +350,7 @@ def _step1_lines(data_dir: Path) -> list[str]:
     sec = [r for r in rows if r["secondary"] and r["agrees"] is not None]
     out += ["", f"**Mechanism: {verdict}** ({k} of {n} reward-only points agree with the prediction"
             + ("" if verdict != "not yet testable" else f"; {sum(r['agrees'] is None for r in rows if not r['secondary'])} "
-               "still lack runs") + "). Secondary points agreeing: "
+               f"still lack runs: {still_open_phrase(rows)}") + "). Secondary points agreeing: "
             + (f"{sum(r['agrees'] for r in sec)} of {len(sec)} judged." if sec else "none judged yet."), ""]
     return out
 

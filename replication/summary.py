@@ -189,7 +189,8 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
     if verdict == "not yet testable":
         against = _against(primary)
         parts.append(f"its test of c' + c'' <= 0 as the mechanism has {n - missing} of {n} points judged "
-                     f"({k} agree with the prediction so far" + (f"; {against}" if against else "") + ")")
+                     f"({k} agree with the prediction so far" + (f"; {against}" if against else "") + "), and "
+                     + MR.still_open_phrase(rows))
     second = [r for r in rows if r["secondary"]]
     left = [r["point"] for r in second if r["criterion"] is None]
     if verdict != "not yet testable" and left:

@@ -126,3 +126,15 @@ def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed
     assert "secondary" not in line  # q19 is not judged yet
 
     assert SU.mechanism_sentence(judged[:-1] + [row("q12", False, None)]) == []  # one reward-only point missing: no verdict yet
+
+
+def test_the_verdicts_still_open_are_those_the_missing_points_can_reach():
+    def rows(agree, disagree, missing):
+        return ([{"agrees": True, "secondary": False}] * agree + [{"agrees": False, "secondary": False}] * disagree
+                + [{"agrees": None, "secondary": False}] * missing + [{"agrees": None, "secondary": True}])
+
+    assert MR.verdicts_still_open(rows(7, 4, 2)) == ["partly supported", "not supported"]  # 9 of 13 if both agree
+    assert MR.verdicts_still_open(rows(7, 5, 1)) == ["not supported"]  # at most 8 of 13
+    assert "will be *not supported*" in MR.still_open_phrase(rows(7, 5, 1))
+    assert MR.verdicts_still_open(rows(12, 0, 1)) == ["supported", "partly supported"]
+    assert MR.still_open_phrase(rows(9, 4, 0)) == ""  # every point judged: the verdict itself is reported
