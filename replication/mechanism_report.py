@@ -217,6 +217,25 @@ def decomposition_table(data_dir: Path, pid: str | None, seeds=None) -> pd.DataF
     return pd.DataFrame(rows)
 
 
+def step1_decomposition(data_dir: Path, step1: list[dict] | None = None) -> pd.DataFrame:
+    """Tr as a product at step 1's points: one row per point and N_d (0, 3) whose runs at both of
+    ``sensitivity.FULL_SEEDS`` are in data/, with the seed means of the test decomposition (reach
+    share, first step, dwell, Tr per 1,000 test episodes). ``step1``: step1_rows, if already read."""
+    rows = []
+    for r in step1_rows(data_dir) if step1 is None else step1:
+        for nd in (0, 3):
+            folders = [Path(data_dir) / Run(S.full_name(r["point"], nd), s).folder for s in S.FULL_SEEDS]
+            if not all((d / TEST_REACH).exists() for d in folders):
+                continue
+            parts = [decompose_tr(pd.read_csv(d / TEST_REACH)) for d in folders]
+            rows.append({"point": r["point"], "c_sum": r["c_prime"] + r["c_dprime"], "b": r["b"], "N_d": nd,
+                         "secondary": r["secondary"], "criterion": r["criterion"],
+                         **{k: float(np.mean([p[k] for p in parts])) for k in ("reach_share", "first_step", "dwell",
+                                                                                "Tr_per_1000")}})
+    return pd.DataFrame(rows, columns=["point", "c_sum", "b", "N_d", "secondary", "criterion", "reach_share",
+                                       "first_step", "dwell", "Tr_per_1000"])
+
+
 def sweep_frame(data_dir: Path, pid: str | None) -> pd.DataFrame:
     """Long form of a sweep, one row per N_d and seed with the run in data/: Tr and Ta/T in the last
     1,000 training episodes and in test, and the test decomposition (reach share, first step, dwell)."""
@@ -317,12 +336,12 @@ def section(data_dir: Path = Path("data")) -> list[str]:
     data_dir = Path(data_dir)
     out = ["## What raises Tr: the mechanism and ablation study", "",
            "Pre-registered in `paper/mechanism.md` (committed before its first run). Counts per 1,000 episodes.", ""]
-    out += _step1_lines(data_dir) + _step2_lines(data_dir) + _step3_lines(data_dir) + _step4_lines(data_dir)
+    rows = step1_rows(data_dir)
+    out += _step1_lines(data_dir, rows) + _step2_lines(data_dir, rows) + _step3_lines(data_dir) + _step4_lines(data_dir)
     return out
 
 
-def _step1_lines(data_dir: Path) -> list[str]:
-    rows = step1_rows(data_dir)
+def _step1_lines(data_dir: Path, rows: list[dict]) -> list[str]:
     verdict, k, n = mechanism_verdict(rows)
     out = ["### Step 1: does c' + c'' <= 0 predict the pattern?", "",
            "Prediction: the stage-2 criterion (every seed, training window and test: Tr3 >= 2 x Tr0 and Ta/T3 <= 0.6) "
@@ -355,7 +374,7 @@ def _step1_lines(data_dir: Path) -> list[str]:
     return out
 
 
-def _step2_lines(data_dir: Path) -> list[str]:
+def _step2_lines(data_dir: Path, step1: list[dict]) -> list[str]:
     out = ["### Step 2: Tr as reach share x dwell", "",
            "Per sweep and N_d (seed means): the share of test episodes in which an attacker reaches a target, the mean "
            "first step at which one does (of 25), the mean dwell (Tr per reaching episode), and their product, Tr per "
@@ -373,6 +392,24 @@ def _step2_lines(data_dir: Path) -> list[str]:
                      if "train_reach_share" in r and not pd.isna(r.get("train_reach_share")) else "n/a")
             out.append(f"| {r['N_d']} | {r['test_reach_share']:.3f} | {r['test_first_step']:.1f} | {r['test_dwell']:.1f} | "
                        f"{fmt(r['test_Tr_per_1000'])} | {train} |")
+        out.append("")
+    t = step1_decomposition(data_dir, step1)
+    if len(t):
+        out += ["*Step 1's points, N_d = 0 and 3 (seeds 0-1)*: the rise from N_d = 0 to 3 split into reach share and "
+                "dwell (their ratios from 0 to 3).", "",
+                "| point | c' + c'' | b | criterion | reach share 0 → 3 | first step 0 → 3 | dwell 0 → 3 | "
+                "Tr / 1,000 (test) 0 → 3 | reach ratio | dwell ratio |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for pid, g in t.groupby("point", sort=False):
+            by = {int(r["N_d"]): r for r in g.to_dict("records")}
+            if set(by) != {0, 3}:
+                continue
+            a, z = by[0], by[3]
+            crit = "n/a" if a["criterion"] is None else ("holds" if a["criterion"] else "fails")
+            out.append(f"| {pid}{' (secondary)' if a['secondary'] else ''} | {a['c_sum']:g} | {a['b']:g} | {crit} | "
+                       f"{a['reach_share']:.3f} → {z['reach_share']:.3f} | {a['first_step']:.1f} → {z['first_step']:.1f} | "
+                       f"{a['dwell']:.1f} → {z['dwell']:.1f} | {fmt(a['Tr_per_1000'])} → {fmt(z['Tr_per_1000'])} | "
+                       f"{fmt(z['reach_share'] / a['reach_share'] if a['reach_share'] else math.nan, 2)} | "
+                       f"{fmt(z['dwell'] / a['dwell'] if a['dwell'] else math.nan, 2)} |")
         out.append("")
     return out
 

@@ -138,3 +138,18 @@ def test_the_verdicts_still_open_are_those_the_missing_points_can_reach():
     assert "will be *not supported*" in MR.still_open_phrase(rows(7, 5, 1))
     assert MR.verdicts_still_open(rows(12, 0, 1)) == ["supported", "partly supported"]
     assert MR.still_open_phrase(rows(9, 4, 0)) == ""  # every point judged: the verdict itself is reported
+
+
+def test_step_one_points_split_test_tr_into_reach_share_and_dwell():
+    """At every judged step-1 point, the decomposition's Tr per 1,000 test episodes is the seed mean
+    of the test Tr the criterion reads, and each run's Tr is 1000 x reach share x dwell."""
+    rows = MR.step1_rows(DATA)
+    table = MR.step1_decomposition(DATA, rows)
+    judged = [r for r in rows if r["criterion"] is not None]
+    assert judged and len(table) >= 2 * len(judged)
+    for r in judged:
+        for nd, test in ((0, 1), (3, 3)):
+            got = table[(table["point"] == r["point"]) & (table["N_d"] == nd)]
+            mean_tr = sum(p[test].Tr for p in r["pairs"].values()) / len(r["pairs"])
+            assert got["Tr_per_1000"].item() == pytest.approx(mean_tr, rel=1e-9), (r["point"], nd)
+    assert (table["reach_share"].between(0, 1) & table["first_step"].between(1, 25)).all()
