@@ -108,7 +108,8 @@ P.savefig(fig, RESULTS_DIR, "mechanism_decomposition");
 # Colour: the prediction (red: the criterion should hold, c' + c'' <= 0; blue: it should fail).
 # Filled markers: the criterion holds at the point; open: it fails; a point agrees with the
 # prediction when it is red and filled, or blue and open. A thin line joins a point's two seeds;
-# grey crosses: runs missing.
+# points at the same c' + c'' are set side by side (by b, then in list order); grey crosses: runs
+# missing.
 
 # %%
 rows = MR.step1_rows(DATA_DIR)
@@ -116,16 +117,22 @@ fig, ax = plt.subplots(figsize=(8, 4.5))
 markers = {-0.05: "s", -0.3: "o", -1.0: "^"}
 offset = {-0.05: -0.45, -0.3: 0.0, -1.0: 0.45}  # points that share c' + c'' side by side, by b
 colour = {True: "tab:red", False: "tab:blue"}
-placed = []  # (x, log10 y) of the labels drawn so far: a label near one is raised above it
+YLIM = (0.3, 12)
+placed = []  # (x centre, half-width in x, log10 y) of the labels drawn so far
+# One point of the figure in data units (x, decades of y), for telling whether two labels overlap.
+PT_X, PT_Y = 17.0 / (8 * 72 * 0.8), np.log10(YLIM[1] / YLIM[0]) / (4.5 * 72 * 0.8)
 
 
 def label(text, x, y, **kw):
-    near = sum(abs(x - a) < 0.7 and abs(np.log10(y) - b) < 0.12 for a, b in placed)
-    placed.append((x, np.log10(y)))
-    ax.annotate(text, (x, y), xytext=(0, 6 + 9 * near), textcoords="offset points", fontsize=7, ha="center", **kw)
+    """A point's label above it, raised in steps of one line until it clears every label drawn so far."""
+    half, off = 2.0 * len(text) * PT_X, 6
+    while any(abs(x - a) < half + h and abs(np.log10(y) + off * PT_Y - b) < 9 * PT_Y for a, h, b in placed):
+        off += 9
+    placed.append((x, half, np.log10(y) + off * PT_Y))
+    ax.annotate(text, (x, y), xytext=(0, off), textcoords="offset points", fontsize=7, ha="center", **kw)
 
 
-missing_x = []
+missing_x, drawn_x = [], []
 for r in rows:
     x = r["c_prime"] + r["c_dprime"] + offset[r["b"]] + (0.9 if r["secondary"] else 0.0)
     c = colour[bool(r["predicted"])]
@@ -138,6 +145,9 @@ for r in rows:
         ax.annotate(r["point"], (x, 0.5), xytext=(0, -8), textcoords="offset points", fontsize=7, color="0.5",
                     rotation=90, ha="center", va="top")
         continue
+    while any(abs(x - m) < 0.3 for m in drawn_x):  # e.g. p08 and p14: the same c' + c'' and b
+        x += 0.3
+    drawn_x.append(x)
     ys = {s: S.tr_ratio(te3.Tr, te0.Tr) for s, (tr0, te0, tr3, te3) in done.items()}
     xs = {s: x + (s - 0.5) * 0.15 for s in ys}
     ax.plot(list(xs.values()), list(ys.values()), color=c, lw=0.6, alpha=0.6)
@@ -150,7 +160,7 @@ ax.axvline(0.0, ls=":", color="0.6", lw=1)
 ax.set_yscale("log")
 ax.set_yticks([0.5, 1, 2, 4, 8])
 ax.set_yticklabels(["runs\nmissing", "1", "2", "4", "8"])
-ax.set_ylim(0.3, 12)
+ax.set_ylim(*YLIM)
 ax.set_xlabel("c' + c''  (a step on a target pays c'; one interception costs c''); secondary points shifted right")
 ax.set_ylabel("test Tr3 / Tr0 (seeds 0 and 1)")
 handles = [plt.Line2D([], [], marker=m, ls="", color="0.3", label=f"b = {b:g}") for b, m in markers.items()]
