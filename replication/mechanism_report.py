@@ -367,9 +367,10 @@ def _step1_lines(data_dir: Path, rows: list[dict]) -> list[str]:
                    f"{'holds' if r['predicted'] else 'fails'} | {'; '.join(cells)} | {', '.join(tat) or 'n/a'} | {crit} | {agree} | "
                    f"{', '.join(made_on(data_dir, r['point'])) or 'n/a'} |")
     sec = [r for r in rows if r["secondary"] and r["agrees"] is not None]
+    missing = sum(r["agrees"] is None for r in rows if not r["secondary"])
     out += ["", f"**Mechanism: {verdict}** ({k} of {n} reward-only points agree with the prediction"
-            + ("" if verdict != "not yet testable" else f"; {sum(r['agrees'] is None for r in rows if not r['secondary'])} "
-               f"still lack runs: {still_open_phrase(rows)}") + "). Secondary points agreeing: "
+            + (f"; {missing} still {'lacks' if missing == 1 else 'lack'} runs: {still_open_phrase(rows)}" if missing else "")
+            + "). Secondary points agreeing: "
             + (f"{sum(r['agrees'] for r in sec)} of {len(sec)} judged." if sec else "none judged yet."), ""]
     return out
 
