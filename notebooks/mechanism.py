@@ -132,22 +132,26 @@ def label(text, x, y, **kw):
     ax.annotate(text, (x, y), xytext=(0, off), textcoords="offset points", fontsize=7, ha="center", **kw)
 
 
-missing_x, drawn_x = [], []
+def side_by_side(x, used, step=0.3):
+    """``x`` moved right in steps until it is ``step`` from every place in ``used`` (then added to it)."""
+    while any(abs(x - m) < step for m in used):
+        x += step
+    used.append(x)
+    return x
+
+
+missing_x, drawn_x = [], []  # places taken by points with runs missing, and by points drawn
 for r in rows:
     x = r["c_prime"] + r["c_dprime"] + offset[r["b"]] + (0.9 if r["secondary"] else 0.0)
     c = colour[bool(r["predicted"])]
     done = {s: p for s, p in r["pairs"].items() if p is not None}
     if len(done) < len(r["pairs"]):
-        while any(abs(x - m) < 0.3 for m in missing_x):  # two points at one place: side by side
-            x += 0.3
-        missing_x.append(x)
+        x = side_by_side(x, missing_x)
         ax.scatter(x, 0.5, marker="x", color="0.6", s=20)
         ax.annotate(r["point"], (x, 0.5), xytext=(0, -8), textcoords="offset points", fontsize=7, color="0.5",
                     rotation=90, ha="center", va="top")
         continue
-    while any(abs(x - m) < 0.3 for m in drawn_x):  # e.g. p08 and p14: the same c' + c'' and b
-        x += 0.3
-    drawn_x.append(x)
+    x = side_by_side(x, drawn_x)  # e.g. p08 and p14: the same c' + c'' and b
     ys = {s: S.tr_ratio(te3.Tr, te0.Tr) for s, (tr0, te0, tr3, te3) in done.items()}
     xs = {s: x + (s - 0.5) * 0.15 for s in ys}
     ax.plot(list(xs.values()), list(ys.values()), color=c, lw=0.6, alpha=0.6)

@@ -67,29 +67,35 @@ def _count_verdict(k: int, n: int) -> str:
     return "partly supported" if 3 * k >= 2 * n else "not supported"
 
 
+def _tally(rows: list[dict]) -> tuple[int, int, int]:
+    """(points agreeing, points without an outcome yet, points) over the reward-only points."""
+    primary = [r["agrees"] for r in rows if not r["secondary"]]
+    return sum(bool(a) for a in primary), sum(a is None for a in primary), len(primary)
+
+
+def criterion_word(outcome: bool | None) -> str:
+    """The stage-2 criterion's outcome at a point, as the tables print it."""
+    return "n/a" if outcome is None else ("holds" if outcome else "fails")
+
+
 def mechanism_verdict(rows: list[dict]) -> tuple[str, int, int]:
     """(verdict, points agreeing, points judged) over the reward-only points (paper/mechanism.md)."""
-    primary = [r for r in rows if not r["secondary"]]
-    k = sum(bool(r["agrees"]) for r in primary)
-    if any(r["agrees"] is None for r in primary):
-        return "not yet testable", k, len(primary)
-    return _count_verdict(k, len(primary)), k, len(primary)
+    k, missing, n = _tally(rows)
+    return ("not yet testable" if missing else _count_verdict(k, n)), k, n
 
 
 def verdicts_still_open(rows: list[dict]) -> list[str]:
     """The verdicts step 1 can still reach, whatever its missing reward-only points show, best first.
     One verdict means the count is settled before its last runs land (the verdict is still
     reported "not yet testable" until they do: the rule waits for every point)."""
-    primary = [r for r in rows if not r["secondary"]]
-    k = sum(bool(r["agrees"]) for r in primary)
-    missing = sum(r["agrees"] is None for r in primary)
-    reach = {_count_verdict(k + j, len(primary)) for j in range(missing + 1)}
+    k, missing, n = _tally(rows)
+    reach = {_count_verdict(k + j, n) for j in range(missing + 1)}
     return [v for v in ("supported", "partly supported", "not supported") if v in reach]
 
 
 def still_open_phrase(rows: list[dict]) -> str:
     """What the missing reward-only points can still decide, in words ("" once none is missing)."""
-    missing = sum(r["agrees"] is None for r in rows if not r["secondary"])
+    missing = _tally(rows)[1]
     if not missing:
         return ""
     open_ = verdicts_still_open(rows)
@@ -360,14 +366,14 @@ def _step1_lines(data_dir: Path, rows: list[dict]) -> list[str]:
             tr0, te0, tr3, te3 = p
             cells.append(f"{S.tr_ratio(tr3.Tr, tr0.Tr):.1f}, {S.tr_ratio(te3.Tr, te0.Tr):.1f}")
             tat.append(f"{te3.ta_over_t:.2f}")
-        crit = "n/a" if r["criterion"] is None else ("holds" if r["criterion"] else "fails")
+        crit = criterion_word(r["criterion"])
         agree = "n/a" if r["agrees"] is None else ("yes" if r["agrees"] else "**no**")
         label = r["point"] + (" (secondary)" if r["secondary"] else "")
         out.append(f"| {label} | {r['c_prime']:g} | {r['c_dprime']:g} | {r['b']:g} | {r['c_prime'] + r['c_dprime']:g} | "
                    f"{'holds' if r['predicted'] else 'fails'} | {'; '.join(cells)} | {', '.join(tat) or 'n/a'} | {crit} | {agree} | "
                    f"{', '.join(made_on(data_dir, r['point'])) or 'n/a'} |")
     sec = [r for r in rows if r["secondary"] and r["agrees"] is not None]
-    missing = sum(r["agrees"] is None for r in rows if not r["secondary"])
+    missing = _tally(rows)[1]
     out += ["", f"**Mechanism: {verdict}** ({k} of {n} reward-only points agree with the prediction"
             + (f"; {missing} still {'lacks' if missing == 1 else 'lack'} runs: {still_open_phrase(rows)}" if missing else "")
             + "). Secondary points agreeing: "
@@ -405,8 +411,8 @@ def _step2_lines(data_dir: Path, step1: list[dict]) -> list[str]:
             if set(by) != {0, 3}:
                 continue
             a, z = by[0], by[3]
-            crit = "n/a" if a["criterion"] is None else ("holds" if a["criterion"] else "fails")
-            out.append(f"| {pid}{' (secondary)' if a['secondary'] else ''} | {a['c_sum']:g} | {a['b']:g} | {crit} | "
+            out.append(f"| {pid}{' (secondary)' if a['secondary'] else ''} | {a['c_sum']:g} | {a['b']:g} | "
+                       f"{criterion_word(a['criterion'])} | "
                        f"{a['reach_share']:.3f} → {z['reach_share']:.3f} | {a['first_step']:.1f} → {z['first_step']:.1f} | "
                        f"{a['dwell']:.1f} → {z['dwell']:.1f} | {fmt(a['Tr_per_1000'])} → {fmt(z['Tr_per_1000'])} | "
                        f"{fmt(z['reach_share'] / a['reach_share'] if a['reach_share'] else math.nan, 2)} | "

@@ -141,8 +141,8 @@ def test_the_verdicts_still_open_are_those_the_missing_points_can_reach():
 
 
 def test_step_one_points_split_test_tr_into_reach_share_and_dwell():
-    """At every judged step-1 point, the decomposition's Tr per 1,000 test episodes is the seed mean
-    of the test Tr the criterion reads, and each run's Tr is 1000 x reach share x dwell."""
+    """At every judged step-1 point, the decomposition's Tr per 1,000 test episodes (the seed mean of
+    1000 x reach share x dwell) is the seed mean of the test Tr the criterion reads."""
     rows = MR.step1_rows(DATA)
     table = MR.step1_decomposition(DATA, rows)
     judged = [r for r in rows if r["criterion"] is not None]
