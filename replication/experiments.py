@@ -217,7 +217,7 @@ def _mechanism() -> list[Experiment]:
     return [Experiment(M.sweep_name(pid, nd), f"sweep, {S.POINT[pid].label}, N_d = {nd}", S.FULL_EPISODES,
                        {**S.POINT[pid].scenario, "n_deceivers": nd}, "paper/mechanism.md, step 3",
                        family="mechanism", seeds=M.SEEDS, log="blocks")
-            for pid in M.step1_points() for nd in M.SWEEP_NDS]
+            for pid in M.sweep_candidates() for nd in M.SWEEP_NDS]
 
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(S.read_chosen()), *_mechanism()]}

@@ -63,6 +63,13 @@ def judged_points() -> tuple[str, ...]:
     return tuple(sorted({*step1_points(), *(p for p in stage2_points() if predicted(p) is not None)}))
 
 
+def sweep_candidates() -> tuple[str, ...]:
+    """Points step 3 may sweep: those predicted to hold (step 1's and stage 2's), but the selected
+    point, whose sweep the recon family holds."""
+    chosen = S.read_chosen().get("point")
+    return tuple(p for p in judged_points() if predicted(p) and p != chosen)
+
+
 def sweep_name(pid: str, nd: int) -> str:
     return f"sweep-{pid}-nd{nd}"
 
