@@ -128,6 +128,18 @@ def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed
     assert SU.mechanism_sentence(judged[:-1] + [row("q12", False, None)]) == []  # one reward-only point missing: no verdict yet
 
 
+def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_them():
+    from replication import summary as SU
+
+    rows = ([{"point": f"q{i:02d}", "predicted": True, "criterion": i < 8, "agrees": i < 8, "secondary": False}
+             for i in range(13)]
+            + [{"point": "q19", "predicted": True, "criterion": None, "agrees": None, "secondary": True}])
+    line = " ".join(SU.in_progress(DATA, rows))
+    assert "secondary points q19 are still to run" in line and "mechanism has" not in line  # the verdict is final
+    if not M.read_step1():
+        assert f"step 3's sweeps follow them, at up to {M.MAX_SWEEPS} points" in line
+
+
 def test_the_verdicts_still_open_are_those_the_missing_points_can_reach():
     def rows(agree, disagree, missing):
         return ([{"agrees": True, "secondary": False}] * agree + [{"agrees": False, "secondary": False}] * disagree
