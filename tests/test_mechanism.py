@@ -12,7 +12,7 @@ from replication import mechanism as M
 from replication import mechanism_report as MR
 from replication import rundir as R
 from replication.aggregate import PartValue, part_across_seeds
-from replication.experiments import plan
+from replication.experiments import plan, resolve
 from replication.metrics import decompose_tr
 from replication.sensitivity import Counts
 
@@ -34,6 +34,18 @@ def test_step_one_runs_the_points_the_pre_registration_lists():
     runs = plan("mechanism")
     assert [r.id for r in runs[:4]] == [f"sensitivity/ablate-p14-none-s{s}" for s in (1, 2, 3, 4)]
     assert runs[4].id == "sensitivity/full-p02-nd3-s0" and len(runs) == 4 + 4 * len(M.step1_points())
+
+
+def test_step_three_can_sweep_every_point_predicted_to_hold(monkeypatch):
+    """A stage-2 point where the criterion holds (p18) can be swept as well as a step-1 point (p03);
+    the selected point cannot (the recon family holds its sweep)."""
+    assert "p18" in M.sweep_candidates() and "p03" in M.sweep_candidates() and "p14" not in M.sweep_candidates()
+    monkeypatch.setattr(M, "read_step1", lambda repo_dir=None: {"sweep_points": ["p03", "p18"]})
+    added = [r.id for r in plan("mechanism")[4 + 4 * len(M.step1_points()):]]
+    assert added == [f"mechanism/sweep-{p}-nd{nd}-s{s}" for p in ("p03", "p18") for nd in (1, 2, 4) for s in (0, 1)]
+    for pid in ("p03", "p18"):
+        for nd, exp in MR.sweep_experiments(pid).items():
+            assert resolve(exp, 1).scenario.n_deceivers == nd  # the registry defines every run of the sweep
 
 
 def test_tr_is_reach_share_times_dwell():
