@@ -117,7 +117,10 @@ fig, ax = plt.subplots(figsize=(8, 4.5))
 markers = {-0.05: "s", -0.3: "o", -1.0: "^"}
 offset = {-0.05: -0.45, -0.3: 0.0, -1.0: 0.45}  # points that share c' + c'' side by side, by b
 colour = {True: "tab:red", False: "tab:blue"}
-YLIM = (0.3, 12)
+RATIOS = [S.tr_ratio(te3.Tr, te0.Tr) for r in rows for pair in r["pairs"].values() if pair is not None
+          for _, te0, _, te3 in [pair]]
+YLIM = (0.3, max(12.0, 1.6 * max(RATIOS, default=1.0)))  # room above the highest point for its label
+YTICKS = [2.0 ** k for k in range(int(np.log2(YLIM[1])) + 1)]
 placed = []  # (x centre, half-width in x, log10 y) of the labels drawn so far
 # One point of the figure in data units (x, decades of y), for telling whether two labels overlap.
 PT_X, PT_Y = 17.0 / (8 * 72 * 0.8), np.log10(YLIM[1] / YLIM[0]) / (4.5 * 72 * 0.8)
@@ -162,8 +165,8 @@ for r in rows:
 ax.axhline(S.TR_RATIO_MIN, ls="--", color="0.4", lw=1)
 ax.axvline(0.0, ls=":", color="0.6", lw=1)
 ax.set_yscale("log")
-ax.set_yticks([0.5, 1, 2, 4, 8])
-ax.set_yticklabels(["runs\nmissing", "1", "2", "4", "8"])
+ax.set_yticks([0.5, *YTICKS])
+ax.set_yticklabels(["runs\nmissing", *(f"{v:g}" for v in YTICKS)])
 ax.set_ylim(*YLIM)
 ax.set_xlabel("c' + c''  (a step on a target pays c'; one interception costs c''); secondary points shifted right")
 ax.set_ylabel("test Tr3 / Tr0 (seeds 0 and 1)")
