@@ -128,7 +128,8 @@ def _strip_volatile(nb) -> None:
 
 def build(data_dir: str | Path = "data", results_dir: str | Path = "results", only: list[str] | None = None,
           report: bool = True, log=print, notebooks: Path = NOTEBOOKS) -> list[Path]:
-    """Execute the notebooks in order, then write the report. Raises ``FigureError`` on failure."""
+    """Execute the notebooks in order, then write the report and the HTML pages (results/html/, from every
+    notebook in results/notebooks/). Raises ``FigureError`` on failure."""
     data_dir, results_dir = Path(data_dir), Path(results_dir)
     missing = [e for e in RUNS if not (data_dir / e / LOG).exists()]
     if missing and not only and Path(notebooks) == NOTEBOOKS:  # a partial build may need fewer runs
@@ -153,12 +154,11 @@ def build(data_dir: str | Path = "data", results_dir: str | Path = "results", on
         path = generate(data_dir, results_dir)
         log(f"{'report':<22} {time.perf_counter() - t0:6.1f} s -> {path}")
         done.append(path)
-    if not only:
-        from replication.html import render
+    from replication.html import render
 
-        t0 = time.perf_counter()
-        pages = render(results_dir)
-        log(f"{'html':<22} {time.perf_counter() - t0:6.1f} s -> {results_dir / 'html'} ({len(pages)} pages)")
+    t0 = time.perf_counter()  # every page, also after --only: a notebook rebuilt alone must not leave its page stale
+    pages = render(results_dir)
+    log(f"{'html':<22} {time.perf_counter() - t0:6.1f} s -> {results_dir / 'html'} ({len(pages)} pages)")
     return done
 
 

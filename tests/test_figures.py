@@ -287,6 +287,18 @@ def test_failing_notebook_fails_the_build_by_name(tmp_path):
     assert (tmp_path / "out" / "notebooks" / "broken.failed.ipynb").exists()
 
 
+def test_a_notebook_rebuilt_alone_gets_its_html_page_again(tmp_path):
+    src = tmp_path / "nb"
+    src.mkdir()
+    out = tmp_path / "out"
+    for text in ("first", "second"):
+        (src / "note.py").write_text(f"# %%\nprint('{text} build')\n")
+        proc = run("-m", "replication.figures", "--data", str(tmp_path / "data"), "--results", str(out),
+                   "--notebooks", str(src), "--only", "note", "--no-report")
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert f"{text} build" in (out / "html" / "note.html").read_text()
+
+
 def test_seed_band_is_the_mean_over_seeds_with_an_interval_around_it():
     import matplotlib
 
