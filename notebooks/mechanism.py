@@ -117,9 +117,9 @@ fig, ax = plt.subplots(figsize=(8, 4.5))
 markers = {-0.05: "s", -0.3: "o", -1.0: "^"}
 offset = {-0.05: -0.45, -0.3: 0.0, -1.0: 0.45}  # points that share c' + c'' side by side, by b
 colour = {True: "tab:red", False: "tab:blue"}
-RATIOS = [S.tr_ratio(te3.Tr, te0.Tr) for r in rows for pair in r["pairs"].values() if pair is not None
-          for _, te0, _, te3 in [pair]]
-YLIM = (0.3, max(12.0, 1.6 * max(RATIOS, default=1.0)))  # room above the highest point for its label
+# test Tr3/Tr0 per point and seed, where both runs of the seed exist (pairs: tr0, te0, tr3, te3)
+RATIO = {r["point"]: {s: S.tr_ratio(p[3].Tr, p[1].Tr) for s, p in r["pairs"].items() if p is not None} for r in rows}
+YLIM = (0.3, max(12.0, 1.6 * max((v for by in RATIO.values() for v in by.values()), default=1.0)))  # room for labels
 YTICKS = [2.0 ** k for k in range(int(np.log2(YLIM[1])) + 1)]
 placed = []  # (x centre, half-width in x, log10 y) of the labels drawn so far
 # One point of the figure in data units (x, decades of y), for telling whether two labels overlap.
@@ -147,15 +147,14 @@ missing_x, drawn_x = [], []  # places taken by points with runs missing, and by 
 for r in rows:
     x = r["c_prime"] + r["c_dprime"] + offset[r["b"]] + (0.9 if r["secondary"] else 0.0)
     c = colour[bool(r["predicted"])]
-    done = {s: p for s, p in r["pairs"].items() if p is not None}
-    if len(done) < len(r["pairs"]):
+    ys = RATIO[r["point"]]
+    if len(ys) < len(r["pairs"]):
         x = side_by_side(x, missing_x)
         ax.scatter(x, 0.5, marker="x", color="0.6", s=20)
         ax.annotate(r["point"], (x, 0.5), xytext=(0, -8), textcoords="offset points", fontsize=7, color="0.5",
                     rotation=90, ha="center", va="top")
         continue
     x = side_by_side(x, drawn_x)  # e.g. p08 and p14: the same c' + c'' and b
-    ys = {s: S.tr_ratio(te3.Tr, te0.Tr) for s, (tr0, te0, tr3, te3) in done.items()}
     xs = {s: x + (s - 0.5) * 0.15 for s in ys}
     ax.plot(list(xs.values()), list(ys.values()), color=c, lw=0.6, alpha=0.6)
     for s in ys:
