@@ -51,13 +51,21 @@ def mean_ci(values):
 # ## The deceiver sweeps beside the paper's
 #
 # The paper's Tr grows at each step to N_d = 3 and falls at 4 (its Tables 1 and 2). A step at the
-# first deceiver to a level that stays flat is a different shape, whatever its Tr3/Tr0.
+# first deceiver to a level that stays flat is a different shape, whatever its Tr3/Tr0. The top
+# row gives Tr itself; the bottom row puts every sweep on one scale, the share of its rise from
+# N_d = 0 to 3 (seed means): 0 at N_d = 0, 1 at N_d = 3. The shape criterion (step 3) reads it
+# directly: it needs the share to grow at each step, to stay below 0.5 at N_d = 1 (dashed) and
+# to fall below 1 at N_d = 4. A sweep with no rise to N_d = 3 has no such share and is left out
+# of the bottom row.
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+fig, axes = plt.subplots(2, 2, figsize=(11, 7.8), sharex=True, sharey="row", height_ratios=(1.25, 1))
 colours = ["0.45", "tab:blue", "tab:green", "tab:purple", "tab:brown"]
-for ax, split, what in zip(axes, ("train", "test"), ("last 1,000 training episodes (Table 1)", "1,000 test episodes (Table 2)")):
-    ax.plot(range(5), [PAPER[split][k] for k in range(5)], "D-", color=P.PAPER_COLOUR, label="paper (reported)")
+for col, split, what in zip(range(2), ("train", "test"), ("last 1,000 training episodes (Table 1)", "1,000 test episodes (Table 2)")):
+    ax, rel = axes[0, col], axes[1, col]
+    paper = [PAPER[split][k] for k in range(5)]
+    ax.plot(range(5), paper, "D-", color=P.PAPER_COLOUR, label="paper (reported)")
+    rel.plot(range(5), [(v - paper[0]) / (paper[3] - paper[0]) for v in paper], "D-", color=P.PAPER_COLOUR)
     for colour, (pid, frame) in zip(colours, SWEEPS.items()):
         if not len(frame) or frame["N_d"].nunique() < 5:
             continue
@@ -66,11 +74,18 @@ for ax, split, what in zip(axes, ("train", "test"), ("last 1,000 training episod
         ax.errorbar(np.arange(5) + 0.04, m, yerr=[[s[0] - s[1] for s in stats], [s[2] - s[0] for s in stats]],
                     fmt="o-", color=colour, capsize=3, label=name(pid))
         ax.scatter(frame["N_d"] + 0.12, frame[f"Tr_{split}"], s=9, color=colour, alpha=0.5)
-    ax.set_xticks(range(5))
-    ax.set_xlabel("deceivers N_d")
+        if m[3] > m[0]:
+            rel.plot(np.arange(5) + 0.04, [(v - m[0]) / (m[3] - m[0]) for v in m], "o-", color=colour)
     ax.set_title(what, fontsize=10)
-axes[0].set_ylabel("Tr per 1,000 episodes")
-axes[0].legend(fontsize=8, loc="lower right")
+    rel.axhline(MR.FIRST_SHARE_MAX, ls="--", color="0.4", lw=1)
+    rel.annotate("the criterion's limit at N_d = 1", (0.0, MR.FIRST_SHARE_MAX), xytext=(2, 3),
+                 textcoords="offset points", fontsize=7, color="0.35")
+    rel.axhline(1.0, ls=":", color="0.6", lw=1)
+    rel.set_xticks(range(5))
+    rel.set_xlabel("deceivers N_d")
+axes[0, 0].set_ylabel("Tr per 1,000 episodes")
+axes[1, 0].set_ylabel("share of the rise from N_d = 0 to 3")
+axes[0, 0].legend(fontsize=8, loc="lower right")
 fig.suptitle("Tr by number of deceivers: mean over seeds with 95% interval (dots: seeds)", fontsize=11)
 P.savefig(fig, RESULTS_DIR, "mechanism_sweeps");
 

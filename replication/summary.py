@@ -195,9 +195,12 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
     left = [r["point"] for r in second if r["criterion"] is None]
     recorded = read_step1()
     if verdict != "not yet testable" and left:
-        parts.append(f"step 1's secondary points {', '.join(left)} are still to run"
-                     + ("" if recorded else f"; step 3's sweeps follow them, at up to {MAX_SWEEPS} points where the "
-                        "criterion holds (chosen by D once step 1 is complete)"))
+        parts.append(f"step 1's secondary point{'s' if len(left) > 1 else ''} {', '.join(left)} "
+                     f"{'are' if len(left) > 1 else 'is'} still to run")
+    if verdict != "not yet testable" and not recorded:
+        parts.append(("step 3's sweeps follow, at" if left else "step 3's sweeps are still to run, at")
+                     + f" up to {MAX_SWEEPS} points where the criterion holds (chosen by D once step 1's outcome is "
+                     "recorded in paper/mechanism-step1.json)")
     unswept = [p for p in recorded.get("sweep_points", []) if MR.sweep_tr(data_dir, p) is None]
     if unswept:
         parts.append(f"step 3's sweeps (N_d = 0-4) at {', '.join(unswept)} are still to run")

@@ -140,16 +140,24 @@ def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed
     assert SU.mechanism_sentence(judged[:-1] + [row("q12", False, None)]) == []  # one reward-only point missing: no verdict yet
 
 
-def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_them():
+def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_them(monkeypatch):
     from replication import summary as SU
 
-    rows = ([{"point": f"q{i:02d}", "predicted": True, "criterion": i < 8, "agrees": i < 8, "secondary": False}
-             for i in range(13)]
-            + [{"point": "q19", "predicted": True, "criterion": None, "agrees": None, "secondary": True}])
-    line = " ".join(SU.in_progress(DATA, rows))
-    assert "secondary points q19 are still to run" in line and "mechanism has" not in line  # the verdict is final
-    if not M.read_step1():
-        assert f"step 3's sweeps follow them, at up to {M.MAX_SWEEPS} points" in line
+    def rows(left):
+        return ([{"point": f"q{i:02d}", "predicted": True, "criterion": i < 8, "agrees": i < 8, "secondary": False}
+                 for i in range(13)]
+                + [{"point": p, "predicted": True, "criterion": None if p in left else True,
+                    "agrees": None if p in left else True, "secondary": True} for p in ("q19", "q20", "q21")])
+
+    monkeypatch.setattr(SU, "read_step1", lambda: {})  # step 1's outcome not yet recorded
+    line = " ".join(SU.in_progress(DATA, rows(["q20", "q21"])))
+    assert "secondary points q20, q21 are still to run" in line and "mechanism has" not in line  # the verdict is final
+    assert f"step 3's sweeps follow, at up to {M.MAX_SWEEPS} points" in line
+    assert "secondary point q21 is still to run" in " ".join(SU.in_progress(DATA, rows(["q21"])))
+    line = " ".join(SU.in_progress(DATA, rows([])))  # step 1 complete, its outcome not recorded
+    assert "secondary point" not in line and f"step 3's sweeps are still to run, at up to {M.MAX_SWEEPS}" in line
+    monkeypatch.setattr(SU, "read_step1", lambda: {"sweep_points": ["p03"]})  # not yet swept
+    assert "step 3's sweeps (N_d = 0-4) at p03 are still to run" in " ".join(SU.in_progress(DATA, rows([])))
 
 
 def test_the_verdicts_still_open_are_those_the_missing_points_can_reach():
