@@ -65,7 +65,7 @@ for col, split, what in zip(range(2), ("train", "test"), ("last 1,000 training e
     ax, rel = axes[0, col], axes[1, col]
     paper = [PAPER[split][k] for k in range(5)]
     ax.plot(range(5), paper, "D-", color=P.PAPER_COLOUR, label="paper (reported)")
-    rel.plot(range(5), [(v - paper[0]) / (paper[3] - paper[0]) for v in paper], "D-", color=P.PAPER_COLOUR)
+    rel.plot(range(5), MR.rise_shares(paper), "D-", color=P.PAPER_COLOUR)
     for colour, (pid, frame) in zip(colours, SWEEPS.items()):
         if not len(frame) or frame["N_d"].nunique() < 5:
             continue
@@ -75,7 +75,7 @@ for col, split, what in zip(range(2), ("train", "test"), ("last 1,000 training e
                     fmt="o-", color=colour, capsize=3, label=name(pid))
         ax.scatter(frame["N_d"] + 0.12, frame[f"Tr_{split}"], s=9, color=colour, alpha=0.5)
         if m[3] > m[0]:
-            rel.plot(np.arange(5) + 0.04, [(v - m[0]) / (m[3] - m[0]) for v in m], "o-", color=colour)
+            rel.plot(np.arange(5) + 0.04, MR.rise_shares(m), "o-", color=colour)
     ax.set_title(what, fontsize=10)
     rel.axhline(MR.FIRST_SHARE_MAX, ls="--", color="0.4", lw=1)
     rel.annotate("the criterion's limit at N_d = 1", (0.0, MR.FIRST_SHARE_MAX), xytext=(2, 3),

@@ -261,11 +261,18 @@ def sweep_frame(data_dir: Path, pid: str | None) -> pd.DataFrame:
 
 
 # ----------------------------------------------------------------- step 3
+def rise_shares(tr) -> list[float]:
+    """Tr by N_d (a mapping or sequence indexed 0-4) as shares of its rise from N_d = 0 to 3:
+    0 at N_d = 0, 1 at N_d = 3; all NaN where there is no rise (Tr3 <= Tr0)."""
+    rise = tr[3] - tr[0]
+    return [(tr[k] - tr[0]) / rise if rise > 0 else math.nan for k in range(len(tr))]
+
+
 def shape(tr: dict[int, float]) -> dict:
     """The shape criterion (paper/mechanism.md, step 3) on Tr by N_d (0-4): (a) rises at each step
     from 0 to 3; (b) first-deceiver share of that rise below 0.5; (c) Tr4 < Tr3."""
     rise = tr[3] - tr[0]
-    share = (tr[1] - tr[0]) / rise if rise > 0 else math.nan
+    share = rise_shares(tr)[1]
     a = tr[0] < tr[1] < tr[2] < tr[3]
     b = bool(rise > 0 and share < FIRST_SHARE_MAX)
     c = tr[4] < tr[3]

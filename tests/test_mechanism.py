@@ -77,6 +77,12 @@ def test_the_shape_criterion_on_the_papers_tables_and_on_a_step():
     assert not MR.shape(flat)["rises"]
 
 
+def test_rise_shares_run_from_zero_at_no_deceivers_to_one_at_three():
+    assert MR.rise_shares([9000.0, 22000.0, 22500.0, 24000.0, 23000.0]) == pytest.approx(
+        [0.0, 13 / 15, 13.5 / 15, 1.0, 14 / 15])
+    assert all(math.isnan(v) for v in MR.rise_shares([20500.0, 1.0, 2.0, 20000.0, 3.0]))  # no rise, no share
+
+
 def test_the_mechanism_verdict_counts_the_reward_only_points():
     def rows(agree, n=13, secondary_disagree=0):
         out = [{"agrees": i < agree, "criterion": True, "secondary": False} for i in range(n)]
