@@ -74,7 +74,7 @@ Loaded = dict[str, dict[int, SeedRuns]]
 
 
 def answer(data_dir: Path, loaded: Loaded, step1: list[dict] | None = None) -> list[str]:
-    """The answer in at most four sentences, each with a number from data/; each verdict in them
+    """The answer in at most five sentences, each with a number from data/; each verdict in them
     is the pre-registered rule's on the data at hand. ``step1``: mechanism_report.step1_rows of
     data/, if already read."""
     out = []
@@ -123,7 +123,45 @@ def answer(data_dir: Path, loaded: Loaded, step1: list[dict] | None = None) -> l
                    f"reading deception {'is' if beyond else 'is not'} more than extra bodies there; the reading across "
                    f"seeds waits for the no-reward arm at seeds {', '.join(str(s) for s in (1, 2, 3, 4) if s not in none)}.")
     out += mechanism_sentence(MR.step1_rows(data_dir) if step1 is None else step1)
+    out += graded_sentence(swept(data_dir))
     return out or ["data/ holds none of the runs the summary reads yet."]
+
+
+def swept(data_dir: Path) -> dict[str, dict]:
+    """Every point with a whole sweep (N_d = 0-4) in data/, the selected point first, then step 3's
+    recorded points in their order: point -> mechanism_report.sweep_tr."""
+    points = [S.read_chosen().get("point"), *read_step1().get("sweep_points", [])]
+    got = {p: MR.sweep_tr(data_dir, p) for p in points if p}
+    return {p: tr for p, tr in got.items() if tr}
+
+
+def _shape_words(tr: dict[str, dict[int, float]]) -> str:
+    """The parts of the shape criterion a sweep misses, e.g. "misses (a) and (b) (the first
+    deceiver's share of the rise: 88% in training, 89% in test)"; "holds" where it misses none, in training and test."""
+    shapes = {"training": MR.shape(tr["train"]), "test": MR.shape(tr["test"])}
+    missed = []
+    for part, key in (("(a)", "rises"), ("(b)", "graded"), ("(c)", "falls_at_4")):
+        where = [w for w, sh in shapes.items() if not sh[key]]
+        if where:
+            missed.append(part + ("" if len(where) == 2 else f" in {where[0]}"))
+    if not missed:
+        return "holds"
+    share = [f"{sh['first_share']:.0%} in {w}" for w, sh in shapes.items() if not sh["graded"] and np.isfinite(sh["first_share"])]
+    return ("misses " + ", ".join(missed[:-1]) + (" and " if len(missed) > 1 else "") + missed[-1]
+            + (f" (the first deceiver's share of the rise: {', '.join(share)})" if share else ""))
+
+
+def graded_sentence(sweeps: dict[str, dict]) -> list[str]:
+    """The answer's sentence on step 3 of paper/mechanism.md (``sweeps``: point -> sweep_tr, see
+    ``swept``), once a step-3 point has its whole sweep; the selected point's sweep counts with them."""
+    if not set(sweeps) - {S.read_chosen().get("point")}:
+        return []
+    words = {p: _shape_words(tr) for p, tr in sweeps.items()}
+    holds = [p for p, w in words.items() if w == "holds"]
+    return [f"5. **The paper's graded sweep** (step 3's shape criterion: (a) Tr rises at each deceiver up to N_d = 3, "
+            f"(b) the first gives less than half of that rise, (c) Tr falls at N_d = 4; in training and in test) "
+            f"appears at {len(holds)} of the {len(sweeps)} points swept (seed means): "
+            + ", ".join(f"{p} {w}" for p, w in words.items()) + "."]
 
 
 def claim_table(loaded: Loaded) -> list[str]:

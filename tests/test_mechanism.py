@@ -33,7 +33,11 @@ def test_step_one_runs_the_points_the_pre_registration_lists():
         assert pid in text
     runs = plan("mechanism")
     assert [r.id for r in runs[:4]] == [f"sensitivity/ablate-p14-none-s{s}" for s in (1, 2, 3, 4)]
-    assert runs[4].id == "sensitivity/full-p02-nd3-s0" and len(runs) == 4 + 4 * len(M.step1_points())
+    assert runs[4].id == "sensitivity/full-p02-nd3-s0"
+    sweeps = M.read_step1().get("sweep_points", [])  # step 3's runs join the plan once step 1 is recorded
+    assert len(runs) == 4 + 4 * len(M.step1_points()) + 3 * len(M.SEEDS) * len(sweeps)
+    assert [r.id for r in runs[4 + 4 * len(M.step1_points()):]] == [
+        f"mechanism/{M.sweep_name(p, nd)}-s{s}" for p in sweeps for nd in (1, 2, 4) for s in M.SEEDS]
 
 
 def test_step_three_can_sweep_every_point_predicted_to_hold(monkeypatch):
@@ -123,10 +127,16 @@ def test_margins_and_seeds_to_flip():
     assert point.margin == math.inf
 
 
-def test_step_one_record_waits_for_every_run(tmp_path):
-    assert MR.record_step1(DATA, repo_dir=tmp_path) in (0, 1)
-    if any(r["criterion"] is None for r in MR.step1_rows(DATA)):
+def test_step_one_record_waits_for_every_run_and_then_is_what_data_gives(tmp_path):
+    (tmp_path / M.STEP1_FILE).parent.mkdir(parents=True)
+    complete = all(r["criterion"] is not None for r in MR.step1_rows(DATA))
+    assert MR.record_step1(DATA, repo_dir=tmp_path) == (0 if complete else 1)
+    if not complete:
         assert not (tmp_path / M.STEP1_FILE).exists()
+    else:  # the committed record is the one data/ gives, and a second call finds it unchanged
+        new = M.read_step1(tmp_path)
+        assert {k: v for k, v in new.items() if k != "date"} == {k: v for k, v in M.read_step1().items() if k != "date"}
+        assert MR.record_step1(DATA, repo_dir=tmp_path) == 0
 
 
 def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed():
@@ -164,6 +174,21 @@ def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_t
     assert "secondary point" not in line and f"step 3's sweeps are still to run, at up to {M.MAX_SWEEPS}" in line
     monkeypatch.setattr(SU, "read_step1", lambda: {"sweep_points": ["p03"]})  # not yet swept
     assert "step 3's sweeps (N_d = 0-4) at p03 are still to run" in " ".join(SU.in_progress(DATA, rows([])))
+
+
+def test_the_answer_names_the_parts_of_the_shape_criterion_each_sweep_misses(monkeypatch):
+    from replication import summary as SU
+
+    monkeypatch.setattr(SU.S, "read_chosen", lambda: {"point": "q14"})
+    paper = MR.paper_sweep_tr()  # graded as the criterion asks
+    step = {0: 9000.0, 1: 22000.0, 2: 21500.0, 3: 24000.0, 4: 23000.0}  # a step, then flat
+    late = {0: 1000.0, 1: 2000.0, 2: 3000.0, 3: 4000.0, 4: 5000.0}  # graded, but no fall at N_d = 4
+    assert SU.graded_sentence({"q14": {"train": step, "test": step}}) == []  # no step-3 sweep yet
+    (line,) = SU.graded_sentence({"q14": {"train": step, "test": step}, "q03": paper,
+                                  "q19": {"train": paper["train"], "test": late}})
+    assert "appears at 1 of the 3 points swept" in line
+    assert "q14 misses (a) and (b) (the first deceiver's share of the rise: 87% in training, 87% in test)" in line
+    assert "q03 holds" in line and "q19 misses (c) in test." in line
 
 
 def test_the_verdicts_still_open_are_those_the_missing_points_can_reach():
