@@ -85,7 +85,8 @@ for col, split, what in zip(range(2), ("train", "test"), ("last 1,000 training e
     rel.set_xlabel("deceivers N_d")
 axes[0, 0].set_ylabel("Tr per 1,000 episodes")
 axes[1, 0].set_ylabel("share of the rise from N_d = 0 to 3")
-axes[0, 0].legend(fontsize=8, loc="lower right")
+fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="upper center", bbox_to_anchor=(0.5, 0.01), ncol=3,
+           fontsize=8, frameon=False)  # below the panels, clear of every sweep's points
 fig.suptitle("Tr by number of deceivers: mean over seeds with 95% interval (dots: seeds)", fontsize=11)
 P.savefig(fig, RESULTS_DIR, "mechanism_sweeps");
 
