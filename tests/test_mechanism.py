@@ -172,8 +172,11 @@ def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_t
     assert "secondary point q21 is still to run" in " ".join(SU.in_progress(DATA, rows(["q21"])))
     line = " ".join(SU.in_progress(DATA, rows([])))  # step 1 complete, its outcome not recorded
     assert "secondary point" not in line and f"step 3's sweeps are still to run, at up to {M.MAX_SWEEPS}" in line
-    monkeypatch.setattr(SU, "read_step1", lambda: {"sweep_points": ["p03"]})  # not yet swept
-    assert "step 3's sweeps (N_d = 0-4) at p03 are still to run" in " ".join(SU.in_progress(DATA, rows([])))
+    monkeypatch.setattr(SU, "read_step1", lambda: {"sweep_points": ["p03", "p18"]})
+    monkeypatch.setattr(SU.MR, "sweep_tr", lambda data_dir, pid, seeds=None: None)  # neither sweep whole yet
+    assert "step 3's sweeps (N_d = 0-4) at p03, p18 are still to run" in " ".join(SU.in_progress(DATA, rows([])))
+    monkeypatch.setattr(SU.MR, "sweep_tr", lambda data_dir, pid, seeds=None: None if pid == "p18" else {})  # p03 swept
+    assert "step 3's sweeps (N_d = 0-4) at p18 are still to run" in " ".join(SU.in_progress(DATA, rows([])))
 
 
 def test_the_answer_names_the_parts_of_the_shape_criterion_each_sweep_misses(monkeypatch):
