@@ -137,7 +137,8 @@ def swept(data_dir: Path) -> dict[str, dict]:
 
 def _shape_words(tr: dict[str, dict[int, float]]) -> str:
     """The parts of the shape criterion a sweep misses, e.g. "misses (a) and (b) (the first
-    deceiver's share of the rise: 88% in training, 89% in test)"; "holds" where it misses none, in training and test."""
+    deceiver's share of the rise: 88% in training, 89% in test)"; "holds" where it misses none,
+    in training and in test."""
     shapes = {"training": MR.shape(tr["train"]), "test": MR.shape(tr["test"])}
     missed = []
     for part, key in (("(a)", "rises"), ("(b)", "graded"), ("(c)", "falls_at_4")):
