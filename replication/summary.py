@@ -130,8 +130,7 @@ def answer(data_dir: Path, loaded: Loaded, step1: list[dict] | None = None) -> l
 def swept(data_dir: Path) -> dict[str, dict]:
     """Every point with a whole sweep (N_d = 0-4) in data/, the selected point first, then step 3's
     recorded points in their order: point -> mechanism_report.sweep_tr."""
-    points = [S.read_chosen().get("point"), *read_step1().get("sweep_points", [])]
-    got = {p: MR.sweep_tr(data_dir, p) for p in points if p}
+    got = {p: MR.sweep_tr(data_dir, p) for p in MR.sweep_points() if p}  # None: the archive's constants
     return {p: tr for p, tr in got.items() if tr}
 
 
