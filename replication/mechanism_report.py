@@ -49,14 +49,19 @@ def step1_rows(data_dir: Path) -> list[dict]:
 
 def made_on(data_dir: Path, pid: str) -> list[str]:
     """The numeric platforms (numerics.short_label) of a point's step-1 runs in data/, sorted."""
+    return platforms_of(data_dir, [(S.full_name(pid, nd), s) for nd in (0, 3) for s in S.FULL_SEEDS])
+
+
+def platforms_of(data_dir: Path, runs) -> list[str]:
+    """The numeric platforms (numerics.short_label) that made the (experiment, seed) runs found in
+    data/, sorted; a run without a readable manifest is left out."""
     labels = set()
-    for nd in (0, 3):
-        for s in S.FULL_SEEDS:
-            path = Path(data_dir) / Run(S.full_name(pid, nd), s).folder / MANIFEST
-            try:
-                labels.add(short_label(json.loads(path.read_text())["numeric_platform"]))
-            except (OSError, ValueError, KeyError, TypeError):
-                continue
+    for exp, s in runs:
+        path = Path(data_dir) / Run(exp, s).folder / MANIFEST
+        try:
+            labels.add(short_label(json.loads(path.read_text())["numeric_platform"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
     return sorted(labels)
 
 
@@ -433,26 +438,30 @@ def _step3_lines(data_dir: Path) -> list[str]:
     out = ["### Step 3: is there a graded sweep?", "",
            "Shape criterion on seed means, training window and test alike: (a) Tr0 < Tr1 < Tr2 < Tr3; (b) the first "
            "deceiver gives less than half the rise from 0 to 3; (c) Tr4 < Tr3.", "",
-           "| sweep | split | Tr at N_d = 0, 1, 2, 3, 4 | rises | first-deceiver share | Tr4 < Tr3 | shape |",
-           "|---|---|---|---|---|---|---|"]
+           "| sweep | split | Tr at N_d = 0, 1, 2, 3, 4 | rises | first-deceiver share | Tr4 < Tr3 | shape | made on |",
+           "|---|---|---|---|---|---|---|---|"]
 
-    def rows(name, tr):
+    def rows(name, tr, platforms):
         for split in ("train", "test"):
             sh = shape(tr[split])
             out.append(f"| {name} | {split} | {', '.join(fmt(tr[split][k]) for k in range(5))} | "
                        f"{'yes' if sh['rises'] else 'no'} | {fmt(sh['first_share'], 2)} | {'yes' if sh['falls_at_4'] else 'no'} | "
-                       f"{'holds' if sh['holds'] else 'fails'} |")
+                       f"{'holds' if sh['holds'] else 'fails'} | {', '.join(platforms) or 'n/a'} |")
 
-    rows("paper (Tables 1-2)", paper)
+    def made(pid, seeds):
+        return platforms_of(data_dir, [(exp, s) for exp in sweep_experiments(pid).values() for s in seeds])
+
+    rows("paper (Tables 1-2)", paper, [])
     for pid in sweep_points():
         tr = sweep_tr(data_dir, pid)
         if tr is None:
             continue
-        rows("archive's constants, seed 0" if pid is None else f"{pid}, seeds {', '.join(map(str, sweep_seeds(pid)))}", tr)
+        rows("archive's constants, seed 0" if pid is None else f"{pid}, seeds {', '.join(map(str, sweep_seeds(pid)))}", tr,
+             made(pid, sweep_seeds(pid)))
         if pid is not None and len(sweep_seeds(pid)) > len(M.SEEDS):
             tr01 = sweep_tr(data_dir, pid, M.SEEDS)
             if tr01:
-                rows(f"{pid}, seeds 0-1", tr01)
+                rows(f"{pid}, seeds 0-1", tr01, made(pid, M.SEEDS))
     step1 = M.read_step1()
     out += ["", ("Step 3's points (where step 1's criterion holds, by the distance D): "
                  + ", ".join(step1.get("sweep_points", [])) + ".") if step1 else

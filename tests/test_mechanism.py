@@ -12,7 +12,7 @@ from replication import mechanism as M
 from replication import mechanism_report as MR
 from replication import rundir as R
 from replication.aggregate import PartValue, part_across_seeds
-from replication.experiments import plan, resolve
+from replication.experiments import Run, plan, resolve
 from replication.metrics import decompose_tr
 from replication.sensitivity import Counts
 
@@ -219,3 +219,20 @@ def test_step_one_points_split_test_tr_into_reach_share_and_dwell():
             mean_tr = sum(p[test].Tr for p in r["pairs"].values()) / len(r["pairs"])
             assert got["Tr_per_1000"].item() == pytest.approx(mean_tr, rel=1e-9), (r["point"], nd)
     assert (table["reach_share"].between(0, 1) & table["first_step"].between(1, 25)).all()
+
+
+def test_a_sweep_names_every_platform_its_runs_were_made_on(tmp_path):
+    """The step-3 table's "made on" column: the platforms of the runs found, each once; a run
+    missing from data/ or without a platform in its manifest adds none."""
+    def manifest(exp, seed, platform):
+        folder = tmp_path / Run(exp, seed).folder
+        folder.mkdir(parents=True)
+        (folder / R.MANIFEST).write_text(json.dumps({"numeric_platform": platform} if platform else {}))
+
+    manifest("full-p18-nd0", 0, {"cpu_vendor": "GenuineIntel", "torch_cpu_capability": "AVX512"})
+    manifest("full-p18-nd0", 1, {"cpu_vendor": "GenuineIntel", "torch_cpu_capability": "AVX512"})
+    manifest("sweep-p18-nd1", 0, {"cpu_vendor": "AuthenticAMD", "torch_cpu_capability": "AVX2"})
+    manifest("sweep-p18-nd1", 1, None)
+    runs = [("full-p18-nd0", 0), ("full-p18-nd0", 1), ("sweep-p18-nd1", 0), ("sweep-p18-nd1", 1), ("sweep-p18-nd2", 0)]
+    assert MR.platforms_of(tmp_path, runs) == ["AMD AVX2", "Intel AVX512"]
+    assert MR.platforms_of(tmp_path, []) == []
