@@ -241,7 +241,8 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
                      "recorded in paper/mechanism-step1.json)")
     unswept = [p for p in recorded.get("sweep_points", []) if MR.sweep_tr(data_dir, p) is None]
     if unswept:
-        parts.append(f"step 3's sweeps (N_d = 0-4) at {', '.join(unswept)} are still to run")
+        parts.append(f"step 3's sweep{'s' if len(unswept) > 1 else ''} (N_d = 0-4) at {', '.join(unswept)} "
+                     f"{'are' if len(unswept) > 1 else 'is'} still to run")
     if len(none) < 5:
         parts.append(f"the ablation has the no-reward arm at {len(none)} of 5 seeds")
     if not parts:

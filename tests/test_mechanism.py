@@ -176,7 +176,7 @@ def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_t
     monkeypatch.setattr(SU.MR, "sweep_tr", lambda data_dir, pid, seeds=None: None)  # neither sweep whole yet
     assert "step 3's sweeps (N_d = 0-4) at p03, p18 are still to run" in " ".join(SU.in_progress(DATA, rows([])))
     monkeypatch.setattr(SU.MR, "sweep_tr", lambda data_dir, pid, seeds=None: None if pid == "p18" else {})  # p03 swept
-    assert "step 3's sweeps (N_d = 0-4) at p18 are still to run" in " ".join(SU.in_progress(DATA, rows([])))
+    assert "step 3's sweep (N_d = 0-4) at p18 is still to run" in " ".join(SU.in_progress(DATA, rows([])))
 
 
 def test_the_answer_names_the_parts_of_the_shape_criterion_each_sweep_misses(monkeypatch):
