@@ -310,7 +310,10 @@ def test_sigterm_during_the_test_command_exits_130_promptly(finished, tmp_path):
 @pytest.mark.parametrize("module", ["replication.env", "replication.rundir"])
 def test_sigint_while_the_libraries_load_prints_one_line(module):
     """Ctrl-C while ``module`` is being imported (at start-up, or as the command begins)."""
+    # Python leaves SIGINT ignored when it starts with SIGINT ignored (as a background job of a
+    # non-interactive shell does); a terminal's Ctrl-C meets the default handler, so install it.
     code = ("import builtins, os, runpy, signal, sys\n"
+            "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
             "real = builtins.__import__\n"
             "def imp(name, *a, **k):\n"
             f"    if name == {module!r} or name.startswith({module + '.'!r}):\n"
