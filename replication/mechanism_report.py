@@ -456,9 +456,10 @@ def _step3_lines(data_dir: Path) -> list[str]:
         tr = sweep_tr(data_dir, pid)
         if tr is None:
             continue
-        rows("archive's constants, seed 0" if pid is None else f"{pid}, seeds {', '.join(map(str, sweep_seeds(pid)))}", tr,
-             made(pid, sweep_seeds(pid)))
-        if pid is not None and len(sweep_seeds(pid)) > len(M.SEEDS):
+        seeds = sweep_seeds(pid)  # reads chosen.json
+        rows("archive's constants, seed 0" if pid is None else f"{pid}, seeds {', '.join(map(str, seeds))}", tr,
+             made(pid, seeds))
+        if pid is not None and len(seeds) > len(M.SEEDS):
             tr01 = sweep_tr(data_dir, pid, M.SEEDS)
             if tr01:
                 rows(f"{pid}, seeds 0-1", tr01, made(pid, M.SEEDS))
