@@ -14,6 +14,7 @@ Families:
 | sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity_design | paper/sensitivity.md |
 | recon | recon-main, recon-control, recon-long, recon-sweep-nd{0,1,2,4} at the selected constants | 0-4 (long 0-2) | once paper/selected-constants.json exists |
 | mechanism | sweep-pXX-nd{1,2,4} at the step-1 points (with the sensitivity family's full-pXX-nd{0,3} and ablate-p14-none) | 0-1 | paper/mechanism.md |
+| ensemble | ensemble-{main,control,sweep-nd0} at p12, ensemble-p14-{main,sweep-nd0}, 10,000 episodes | 100-115 (native kernels), 200-215 (AVX2 kernels) | none: the references of the quick reproduction check (paper/aggregation.md, 2026-12-21) |
 
 Where two experiments differ only in their names, a run of one may be published as the other's
 (``Experiment.shared``, checked at import): the recon family's main and sweep-nd0 at seeds 0-1 are
@@ -223,7 +224,38 @@ def _mechanism() -> list[Experiment]:
             for pid in M.sweep_candidates() for nd in M.SWEEP_NDS]
 
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(S.read_chosen()), *_mechanism()]}
+ENSEMBLE_EPISODES = 10_000
+"""The quick length (replication.reproduce.QUICK_EPISODES): the reference ensembles' training length."""
+ENSEMBLE_SEEDS = {"native": tuple(range(100, 116)), "avx2": tuple(range(200, 216))}
+"""The ensembles' seeds by the numeric platform meant to make them (paper/aggregation.md, amendment
+of 2026-12-21): the machine's native kernels, and ``ATEN_CPU_CAPABILITY=avx2 MKL_CBWR=AVX2``. The
+platform a run was made on is the one its manifest records."""
+ENSEMBLE_OF = {"main": "ensemble-main", "sweep-nd0": "ensemble-sweep-nd0", "control": "ensemble-control"}
+"""The paper family's experiments with a reference ensemble at the archive's constants."""
+ENSEMBLE_P14 = {"main": "ensemble-p14-main", "sweep-nd0": "ensemble-p14-sweep-nd0"}
+"""Those at p14, the constants paper/selected-constants.json records."""
+
+
+def _ensembles(chosen: dict) -> list[Experiment]:
+    """The reference ensembles of the quick reproduction check: the paper's main, control and
+    sweep-nd0 at the archive's constants, and main and sweep-nd0 at the selected constants (p14),
+    each at the quick length, 16 seeds per platform."""
+    seeds = tuple(s for group in ENSEMBLE_SEEDS.values() for s in group)
+    paper = {e.name: e for e in _paper()}
+    scene = dict(chosen.get("scenario") or {})
+    out = [Experiment(name, f"{paper[base].description}, quick length (reference ensemble)", ENSEMBLE_EPISODES,
+                      dict(paper[base].scenario), "paper/aggregation.md, amendment of 2026-12-21",
+                      family="ensemble", seeds=seeds, log="blocks") for base, name in ENSEMBLE_OF.items()]
+    if chosen.get("point"):
+        out += [Experiment(name, f"{paper[base].description}, at {chosen['point']}, quick length (reference ensemble)",
+                           ENSEMBLE_EPISODES, {**scene, **paper[base].scenario},
+                           "paper/aggregation.md, amendment of 2026-12-21", family="ensemble", seeds=seeds, log="blocks")
+                for base, name in ENSEMBLE_P14.items()]
+    return out
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(S.read_chosen()), *_mechanism(),
+                                                           *_ensembles(S.read_chosen())]}
 
 
 def _sensitivity_plan() -> list[Run]:
@@ -264,6 +296,20 @@ def _mechanism_plan() -> list[Run]:
     return runs
 
 
+def _ensemble_plan(platform: str | None = None) -> list[Run]:
+    """The reference ensembles, seed by seed: sweep-nd0 and main at p12 first (the runs the README's
+    check names), then control, then the p14 pair. ``platform``: only the seeds meant for it."""
+    groups = [ENSEMBLE_SEEDS[platform]] if platform else list(ENSEMBLE_SEEDS.values())
+    order = [ENSEMBLE_OF["sweep-nd0"], ENSEMBLE_OF["main"], ENSEMBLE_OF["control"], *ENSEMBLE_P14.values()]
+    names = [n for n in order if n in EXPERIMENTS]
+    runs = []
+    for i, name in enumerate(names):
+        block = names[:2] if i == 0 else [] if i == 1 else [name]
+        for s in zip(*groups):
+            runs += [Run(n, seed) for seed in s for n in block]
+    return runs
+
+
 def plan(name: str) -> list[Run]:
     """The runs of a plan in the order they start (see PLANS)."""
     if name not in PLANS:
@@ -285,6 +331,9 @@ PLANS = {
                              if r.folder == r.id), key=lambda r: (r.seed, -r.cost())),
     "sensitivity": _sensitivity_plan,
     "mechanism": _mechanism_plan,
+    "ensemble": _ensemble_plan,
+    "ensemble-native": lambda: _ensemble_plan("native"),
+    "ensemble-avx2": lambda: _ensemble_plan("avx2"),
 }
 
 
