@@ -10,8 +10,8 @@
 #       -v "$PWD/scratch/quick:/replication/scratch/quick" zuo-replication make replicate QUICK=1
 #
 # linux/amd64 only: environment.lock holds one torch wheel, the CPU build for
-# cp311 manylinux x86_64. On arm64 hosts build and run with --platform linux/amd64
-# (under emulation, slower).
+# cp311 manylinux x86_64 (README, "Platforms"). On arm64 hosts build and run with
+# --platform linux/amd64 (under emulation, slower).
 #
 # Debian bookworm's python3 is 3.11.2, the version environment.lock is compiled for.
 # The base is pinned by the digest of its multi-platform index (debian:bookworm-slim
@@ -24,11 +24,10 @@ LABEL org.opencontainers.image.title="zuo-replication" \
       org.opencontainers.image.description="Replication archive: deception tactics with MADDPG (Zuo)" \
       org.opencontainers.image.licenses="MIT"
 
-# Where pip finds the CPU build of torch (torch==2.13.0+cpu in the lock): by default
-# the PyTorch CPU index; or a folder holding the wheel (PIP_FIND_LINKS, mounted with
-# `build -v`). PIP_CERT: a CA bundle for HTTPS behind an intercepting proxy.
-# The lock pins every file by sha256, whichever index serves it.
-ARG PIP_EXTRA_INDEX_URL=https://download.pytorch.org/whl/cpu
+# Where pip finds the CPU build of torch (torch==2.13.0+cpu): the index that
+# environment.lock names (its --extra-index-url line), or, offline, a folder holding the
+# wheel (PIP_FIND_LINKS, mounted with `build -v`). PIP_CERT: a CA bundle for HTTPS behind
+# an intercepting proxy. The lock pins every file by sha256, whichever index serves it.
 ARG PIP_FIND_LINKS
 ARG PIP_CERT
 

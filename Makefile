@@ -12,6 +12,8 @@
 #   make verify               check data/ against its recorded checksums and manifests
 #   make bench                environment and training throughput
 #   make lock / lock-check    regenerate / check environment.lock from requirements.in
+#   make install-check        install the lock as a stranger would: no pip configuration, PyPI and the
+#                             lock's own indexes only (a local stand-in for the PyTorch CPU index here)
 #   make docker-test          build the Dockerfile with podman and run `make test` inside
 #   make zenodo               regenerate .zenodo.json from CITATION.cff (cffconvert)
 #   make release              check a release: CITATION.cff valid, .zenodo.json made from it, licence files,
@@ -25,14 +27,15 @@ SHELL := /bin/bash
 .DEFAULT_GOAL := help
 
 PYTHON ?= python3
+PYTHON_VERSION := 3.11
 VENV ?= .venv
 VPY := $(VENV)/bin/python
 LOCK := environment.lock
 REQS := requirements.in
 
-# Extra options for pip when installing the lock (for example
-# PIP_FLAGS="--extra-index-url URL" where the torch CPU wheel comes from elsewhere;
-# pip also reads PIP_FIND_LINKS / PIP_EXTRA_INDEX_URL / PIP_CERT from the environment).
+# Extra options for pip when installing the lock (for example PIP_FLAGS="--find-links DIR"
+# for a folder that holds the torch CPU wheel, offline); pip also reads PIP_FIND_LINKS /
+# PIP_CERT from the environment. The lock itself names the index of the torch CPU build.
 PIP_FLAGS ?=
 
 export OMP_NUM_THREADS := 1
@@ -51,14 +54,19 @@ HADOLINT := $(TOOLS)/bin/hadolint
 # lives in the tools folder, not in the locked environment.
 CFFCONVERT_VERSION ?= 2.0.0
 CFFCONVERT := $(TOOLS)/bin/cffconvert
-# The torch CPU wheel: a local wheel folder where there is one, otherwise the
-# PyTorch page that lists its wheels (read at lock time only; no index or
-# link is written into the lock).
-TORCH_FIND_LINKS ?= $(if $(wildcard /opt/wheels/torch-*.whl),/opt/wheels,https://download.pytorch.org/whl/torch/)
+# The index that serves the CPU build of torch (torch==2.13.0+cpu: PyPI has no "+cpu" builds).
+# `make lock` writes it into environment.lock as an --extra-index-url line, so that
+# `pip install -r environment.lock` finds torch anywhere with internet; the Dockerfile and
+# `make venv` read it from the lock, nowhere else. At lock time the wheel is read from a local
+# folder where there is one, otherwise from the index's page of torch wheels.
+TORCH_INDEX := https://download.pytorch.org/whl/cpu
+TORCH_FIND_LINKS ?= $(if $(wildcard /opt/wheels/torch-*.whl),/opt/wheels,$(TORCH_INDEX)/torch/)
 UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2 \
 	--find-links $(TORCH_FIND_LINKS) --custom-compile-command "make lock" $(LOCK_FLAGS) $(REQS)
-
-.PHONY: help venv deps lab test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check \
+# uv cannot write an index it did not read (and offline it cannot read this one), so the line
+# goes in after the lock's two header lines.
+ADD_INDEX = sed -i '2a --extra-index-url $(TORCH_INDEX)' 
+.PHONY: help python-check venv deps lab test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check install-check \
 	lint-docker docker-test zenodo release clean distclean
 
 help:
@@ -70,7 +78,15 @@ help:
 deps: $(VENV)/.deps-installed
 venv: $(VENV)/.installed
 
-$(VENV)/.deps-installed: $(LOCK)
+# The lock is compiled for CPython 3.11: stop in one line, before anything is created, on another.
+UV_HINT := $(if $(shell command -v uv 2>/dev/null),; or let uv fetch one: uv python install $(PYTHON_VERSION) && make PYTHON=\"\$$(uv python find $(PYTHON_VERSION))\" ...)
+python-check:
+	@v=$$($(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null) || v=none; \
+	if [ "$$v" != "$(PYTHON_VERSION)" ]; then \
+	echo "make: this archive needs Python $(PYTHON_VERSION) (environment.lock is compiled for it), but $(PYTHON) is $${v/none/not a working Python}: install python$(PYTHON_VERSION) and run make PYTHON=python$(PYTHON_VERSION) ...$(UV_HINT)" >&2; \
+	exit 1; fi
+
+$(VENV)/.deps-installed: $(LOCK) | python-check
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install --require-hashes $(PIP_FLAGS) -r $(LOCK)
 	touch $@
@@ -148,15 +164,26 @@ $(CFFCONVERT):
 lock: $(UV_DEP)
 	tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
 	if [ -f $(LOCK) ]; then cp $(LOCK) "$$tmp/lock"; fi; \
+	sed -i '/^--extra-index-url /d' "$$tmp/lock" 2>/dev/null || true; \
 	$(UV_COMPILE) -o "$$tmp/lock"; \
+	$(ADD_INDEX) "$$tmp/lock"; \
 	cp "$$tmp/lock" $(LOCK)
 
 lock-check: $(UV_DEP)
 	tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
 	cp $(LOCK) "$$tmp/lock"; \
+	sed -i '/^--extra-index-url /d' "$$tmp/lock"; \
 	$(UV_COMPILE) -o "$$tmp/lock"; \
+	$(ADD_INDEX) "$$tmp/lock"; \
 	diff -u $(LOCK) "$$tmp/lock"; \
 	echo "$(LOCK) is current with $(REQS)"
+
+# From PyPI and the indexes the lock names, with this machine's pip configuration off; the
+# PyTorch CPU index is stood in for by a local one holding only the locked torch wheel when a
+# folder here has that wheel (TORCH_WHEELS), as on machines that cannot reach the index.
+TORCH_WHEELS ?= /opt/wheels
+install-check: python-check
+	bash scripts/install-check.sh $(LOCK) $(TORCH_WHEELS) $(PYTHON)
 
 lint-docker: $(HADOLINT)
 	$(HADOLINT) Dockerfile

@@ -80,9 +80,8 @@ if [ -f "$CA_BUNDLE" ]; then
     build_args+=(-v "$CA_BUNDLE:/run/host-ca.crt:ro" --build-arg PIP_CERT=/run/host-ca.crt)
 fi
 if compgen -G "$WHEELS/torch-*.whl" >/dev/null; then
-    # The local folder holds the torch CPU wheel: no extra index needed.
-    build_args+=(-v "$WHEELS:/run/wheels:ro" --build-arg PIP_FIND_LINKS=/run/wheels
-                 --build-arg PIP_EXTRA_INDEX_URL=)
+    # The local folder holds the torch CPU wheel (the index the lock names is not reached).
+    build_args+=(-v "$WHEELS:/run/wheels:ro" --build-arg PIP_FIND_LINKS=/run/wheels)
 fi
 log "building $IMAGE"
 t_build=$SECONDS

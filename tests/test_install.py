@@ -1,0 +1,71 @@
+"""The install path: environment.lock names the index of torch's CPU build, one place holds that
+URL, and `make` stops in one line, before creating anything, under a Python other than 3.11.
+
+The install itself, from PyPI and that index with this machine's pip configuration off, is
+`make install-check` (scripts/install-check.sh), which CI runs."""
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+LOCK = REPO / "environment.lock"
+TORCH_INDEX = "https://download.pytorch.org/whl/cpu"
+
+
+def lock_lines() -> list[str]:
+    return LOCK.read_text().splitlines()
+
+
+def test_the_lock_names_the_torch_cpu_index():
+    """pip reads index options in a requirements file: `pip install -r environment.lock` finds the
+    +cpu build of torch, which PyPI does not serve, without any flag."""
+    lines = lock_lines()
+    assert f"--extra-index-url {TORCH_INDEX}" in lines
+    assert not any(line.startswith("--index-url") for line in lines), "the lock must not replace a reader's own index"
+    assert any(re.match(r"torch==\d+\.\d+\.\d+\+cpu \\$", line) for line in lines)
+
+
+def test_the_index_url_has_one_home_besides_the_lock():
+    """The Makefile writes it into the lock (`make lock`); the Dockerfile and install scripts read it
+    from the lock."""
+    homes = []
+    for path in [REPO / "Makefile", REPO / "Dockerfile", *sorted((REPO / "scripts").glob("*")), *sorted((REPO / ".ci").glob("*"))]:
+        if path.is_file() and "download.pytorch.org" in path.read_text(errors="replace"):
+            homes.append(path.name)
+    assert homes == ["Makefile"]
+
+
+@pytest.fixture
+def fake_python(tmp_path):
+    """An executable that answers every `-c` query as Python 3.12 would print its version."""
+    exe = tmp_path / "python3.12-fake"
+    exe.write_text('#!/bin/sh\nif [ "$1" = "-c" ]; then echo 3.12; exit 0; fi\nexit 1\n')
+    exe.chmod(0o755)
+    return exe
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
+@pytest.mark.parametrize("target", ["venv", "test", "deps"])
+def test_make_stops_in_one_line_under_another_python(tmp_path, fake_python, target):
+    venv = tmp_path / "venv"
+    proc = subprocess.run(["make", "--no-print-directory", "-C", str(REPO), f"PYTHON={fake_python}", f"VENV={venv}", target],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0
+    said = [line for line in proc.stderr.splitlines() if not line.startswith("make: ***")]
+    assert len(said) == 1, proc.stderr
+    assert "needs Python 3.11" in said[0] and "is 3.12" in said[0] and "PYTHON=python3.11" in said[0]
+    assert not venv.exists(), "nothing may be created before the check"
+    assert proc.stdout == ""
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
+def test_make_names_a_missing_interpreter(tmp_path):
+    proc = subprocess.run(["make", "--no-print-directory", "-C", str(REPO), "PYTHON=no-such-python3.11", f"VENV={tmp_path / 'v'}", "venv"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0
+    assert "no-such-python3.11 is not a working Python" in proc.stderr
+    assert not (tmp_path / "v").exists()
