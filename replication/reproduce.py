@@ -11,9 +11,18 @@ The rule is paper/aggregation.md, "Amendment, 2026-12-18: the reproduction check
   rerun's. A run's first N episodes do not depend on how many episodes follow (a batch of
   ``n_worlds`` episodes draws its start states from the run's one stream), so N must be a whole
   number of batches and of blocks.
-- Whatever the platform, it sets the rerun's statistics beside those of every seed of the run's
-  experiment in data/ (``seeds_of``), and judges each with the 95% Student t prediction interval
-  of the seeds' values (``prediction_interval``, ``judge``).
+- The full form sets the rerun's statistics beside those of every seed of the run's experiment in
+  data/ (``seeds_of``) and judges each with the 95% Student t prediction interval of the seeds'
+  values (``prediction_interval``, ``judge``), printing the smallest shift that interval detects.
+  On the published run's own numeric platform with certified code, a byte difference fails.
+- The quick form (amendment of 2026-12-21) scores the rerun's curve statistics (every 1,000-episode
+  window after the first: Tr, T, each role's return, Ta/T where there are deceivers;
+  replication.ensemble) against the experiment's reference ensemble in data/ (16 seeds on each of
+  two numeric platforms, the ``ensemble`` family), or, without one, against the full-length seeds'
+  first N episodes, and prints which faults of the power panel (replication.bench.power) a check
+  of this length caught.
+
+Every run read as a reference is verified against its manifest first.
 
 Units: Tr is attacker-target contacts (pair-steps) per 1,000 episodes; Ta/T is the share of
 defender-attacking contacts made on attackers (a number in [0, 1]); episode numbers start at 0.
@@ -34,6 +43,8 @@ from typing import Callable, TextIO
 
 from replication import rundir as R
 from replication.env.config import ConfigError
+from replication.ensemble import ROUNDING
+from replication.references import curve_of, ensemble_of, ensemble_runs, verified
 from replication.rundir import RunError, RunFileError
 from replication.runconfig import RunConfig
 
@@ -44,8 +55,6 @@ WINDOW = 1_000
 the trained length is shorter)."""
 LEVEL = 0.95
 """Coverage of the prediction interval."""
-ROUNDING = 1e-9
-"""Allowance for floating-point rounding at each end of an interval, relative to max(1, |mean|)."""
 STEP = 100
 """The trained length must be a multiple of this (the published block size, replication.metrics.BLOCK)."""
 DATA_PLATFORM = "the runs in data/ were made on Intel Xeon CPUs with AVX-512"
@@ -327,17 +336,52 @@ def format_table(rows: list[Row]) -> list[str]:
     return lines
 
 
+def _seed_span(seeds: list[int]) -> str:
+    seeds = sorted(seeds)
+    if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
+        return f"seeds {seeds[0]}-{seeds[-1]}"
+    return "seeds " + ", ".join(map(str, seeds))
+
+
+def format_curve_table(mine: dict[str, float], reference: list[dict[str, float]], distances: dict[str, float]) -> list[str]:
+    """Per statistic family: the rerun's mean over its windows, the reference runs' mean and range of
+    that, and the largest standardised distance of a window with its window."""
+    from replication.ensemble import family_of, summaries
+
+    ours = summaries(mine)
+    refs = [summaries(r) for r in reference]
+    body = [["statistic (mean over windows)", "rerun", "reference mean [min, max]", "largest distance (window)"]]
+    for fam, y in ours.items():
+        vals = [r[fam] for r in refs]
+        worst = max((k for k in mine if family_of(k) == fam), key=lambda k: abs(distances[k]))
+        body.append([fam, f"{y:.3f}", f"{sum(vals) / len(vals):.3f} [{min(vals):.3f}, {max(vals):.3f}]",
+                     f"{distances[worst]:+.2f} ({worst.rsplit(', ', 1)[1]})"])
+    widths = [max(len(row[k]) for row in body) for k in range(4)]
+    lines = [" | ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in body]
+    lines.insert(1, "-+-".join("-" * w for w in widths))
+    return lines
+
+
+def detectable_shift(iv: Interval) -> tuple[float, float]:
+    """(the shift flagged at least half the time, the one flagged four times in five) of a rerun's
+    expected value under the n-seed prediction interval: its half-width, and that plus 0.84 s."""
+    half = (iv.hi - iv.lo) / 2
+    return half, half + 0.8416212335729143 * iv.sd
+
+
 def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_dir: Path = Path("data"),
               out: Path | None = None, progress: bool = True, stream: TextIO | None = None,
               train: Callable[[RunConfig, Path, int, bool], float] | None = None) -> int:
     """Rerun the published run in ``run`` and report (module docstring); returns the exit status:
-    ``EXIT_AGREES`` (0) if byte-identical or within the seeds' spread, ``EXIT_OUTSIDE`` (1)
-    otherwise. Bad input raises ConfigError or RunError before anything is trained.
+    ``EXIT_AGREES`` (0) if it agrees, ``EXIT_OUTSIDE`` (1) otherwise. Bad input (and a reference
+    run that disagrees with its manifest) raises ConfigError or RunError before anything is trained.
 
     ``episodes``/``quick``: the quick form, trained for ``episodes`` (or ``QUICK_EPISODES``)
-    episodes; ``data_dir``: where the seeds are looked up; ``out``: keep the rerun there (a new or
-    empty folder; default a temporary folder, removed after); ``train``: the training function
-    (default ``train_rerun``); ``stream``: where the report goes (default standard output)."""
+    episodes; ``data_dir``: where the seeds and ensembles are looked up; ``out``: keep the rerun
+    there (a new or empty folder; default a temporary folder, removed after); ``train``: the
+    training function (default ``train_rerun``); ``stream``: where the report goes (default
+    standard output)."""
+    from replication import ensemble as E
     from replication.learner import THREADS
     from replication.numerics import describe, platform_id
     from replication.provenance import code_version, equivalent_versions
@@ -356,14 +400,28 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
     if partial and n % step:
         raise ConfigError(f"{flag} must be a multiple of {step} (whole blocks of {STEP} and batches of "
                           f"{cfg.run.n_worlds} episodes), got {n:,}")
-    seeds = seeds_of(run, data_dir)
-    if len(seeds) < 2:
-        raise RunError(f"{run}: {data_dir} holds {len(seeds)} seed(s) of this run's configuration "
-                       f"({', '.join(str(p) for p in seeds.values())}); the spread needs at least 2")
+
+    # the reference: the experiment's ensemble (quick length), else the full-length seeds
+    ensemble = ensemble_of(cfg) if partial and n == QUICK_EPISODES else None
+    groups = ensemble_runs(ensemble, data_dir) if ensemble else {}
+    groups = {p: runs for p, runs in groups.items() if len(runs) >= 2}
+    if not groups:
+        ensemble = None
+        seeds = seeds_of(run, data_dir)
+        if len(seeds) < 2:
+            raise RunError(f"{run}: {data_dir} holds {len(seeds)} seed(s) of this run's configuration "
+                           f"({', '.join(str(p) for p in seeds.values())}); the spread needs at least 2")
+        for d in seeds.values():
+            if Path(d).resolve() != run.resolve():
+                verified(Path(d))
     test_episodes = 0 if partial else int((manifest.get("test") or {}).get("episodes")
                                           or json.loads((run / R.TEST_STATS).read_text())["episodes"])
     rcfg = dataclasses.replace(cfg, episodes=n) if partial else cfg
-    seed_values = {s: statistics(d, n, test=not partial) for s, d in seeds.items()}
+    if partial:
+        reference = ({p: [curve_of(d, n) for _, d in runs] for p, runs in groups.items()} if ensemble else
+                     {"full-length seeds": [curve_of(d, n) for d in seeds.values()]})
+    else:
+        seed_values = {s: statistics(d, n, test=True) for s, d in seeds.items()}
 
     here = platform_id(describe(THREADS))
     theirs, theirs_text = _platform_line(manifest)
@@ -378,36 +436,33 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
         wall = time.time() - t0
         if partial:
             same, detail = compare_prefix(run, dest, n)
+            mine = curve_of(dest, n)
         else:
             files = compare_files(run, dest, manifest)
             same = all(ok for _, ok in files)
             differ = [f for f, ok in files if not ok]
             detail = (f"{len(files)} files compared by sha256" if same
                       else f"differ: {', '.join(differ)}; identical: {', '.join(f for f, ok in files if ok) or 'none'}")
-        mine = statistics(dest, n, test=not partial)
-
-    rows = []
-    for name, y in mine.items():
-        vals = {s: v[name] for s, v in seed_values.items()}
-        iv, ok = judge(y, vals)
-        rows.append(Row(name, y, vals, iv, ok))
-    spread_ok = all(r.within for r in rows)
+            mine = statistics(dest, n, test=True)
 
     cv_theirs, cv_mine = manifest.get("code_version"), code_version()
+    certified = cv_theirs == cv_mine or cv_theirs in equivalent_versions(cv_mine)
     if cv_theirs == cv_mine:
         code = f"the same ({cv_mine[:12]})"
-    elif cv_theirs in equivalent_versions(cv_mine):
+    elif certified:
         code = f"published {str(cv_theirs)[:12]}, this checkout {cv_mine[:12]} (certified to give the same bytes)"
     else:
         code = f"published {str(cv_theirs)[:12]}, this checkout {cv_mine[:12]} (not certified equivalent: bytes may differ)"
+    same_platform = theirs is not None and theirs == here
     if same:
         verdict = f"byte-identical: {detail}"
     elif theirs is None:
         verdict = f"not byte-identical (the published run's platform is not recorded; this machine: {here}): {detail}"
-    elif theirs != here:
+    elif not same_platform:
         verdict = f"not byte-identical (platform differs: published {theirs}, this machine {here}): {detail}"
     else:
         verdict = f"not byte-identical (on the same numeric platform): {detail}"
+    bytes_promised = same_platform and certified
 
     stream = stream or sys.stdout
     p = lambda s="": print(s, file=stream)
@@ -418,12 +473,82 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
     p(f"code version: {code}")
     p(verdict)
     p()
-    p(f"seeds in {data_dir}: " + ", ".join(f"s{s} {d}" for s, d in seeds.items()))
-    for line in format_table(rows):
-        p(line)
-    p()
-    if spread_ok:
-        p("agrees with the seeds' spread")
+    if partial:
+        agrees = _report_quick(p, mine, reference, ensemble, groups, seeds if not ensemble else None, data_dir, n, cfg)
+        spread_ok = agrees
     else:
-        p("outside the seeds' spread" + (" (but byte-identical to the published run: it agrees)" if same else ""))
-    return EXIT_AGREES if same or spread_ok else EXIT_OUTSIDE
+        rows = []
+        for name, y in mine.items():
+            vals = {s: v[name] for s, v in seed_values.items()}
+            iv, ok = judge(y, vals)
+            rows.append(Row(name, y, vals, iv, ok))
+        spread_ok = all(r.within for r in rows)
+        p(f"seeds in {data_dir}: " + ", ".join(f"s{s} {d}" for s, d in seeds.items()))
+        for line in format_table(rows):
+            p(line)
+        p()
+        p(f"what this check can see with {len(seeds)} seeds: a shift of the rerun's expected value by")
+        for r in rows:
+            if r.interval is not None and r.interval.sd > 0:
+                half, eighty = detectable_shift(r.interval)
+                p(f"  {r.statistic}: {_fmt(r.statistic, half)} ({half / r.interval.sd:.1f} sd) is flagged at least half "
+                  f"the time, {_fmt(r.statistic, eighty)} ({eighty / r.interval.sd:.1f} sd) four times in five")
+        p()
+    if same:
+        p("agrees: byte-identical to the published run" + ("" if spread_ok else " (though outside the spread)"))
+        return EXIT_AGREES
+    if bytes_promised:
+        p("fails: on the published run's numeric platform, with code certified to give the same bytes, the bytes "
+          "differ" + (" (the statistics are within the spread, but here the promise is the bytes)" if spread_ok else ""))
+        return EXIT_OUTSIDE
+    if partial:
+        p("agrees with the reference's spread" if spread_ok else "outside the reference's spread")
+    else:
+        p("agrees with the seeds' spread" if spread_ok else "outside the seeds' spread")
+    return EXIT_AGREES if spread_ok else EXIT_OUTSIDE
+
+
+def _report_quick(p, mine: dict[str, float], reference: dict[str, list[dict[str, float]]], ensemble: str | None,
+                  groups: dict, seeds: dict | None, data_dir: Path, n: int, cfg: RunConfig) -> bool:
+    """Print the quick form's reference, statistics, score and power line; returns whether it agrees."""
+    from replication import ensemble as E
+
+    wins = E.windows(n)
+    if ensemble:
+        parts = [f"{len(runs)} runs on {plat} ({_seed_span([s for s, _ in runs])})" for plat, runs in sorted(groups.items())]
+        p(f"reference: the ensemble {ensemble} in {data_dir}: " + "; ".join(parts))
+    else:
+        p(f"reference: the {len(seeds)} full-length seeds in {data_dir} (their first {n:,} episodes): "
+          + ", ".join(f"s{s} {d}" for s, d in seeds.items()))
+        p("  (a small reference: its power against faults is not measured; the ensembles exist for the quick length, "
+          f"{QUICK_EPISODES:,} episodes, of main, control and sweep-nd0)")
+    j = E.judge_ensembles(mine, reference)
+    p(f"statistics: {len(mine)} ({len(wins)} window(s) of {wins[0][1] - wins[0][0] + 1:,} episodes from episode "
+      f"{wins[0][0]:,}; log(1 + Tr), log(1 + T), each role's return" + (", Ta/T" if any(k.startswith("Ta/T") for k in mine) else "")
+      + ")")
+    if len(reference) > 1 or ensemble:
+        p("platforms pooled: they are equivalent on every summary" if j.pooled else
+          ("judged against each platform's ensemble (not every summary is equivalent across platforms); it agrees if "
+           "it agrees with either" if len(reference) > 1 else "one platform's ensemble"))
+    for name, flagged, sc, th in j.against:
+        ref = reference[name] if name in reference else [r for runs in reference.values() for r in runs]
+        p()
+        p(f"against {name}: n = {th.n}")
+        for line in format_curve_table(mine, ref, sc.distances):
+            p(line)
+        loo = "n/a" if th.loo is None else f"{th.loo:.2f}"
+        p(f"score {sc.value:.2f} (at {sc.statistic}) {'>' if flagged else '<='} threshold {th.value:.2f} "
+          f"(Bonferroni t {th.bonferroni:.2f}, leave-one-out {loo}; k = {th.k}): {'outside' if flagged else 'within'}")
+    p()
+    line = power_line(cfg, data_dir, n)
+    if line:
+        p(line)
+    return j.agrees
+
+
+def power_line(cfg: RunConfig, data_dir: Path, n: int) -> str | None:
+    """One line from the power panel (replication.bench.power) for this run's experiment at this
+    length, or None where the panel has no runs for it."""
+    from replication.bench.power import caught_line
+
+    return caught_line(cfg, data_dir, n)

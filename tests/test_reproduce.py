@@ -90,7 +90,8 @@ def test_statistics_of_a_published_run_read_its_window():
 
 # ----------------------------------------------------------------- synthetic runs
 def synthetic_log(episodes: int, T: int, Ta: int, Tr: int) -> pd.DataFrame:
-    return pd.DataFrame({"episode": range(episodes), "return/a": 0.5, "T": T, "Ta": Ta, "Tr": Tr, "lured": 0.25})
+    return pd.DataFrame({"episode": range(episodes), "return/commander_0": 0.5, "return/guardian_0": 0.5,
+                         "return/attacker_0": -0.5, "T": T, "Ta": Ta, "Tr": Tr, "lured": 0.25})
 
 
 def write_outputs(folder: Path, episodes: int, T: int, Ta: int, Tr: int, test_episodes: int = 100) -> None:
@@ -117,14 +118,27 @@ def synthetic_run(folder: Path, seed: int, T: int = 10, Ta: int = 6, Tr: int = 3
     return folder
 
 
+ELSEWHERE = "x86_64-elsewhere-avx2-mkl_2024.2-torch2.13.0-numpy2.4.6-t1"
+
+
+def made_elsewhere(folder: Path) -> Path:
+    """Record another numeric platform in a run's manifest: there a rerun's bytes may differ, and
+    the statistics decide."""
+    m = json.loads((folder / R.MANIFEST).read_text())
+    m["numeric_platform"] = {"id": ELSEWHERE}
+    (folder / R.MANIFEST).write_text(json.dumps(m))
+    return folder
+
+
 @pytest.fixture(scope="module")
 def seeds_once(tmp_path_factory):
     """A data folder with three seeds (Tr 2, 3, 4 and Ta 5, 6, 7 of T 10 per episode: Tr 2,000,
     3,000 and 4,000 per 1,000 episodes; Ta/T 0.5, 0.6, 0.7), and runs that are not their seeds."""
     data = tmp_path_factory.mktemp("seeds") / "data"
-    synthetic_run(data / "sweep-nd0", 0, Ta=5, Tr=2)
-    synthetic_run(data / "paper" / "sweep-nd0-s1", 1, Ta=6, Tr=3)
-    synthetic_run(data / "paper" / "sweep-nd0-s2", 2, Ta=7, Tr=4)
+    for folder in (synthetic_run(data / "sweep-nd0", 0, Ta=5, Tr=2),
+                   synthetic_run(data / "paper" / "sweep-nd0-s1", 1, Ta=6, Tr=3),
+                   synthetic_run(data / "paper" / "sweep-nd0-s2", 2, Ta=7, Tr=4)):
+        made_elsewhere(folder)
     synthetic_run(data / "sweep-nd1", 0, experiment="sweep-nd1")  # other deceivers
     synthetic_run(data / "other" / "sweep-nd0-short", 3, episodes=500)  # other length
     synthetic_run(data / "other" / "sweep-nd0-b", 4, b=-0.3)  # another constant
@@ -189,8 +203,39 @@ def test_the_quick_form_trains_a_prefix_without_test_episodes(seeds, monkeypatch
     code, out, _ = run_cli(monkeypatch, capsys, fake, seeds / "sweep-nd0", "--data", seeds, "--episodes", "500")
     assert code == 0, out
     assert fake.calls == [(500, 0)]
-    assert "training episodes 0-499" in out and "test Tr" not in out
+    assert "from episode 0" in out and "test Tr" not in out
+    assert "reference: the 3 full-length seeds" in out and "its power against faults is not measured" in out
+    assert "log(1 + Tr)" in out and "attackers' return" in out and "Ta/T" not in out  # N_d = 0: no Ta/T
     assert "not byte-identical" in out and "first difference in the row of episode 0" in out
+
+
+def test_the_quick_form_flags_a_rerun_far_from_the_seeds(seeds, monkeypatch, capsys):
+    code, out, _ = run_cli(monkeypatch, capsys, FakeTraining(Tr=0), seeds / "sweep-nd0", "--data", seeds, "--episodes", "500")
+    assert code == 1, out
+    assert "(at log(1 + Tr), episodes 0-499) > threshold" in out
+    assert out.rstrip().endswith("outside the reference's spread")
+
+
+def test_on_its_own_platform_with_certified_code_a_byte_difference_fails(seeds, monkeypatch, capsys):
+    """Within the spread, but made here: the promise is the bytes (issue RP24)."""
+    m = json.loads((seeds / "sweep-nd0" / R.MANIFEST).read_text())
+    from replication.learner import THREADS
+    from replication.numerics import describe, platform_id
+
+    m["numeric_platform"] = {"id": platform_id(describe(THREADS))}
+    (seeds / "sweep-nd0" / R.MANIFEST).write_text(json.dumps(m))
+    code, out, _ = run_cli(monkeypatch, capsys, FakeTraining(Ta=6, Tr=3), seeds / "sweep-nd0", "--data", seeds)
+    assert code == 1, out
+    assert "not byte-identical (on the same numeric platform)" in out
+    assert "fails: on the published run's numeric platform, with code certified to give the same bytes" in out
+
+
+def test_the_full_form_says_what_shift_it_can_see(seeds, monkeypatch, capsys):
+    code, out, _ = run_cli(monkeypatch, capsys, FakeTraining(Ta=6, Tr=3), seeds / "sweep-nd0", "--data", seeds)
+    assert code == 0, out
+    iv = P.prediction_interval([2000.0, 3000.0, 4000.0])
+    half = (iv.hi - iv.lo) / 2
+    assert f"test Tr per 1,000 episodes: {half:,.1f} ({half / iv.sd:.1f} sd) is flagged at least half the time" in out
 
 
 def test_an_unrecorded_platform_is_said_to_be_unknown(seeds, monkeypatch, capsys):

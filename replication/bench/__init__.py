@@ -1,4 +1,5 @@
-"""Benchmarks: ``python -m replication.bench env``, ``... train``, ``... checkpoint`` and ``... kernels``.
+"""Benchmarks: ``python -m replication.bench env``, ``... train``, ``... checkpoint`` and ``... kernels``;
+and ``... power``, the power panel of the reproduction check (replication.bench.power).
 
 The environment's is here; the others are modules of this package: ``update`` (one MADDPG update
 round, batched against a per-agent loop), ``training`` (update round and end-to-end training),
@@ -96,6 +97,11 @@ def print_env(res: dict) -> None:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["power"]:  # the reproduction check's power panel has commands of its own
+        from replication.bench.power import main as power
+
+        return power(argv[1:])
     p = argparse.ArgumentParser(prog="python -m replication.bench", description=__doc__.splitlines()[0])
     p.add_argument("what", choices=["env", "train", "checkpoint", "kernels"])
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")

@@ -1,0 +1,420 @@
+"""What the quick reproduction check can see: ``python -m replication.bench power COMMAND``
+(paper/aggregation.md, amendment of 2026-12-21).
+
+- ``run``: train the fault panel. Each fault is a monkeypatch applied in a process of its own (no
+  file of the package is edited) to an otherwise honest run of the quick length (10,000 episodes,
+  seeds 300-303); the runs are published into data/power/<fault>/<experiment>-s<seed>/, their
+  manifests naming the fault and the command that makes them again. Resumable: a run already in
+  data/ is skipped.
+- ``tables``: judge every fault run and every ensemble run by the rule of replication.ensemble,
+  against the reference replication.reproduce would use, and write into results/tables/:
+  ``power.md`` (per fault and experiment: seeds flagged and the statistic that flagged each),
+  ``false_alarms.md`` (honest reruns flagged: leave-one-out within each platform, each platform
+  against the other, pooled) and ``platform_equivalence.md`` (the equivalence test per summary).
+
+Every run read is verified against its manifest first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+FAULT_SEEDS = (300, 301, 302, 303)
+EPISODES = 10_000
+TEST_EPISODES = 1_000
+SHUFFLE_SEED = 20261221
+"""Seed of the fault "shuffled" (its permutations come from a stream of its own)."""
+
+
+# ----------------------------------------------------------------- the faults
+def _no_learning(set_attr=setattr) -> None:
+    from replication import maddpg
+
+    init = maddpg.MADDPG.__init__
+
+    def patched(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        self.cfg = dataclasses.replace(self.cfg, lr=self.cfg.lr * 0.0)
+
+    set_attr(maddpg.MADDPG, "__init__", patched)
+
+
+def _gamma_half(set_attr=setattr) -> None:
+    from replication import maddpg
+
+    init = maddpg.MADDPG.__init__
+
+    def patched(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        self.cfg = dataclasses.replace(self.cfg, gamma=0.5)
+
+    set_attr(maddpg.MADDPG, "__init__", patched)
+
+
+def _ddpg(set_attr=setattr) -> None:
+    """Each critic's inputs from the other agents (their observations and actions) are zero, in its
+    forward pass and in its weight gradients: a critic Q_i(o_i, a_i), as DDPG's."""
+    import torch
+
+    from replication import maddpg
+
+    def own(x: torch.Tensor) -> torch.Tensor:  # (N, B, N * W): keep block i of row i
+        n, w = x.shape[0], x.shape[2] // x.shape[0]
+        mask = torch.eye(n, dtype=x.dtype).repeat_interleave(w, dim=1).unsqueeze(1)  # (N, 1, N * W)
+        return x * mask
+
+    fwd, grads = maddpg.critic_forward, maddpg.critic_param_grads
+    set_attr(maddpg, "critic_forward", lambda p, xo, xa, *a, **k: fwd(p, own(xo), own(xa), *a, **k))
+    set_attr(maddpg, "critic_param_grads", lambda p, xo, xa, *a, **k: grads(p, own(xo), own(xa), *a, **k))
+
+
+def _wrap_evaluate(change: Callable[[object, dict], None], set_attr=setattr) -> None:
+    """Wrap replication.env.rewards.evaluate (the world calls it through the module) so that
+    ``change(env, info)`` edits its result."""
+    from replication.env import rewards
+
+    evaluate = rewards.evaluate
+
+    def patched(env, geom=None):
+        info = evaluate(env, geom)
+        change(env, info)
+        return info
+
+    set_attr(rewards, "evaluate", patched)
+
+
+def _drop_terms(names: tuple[str, ...]) -> Callable[[object, dict], None]:
+    def change(env, info):
+        for name in names:
+            term = info["terms"].get(name)
+            if term is not None:
+                info["reward"] = info["reward"] - term
+                info["terms"][name] = term * 0.0
+    return change
+
+
+def _no_target_reward(set_attr=setattr) -> None:
+    _wrap_evaluate(_drop_terms(("attacker/target_reached",)), set_attr)
+
+
+def _no_deceiver_reward(set_attr=setattr) -> None:
+    _wrap_evaluate(_drop_terms(("deceiver/intercepted", "deceiver/gauss_quadratic", "deceiver/attacker_distance")), set_attr)
+
+
+def _target_radius_doubled(set_attr=setattr) -> None:
+    """The attacker-target contact distance (attacker or defender size + target size) doubled in the
+    rewards and counts; the bodies' sizes in the physics are unchanged."""
+    from replication.env import rewards
+
+    evaluate = rewards.evaluate
+
+    def patched(env, geom=None):
+        c = env.cfg
+        reach = (c.attacker_size if c.target_contact == "attacker" else c.defender_size)
+        env.cfg = dataclasses.replace(c, target_size=2 * (reach + c.target_size) - reach)
+        try:
+            return evaluate(env, geom)
+        finally:
+            env.cfg = c
+
+    set_attr(rewards, "evaluate", patched)
+
+
+def _shuffled(set_attr=setattr) -> None:
+    """In every observation, the other agents' relative positions (the block other_rel_pos) come
+    in a new random order of agents at every step, per world and agent."""
+    import numpy as np
+
+    from replication.env import world
+
+    observe = world.BattlefieldEnv.observe
+    rng = np.random.default_rng(SHUFFLE_SEED)
+
+    def patched(self, geom=None):
+        obs = observe(self, geom)
+        E, N = obs.shape[:2]
+        start = 4 + 2 * self.cfg.n_landmarks
+        block = obs[:, :, start:start + 2 * (N - 1)].reshape(E, N, N - 1, 2)
+        order = np.argsort(rng.random((E, N, N - 1)), axis=2)
+        obs[:, :, start:start + 2 * (N - 1)] = np.take_along_axis(block, order[..., None], axis=2).reshape(E, N, -1)
+        return obs
+
+    set_attr(world.BattlefieldEnv, "observe", patched)
+
+
+@dataclass(frozen=True)
+class Fault:
+    name: str
+    description: str
+    apply: Callable[..., None]
+    """apply(set_attr=setattr): install the fault (tests pass pytest's monkeypatch.setattr)."""
+    experiments: tuple[str, ...]
+
+
+FAULTS = {f.name: f for f in [
+    Fault("no-learning", "no learning: every Adam step size times 0", _no_learning, ("sweep-nd0", "main")),
+    Fault("ddpg", "critics that see only their own agent's observation and action (DDPG)", _ddpg, ("sweep-nd0", "main")),
+    Fault("no-target-reward", "the attackers' target reward (c' term) switched off", _no_target_reward, ("sweep-nd0", "main")),
+    Fault("gamma-0.5", "discount factor 0.5 in place of 0.95", _gamma_half, ("sweep-nd0", "main")),
+    Fault("target-radius-x2", "the target contact radius doubled", _target_radius_doubled, ("sweep-nd0", "main")),
+    Fault("no-deceiver-reward", "the deceivers' reward switched off", _no_deceiver_reward, ("main",)),
+    Fault("shuffled", "the other agents' entries in every observation shuffled", _shuffled, ("sweep-nd0", "main")),
+]}
+"""The panel, in the order paper/aggregation.md lists it; the first four are required to be caught."""
+REQUIRED = ("no-learning", "ddpg", "no-target-reward", "gamma-0.5")
+
+
+def run_id(fault: str, experiment: str, seed: int) -> str:
+    return f"power/{fault}/{experiment}-s{seed}"
+
+
+def command(fault: str, experiment: str, seed: int) -> list[str]:
+    return ["python", "-m", "replication.bench", "power", "train", fault, experiment, str(seed)]
+
+
+# ----------------------------------------------------------------- training one fault run
+def train_one(fault: str, experiment: str, seed: int, data_dir: Path, work_dir: Path, progress: bool = False) -> Path:
+    """Apply ``fault`` in this process, train ``experiment`` at ``seed`` for the quick length,
+    play its test episodes and publish it into ``data_dir``; returns the published folder. Call it
+    in a process of its own (``run`` does)."""
+    import shutil
+
+    from replication import rundir as R
+    from replication.evaluate import test_run
+    from replication.experiments import resolve
+    from replication.provenance import atomic_write_json
+    from replication.store import update_index
+    from replication.train import prepare_run_dir
+
+    f = FAULTS[fault]
+    f.apply()
+    cfg = resolve(experiment, seed, EPISODES)
+    work = Path(work_dir) / run_id(fault, experiment, seed)
+    shutil.rmtree(work, ignore_errors=True)  # a fault run is short: an interrupted one starts again
+    work.parent.mkdir(parents=True, exist_ok=True)
+    trainer = prepare_run_dir(cfg, work, resume=False)
+    trainer.train(progress=progress)
+    test_run(work, TEST_EPISODES)
+    m = R.read_json(work / R.MANIFEST, "manifest")
+    m["fault"] = {"name": fault, "description": f.description, "module": __name__}
+    m["command"], m["reproduce"] = command(fault, experiment, seed), " ".join(command(fault, experiment, seed))
+    atomic_write_json(work / R.MANIFEST, m)
+    dest = Path(data_dir) / run_id(fault, experiment, seed)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    R.publish(work, dest, log="blocks")
+    update_index(Path(data_dir), run_id(fault, experiment, seed))
+    shutil.rmtree(work, ignore_errors=True)
+    return dest
+
+
+def panel() -> list[tuple[str, str, int]]:
+    return [(f.name, e, s) for s in FAULT_SEEDS for f in FAULTS.values() for e in f.experiments]
+
+
+def run(data_dir: Path, work_dir: Path, only: list[str] | None = None) -> int:
+    """Train every fault run of the panel that ``data_dir`` lacks, one process each."""
+    from replication import rundir as R
+
+    todo = [(f, e, s) for f, e, s in panel() if (not only or f in only)
+            and not R.is_finished(Path(data_dir) / run_id(f, e, s))]
+    print(f"power: {len(todo)} fault run(s) to train", flush=True)
+    for i, (f, e, s) in enumerate(todo, 1):
+        print(f"power: [{i}/{len(todo)}] {run_id(f, e, s)}", flush=True)
+        proc = subprocess.run([sys.executable, "-m", "replication.bench", "power", "train", f, e, str(s),
+                               "--data", str(data_dir), "--work-dir", str(work_dir)])
+        if proc.returncode:
+            print(f"power: {run_id(f, e, s)} failed (exit {proc.returncode})", file=sys.stderr)
+            return proc.returncode
+    return 0
+
+
+# ----------------------------------------------------------------- judging
+def _curves(folders: list[Path]) -> list[dict[str, float]]:
+    from replication.references import curve_of, verified
+
+    return [curve_of(verified(d), EPISODES) for d in folders]
+
+
+def ensemble_curves(experiment: str, data_dir: Path) -> dict[str, list[dict[str, float]]]:
+    """Platform -> the curve statistics of the runs of the reference ensemble of the paper's
+    ``experiment`` (at the archive's constants)."""
+    from replication.experiments import ENSEMBLE_OF
+    from replication.references import ensemble_runs
+
+    return {p: _curves([d for _, d in runs]) for p, runs in ensemble_runs(ENSEMBLE_OF[experiment], data_dir).items()}
+
+
+@dataclass(frozen=True)
+class PowerRow:
+    fault: str
+    experiment: str
+    seeds: tuple[int, ...]
+    flagged: tuple[bool, ...]
+    by: tuple[str, ...]
+    """The statistic that gave each seed its score."""
+    scores: tuple[float, ...]
+    threshold: float
+
+
+def power_rows(data_dir: Path) -> list[PowerRow]:
+    """Each fault and experiment with fault runs in ``data_dir``, judged against that experiment's
+    ensemble as replication.reproduce would."""
+    from replication import rundir as R
+    from replication.ensemble import judge_ensembles
+
+    rows, refs = [], {}
+    for f in FAULTS.values():
+        for e in f.experiments:
+            done = [(s, Path(data_dir) / run_id(f.name, e, s)) for s in FAULT_SEEDS]
+            done = [(s, d) for s, d in done if R.is_finished(d)]
+            if not done:
+                continue
+            if e not in refs:
+                refs[e] = ensemble_curves(e, data_dir)
+            if not any(len(v) >= 2 for v in refs[e].values()):
+                continue
+            flags, by, scores, th = [], [], [], math.nan
+            for (s, d), y in zip(done, _curves([d for _, d in done])):
+                j = judge_ensembles(y, refs[e])
+                worst = min(j.against, key=lambda a: a[2].value - a[3].value)  # the reference it is nearest to passing
+                flags.append(not j.agrees)
+                by.append(worst[2].statistic)
+                scores.append(worst[2].value)
+                th = worst[3].value
+            rows.append(PowerRow(f.name, e, tuple(s for s, _ in done), tuple(flags), tuple(by), tuple(scores), th))
+    return rows
+
+
+def caught_line(cfg, data_dir: Path, n: int) -> str | None:
+    """For ``reproduce``: which faults of the panel a quick check of this experiment caught, or None."""
+    from replication.experiments import ENSEMBLE_OF
+    from replication.references import ensemble_of
+
+    if n != EPISODES:
+        return None
+    name = ensemble_of(cfg)
+    base = {v: k for k, v in ENSEMBLE_OF.items()}.get(name)
+    if base is None:
+        return None
+    try:
+        rows = [r for r in power_rows(data_dir) if r.experiment == base]
+    except Exception as err:  # noqa: BLE001 - the line is advice; the verdict does not depend on it
+        return f"power panel: not read ({err})"
+    if not rows:
+        return None
+    parts = [f"{r.fault} {sum(r.flagged)}/{len(r.flagged)}" for r in rows]
+    return (f"faults this check caught at {EPISODES:,} episodes ({base}, seeds flagged; data/power, "
+            f"python -m replication.bench power tables): " + ", ".join(parts))
+
+
+# ----------------------------------------------------------------- tables
+def _fmt_rate(r) -> str:
+    return f"{r.flagged}/{r.n} ({100 * r.rate:.0f}%; 95% interval {100 * r.lo:.0f}-{100 * r.hi:.0f}%)"
+
+
+def _short(stat: str) -> str:
+    return stat.replace("episodes ", "")
+
+
+def write_tables(data_dir: Path, results: Path) -> list[Path]:
+    """Write power.md, false_alarms.md and platform_equivalence.md into ``results``/tables."""
+    from replication import ensemble as E
+    from replication.experiments import ENSEMBLE_OF, ENSEMBLE_P14, EXPERIMENTS
+    from replication.provenance import atomic_write_bytes
+    from replication.references import ensemble_runs
+
+    out_dir = Path(results) / "tables"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    names = [n for n in [*ENSEMBLE_OF.values(), *ENSEMBLE_P14.values()] if n in EXPERIMENTS]
+    fa = ["# False alarms of the quick reproduction check", "",
+          "Honest reruns flagged by the rule of paper/aggregation.md (amendment of 2026-12-21): the reference "
+          "ensembles' own runs, each judged against the others (leave-one-out, the threshold made from the others "
+          "alone), against the other platform's ensemble, and against the pooled ensemble. The target within a "
+          "platform is at most 5%.", "",
+          "| ensemble | platform | n | leave-one-out | judged against the other platform | pooled leave-one-out |",
+          "|---|---|---|---|---|---|"]
+    eq = ["# Platform equivalence of the reference ensembles", "",
+          "Per summary (the mean over windows 1-9 of one statistic family): the difference of the two platforms' "
+          "means and its 90% Welch interval in units of the pooled between-seed standard deviation s_p; equivalent "
+          "if the interval lies inside (-1, +1) (two one-sided tests at 5%, margin 1.0 s_p, stated before the runs).",
+          "", "| ensemble | summary | difference | s_p | 90% interval / s_p | equivalent |", "|---|---|---|---|---|---|"]
+    for name in names:
+        groups = {p: _curves([d for _, d in runs]) for p, runs in ensemble_runs(name, data_dir).items()}
+        groups = {p: g for p, g in groups.items() if len(g) >= 3}
+        if not groups:
+            continue
+        plats = sorted(groups)
+        pooled = [r for p in plats for r in groups[p]]
+        pool_rate = E.rate(E.nested_loo(pooled)) if len(plats) > 1 else None
+        for p in plats:
+            others = [q for q in plats if q != p]
+            cross = E.rate(E.across(groups[p], groups[others[0]])) if others else None
+            fa.append(f"| {name} | {p} | {len(groups[p])} | {_fmt_rate(E.rate(E.nested_loo(groups[p])))} | "
+                      f"{_fmt_rate(cross) if cross else 'n/a'} | {_fmt_rate(pool_rate) if pool_rate else 'n/a'} |")
+        if len(plats) == 2:
+            for e in E.platform_equivalence(groups[plats[0]], groups[plats[1]]):
+                eq.append(f"| {name} | {e.summary} | {e.diff:+.4g} | {e.sd:.4g} | [{e.lo:+.2f}, {e.hi:+.2f}] | "
+                          f"{'yes' if e.equivalent else 'no'} |")
+    if len(eq) > 6:
+        eq += ["", f"Platforms: {', '.join(sorted({p for n in names for p in ensemble_runs(n, data_dir)}))}."]
+
+    pw = ["# Power of the quick reproduction check", "",
+          f"Each fault injected by monkeypatching (replication/bench/power.py) into runs of {EPISODES:,} episodes at "
+          f"seeds {FAULT_SEEDS[0]}-{FAULT_SEEDS[-1]}, judged against the experiment's reference ensemble as `reproduce --quick` "
+          "judges a rerun. Required by paper/aggregation.md: the first four flagged at 3 or more of 4 seeds.", "",
+          "| fault | experiment | seeds flagged | score / threshold per seed | statistic that gave each score |",
+          "|---|---|---|---|---|"]
+    for r in power_rows(data_dir):
+        pw.append(f"| {FAULTS[r.fault].description} | {r.experiment} | {sum(r.flagged)}/{len(r.flagged)} | "
+                  + ", ".join(f"{s:.1f}" for s in r.scores) + f" / {r.threshold:.2f} | "
+                  + "; ".join(_short(b) for b in r.by) + " |")
+    for fname, lines in (("false_alarms.md", fa), ("platform_equivalence.md", eq), ("power.md", pw)):
+        path = out_dir / fname
+        atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
+        written.append(path)
+    return written
+
+
+# ----------------------------------------------------------------- command line
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m replication.bench power", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="train the fault runs data/ lacks (one process each)")
+    r.add_argument("--only", nargs="*", choices=list(FAULTS), help="these faults only")
+    t = sub.add_parser("train", help="one fault run, in this process (as `run` calls it)")
+    t.add_argument("fault", choices=list(FAULTS))
+    t.add_argument("experiment")
+    t.add_argument("seed", type=int)
+    tb = sub.add_parser("tables", help="write power.md, false_alarms.md, platform_equivalence.md into RESULTS/tables")
+    tb.add_argument("--results", default="results")
+    for q in (r, t, tb):
+        q.add_argument("--data", default="data")
+    for q in (r, t):
+        q.add_argument("--work-dir", default="runs")
+    args = p.parse_args(argv)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if args.cmd == "train":
+        if args.experiment not in FAULTS[args.fault].experiments:
+            p.error(f"the panel runs {args.fault} on {', '.join(FAULTS[args.fault].experiments)} only")
+        print(train_one(args.fault, args.experiment, args.seed, Path(args.data), Path(args.work_dir)))
+        return 0
+    if args.cmd == "run":
+        return run(Path(args.data), Path(args.work_dir), args.only)
+    for path in write_tables(Path(args.data), Path(args.results)):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

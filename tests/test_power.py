@@ -1,0 +1,134 @@
+"""The fault panel of the reproduction check (replication/bench/power.py): each fault does what its
+name says, installed with pytest's monkeypatch so that it is undone after the test. The panel's
+runs and tables are in data/power and results/tables (slow tier: a no-learning rerun is flagged)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from replication import maddpg
+from replication.bench import power as PW
+from replication.bench.update import synthetic_batch
+from replication.env import rewards
+from replication.env.config import make_config
+from replication.env.world import BattlefieldEnv
+
+OBS_DIMS, A, B = [12, 12, 10, 10], 5, 32
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def model():
+    return maddpg.MADDPG(OBS_DIMS, A, maddpg.MADDPGConfig(batch_size=B), seed=0)
+
+
+def test_the_panel_is_the_preregistered_one():
+    assert list(PW.FAULTS) == ["no-learning", "ddpg", "no-target-reward", "gamma-0.5", "target-radius-x2",
+                               "no-deceiver-reward", "shuffled"]
+    assert PW.FAULTS["no-deceiver-reward"].experiments == ("main",)
+    assert len(PW.panel()) == 4 * 13 and PW.FAULT_SEEDS == (300, 301, 302, 303)
+
+
+def test_no_learning_leaves_the_actor_and_critic_where_they_started(monkeypatch):
+    batch = synthetic_batch(OBS_DIMS, A, B, torch.Generator().manual_seed(1))
+    honest = model()
+    before = [p.clone() for p in honest.actor]
+    honest.update(batch, torch.Generator().manual_seed(2))
+    assert any(not torch.equal(a, b) for a, b in zip(before, honest.actor))
+    PW.FAULTS["no-learning"].apply(monkeypatch.setattr)
+    broken = model()
+    start = [p.clone() for p in broken.actor + broken.critic]
+    broken.update(batch, torch.Generator().manual_seed(2))
+    assert all(torch.equal(a, b) for a, b in zip(start, broken.actor + broken.critic))
+
+
+def test_gamma_half(monkeypatch):
+    PW.FAULTS["gamma-0.5"].apply(monkeypatch.setattr)
+    m = model()
+    assert m.cfg.gamma == 0.5 and m.cfg.lr == maddpg.MADDPGConfig().lr
+
+
+def test_ddpg_critics_ignore_the_other_agents(monkeypatch):
+    m = model()
+    n, d = len(OBS_DIMS), max(OBS_DIMS)
+    gen = torch.Generator().manual_seed(3)
+    xo, xa = torch.randn(n, B, n * d, generator=gen), torch.rand(n, B, n * A, generator=gen)
+    other_o, other_a = xo.clone(), xa.clone()
+    other_o[0, :, d:] += 1.0  # critic 0: every other agent's observation and action changed
+    other_a[0, :, A:] += 1.0
+    honest = maddpg.critic_forward(m.critic, xo, xa)[2][0]
+    assert not torch.allclose(honest, maddpg.critic_forward(m.critic, other_o, other_a)[2][0])
+    PW.FAULTS["ddpg"].apply(monkeypatch.setattr)
+    assert torch.equal(maddpg.critic_forward(m.critic, xo, xa)[2][0], maddpg.critic_forward(m.critic, other_o, other_a)[2][0])
+    own_o = xo.clone()
+    own_o[0, :, :d] += 1.0  # its own observation still counts
+    assert not torch.equal(maddpg.critic_forward(m.critic, xo, xa)[2][0], maddpg.critic_forward(m.critic, own_o, xa)[2][0])
+
+
+def play(env_steps=40, n_deceivers=3, seed=0):
+    """Infos of a few random steps of 16 worlds (the same steps each call)."""
+    env = BattlefieldEnv(make_config(n_deceivers=n_deceivers), n_worlds=16, seed=seed)
+    env.reset()
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(env_steps):
+        u = rng.uniform(-1, 1, size=(16, env.n_agents, 2))
+        obs, rew, info = env.step(u)
+        out.append((obs, rew, info))
+    return env, out
+
+
+@pytest.mark.parametrize("fault, terms", [
+    ("no-target-reward", ("attacker/target_reached",)),
+    ("no-deceiver-reward", ("deceiver/intercepted", "deceiver/gauss_quadratic", "deceiver/attacker_distance")),
+])
+def test_a_switched_off_reward_term_is_gone_from_the_reward(monkeypatch, fault, terms):
+    _, honest = play()
+    assert any(np.abs(i["terms"][t]).sum() > 0 for _, _, i in honest for t in terms)
+    PW.FAULTS[fault].apply(monkeypatch.setattr)
+    _, broken = play()
+    for (_, r0, i0), (_, r1, i1) in zip(honest, broken):
+        lost = sum(i0["terms"][t] for t in terms)
+        np.testing.assert_allclose(r1, r0 - lost, atol=1e-12)
+        assert all(not i1["terms"][t].any() for t in terms)
+
+
+def test_the_doubled_target_radius_counts_more_contacts_with_the_same_bodies(monkeypatch):
+    _, honest = play(200)
+    PW.FAULTS["target-radius-x2"].apply(monkeypatch.setattr)
+    env, broken = play(200)
+    assert env.cfg == make_config(n_deceivers=3)  # the scene itself is unchanged
+    tr0 = sum(i["Tr"].sum() for _, _, i in honest)
+    tr1 = sum(i["Tr"].sum() for _, _, i in broken)
+    assert tr1 > tr0
+    for (o0, _, _), (o1, _, _) in zip(honest, broken):
+        np.testing.assert_array_equal(o0, o1)  # physics unchanged: the same states
+
+
+def test_shuffled_observations_permute_the_other_agents(monkeypatch):
+    env, honest = play(3)
+    PW.FAULTS["shuffled"].apply(monkeypatch.setattr)
+    _, broken = play(3)
+    N, start = env.n_agents, 4 + 2 * env.cfg.n_landmarks
+    width = 2 * (N - 1)
+    moved = False
+    for (o0, _, _), (o1, _, _) in zip(honest, broken):
+        a = o0[:, :, start:start + width].reshape(16, N, N - 1, 2)
+        b = o1[:, :, start:start + width].reshape(16, N, N - 1, 2)
+        key = lambda x: np.sort(x[..., 0] * 1e3 + x[..., 1], axis=2)
+        np.testing.assert_allclose(key(a), key(b))  # the same entries, in another order
+        moved |= not np.array_equal(a, b)
+        np.testing.assert_array_equal(o0[:, :, :start], o1[:, :, :start])
+        np.testing.assert_array_equal(o0[:, :, start + width:], o1[:, :, start + width:])
+    assert moved
+
+
+def test_train_refuses_a_fault_off_the_panel(capsys):
+    with pytest.raises(SystemExit):
+        PW.main(["train", "no-deceiver-reward", "sweep-nd0", "300"])
+    assert "no-deceiver-reward on main only" in capsys.readouterr().err
