@@ -26,7 +26,7 @@ import pandas as pd
 
 from replication.metrics import BLOCK, blocks, frame_csv_bytes
 from replication.numerics import platform_id
-from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, POLICY
+from replication.runfiles import BLOCKS, CONFIG, FAULTS, LOG, MANIFEST, POLICY
 
 __all__ = ["compare", "must_agree", "overlap_sentence", "overlap_table", "training_key"]
 
@@ -111,6 +111,8 @@ def overlap_table(data_dir: str | Path) -> pd.DataFrame:
     index = json.loads((data_dir / "index.json").read_text()) if (data_dir / "index.json").exists() else {}
     groups: dict[str, list[tuple[int, str]]] = {}
     for rid in index:
+        if rid.split("/", 1)[0] == FAULTS:  # trained with a fault on purpose: not the experiment's episodes
+            continue
         cfg = json.loads((data_dir / rid / CONFIG).read_text())
         groups.setdefault(training_key(cfg), []).append((cfg["episodes"], rid))
     rows = []

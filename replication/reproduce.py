@@ -47,6 +47,7 @@ from replication.ensemble import ROUNDING
 from replication.references import curve_of, ensemble_of, ensemble_runs, verified
 from replication.rundir import RunError, RunFileError
 from replication.runconfig import RunConfig
+from replication.runfiles import FAULTS
 
 QUICK_EPISODES = 10_000
 """Training episodes of ``--quick``."""
@@ -168,6 +169,8 @@ def seeds_of(run: Path, data_dir: Path = Path("data")) -> dict[int, Path]:
     if data_dir.is_dir():
         for cfg_path in sorted(data_dir.rglob(R.CONFIG)):
             d = cfg_path.parent
+            if d.relative_to(data_dir).parts[:1] == (FAULTS,):  # trained with a fault on purpose
+                continue
             if d.resolve() == mine or not (d / R.MANIFEST).exists() or not (d / R.TEST_STATS).exists():
                 continue
             if not ((d / R.BLOCKS).exists() or (d / R.LOG).exists()):

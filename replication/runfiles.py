@@ -24,6 +24,9 @@ A published run (data/) may hold blocks.csv.gz, the log in blocks of 100 episode
 episodes.csv.gz (replication.metrics.blocks); its manifest then records the full log's sha256.
 
 A data folder holds run folders, index.json (``INDEX``) and certified.json (``CERTIFIED``).
+Runs under ``FAULTS``/ were trained with a fault injected on purpose (replication.bench.power):
+their configuration is an honest experiment's, so whatever compares runs by configuration (the
+seeds of a run, runs that trained the same episodes) leaves them out.
 """
 
 from __future__ import annotations
@@ -36,6 +39,8 @@ TEST_EXTRAS = (TEST_REACH, TRAJECTORIES)
 reaches a target, and the positions of the rendered episodes (replication.evaluate)."""
 CKPT, CKPT_TMP, CKPT_OLD = "checkpoint", "checkpoint.tmp", "checkpoint.old"
 PROGRESS, LOCK = "progress.json", ".lock"
+FAULTS = "power"
+"""The data folder's subfolder of fault runs (the reproduction check's power panel)."""
 REPLAY = "replay"
 """Folder of the replay buffer's row files, shared by successive checkpoints."""
 WORK_FILES = (PARTIAL_LOG, PROGRESS, LOCK)

@@ -28,9 +28,9 @@ def model():
 
 
 def test_the_panel_is_the_preregistered_one():
-    assert list(PW.FAULTS) == ["no-learning", "ddpg", "no-target-reward", "gamma-0.5", "target-radius-x2",
+    assert list(PW.PANEL) == ["no-learning", "ddpg", "no-target-reward", "gamma-0.5", "target-radius-x2",
                                "no-deceiver-reward", "shuffled"]
-    assert PW.FAULTS["no-deceiver-reward"].experiments == ("main",)
+    assert PW.PANEL["no-deceiver-reward"].experiments == ("main",)
     assert len(PW.panel()) == 4 * 13 and PW.FAULT_SEEDS == (300, 301, 302, 303)
 
 
@@ -40,7 +40,7 @@ def test_no_learning_leaves_the_actor_and_critic_where_they_started(monkeypatch)
     before = [p.clone() for p in honest.actor]
     honest.update(batch, torch.Generator().manual_seed(2))
     assert any(not torch.equal(a, b) for a, b in zip(before, honest.actor))
-    PW.FAULTS["no-learning"].apply(monkeypatch.setattr)
+    PW.PANEL["no-learning"].apply(monkeypatch.setattr)
     broken = model()
     start = [p.clone() for p in broken.actor + broken.critic]
     broken.update(batch, torch.Generator().manual_seed(2))
@@ -48,7 +48,7 @@ def test_no_learning_leaves_the_actor_and_critic_where_they_started(monkeypatch)
 
 
 def test_gamma_half(monkeypatch):
-    PW.FAULTS["gamma-0.5"].apply(monkeypatch.setattr)
+    PW.PANEL["gamma-0.5"].apply(monkeypatch.setattr)
     m = model()
     assert m.cfg.gamma == 0.5 and m.cfg.lr == maddpg.MADDPGConfig().lr
 
@@ -63,7 +63,7 @@ def test_ddpg_critics_ignore_the_other_agents(monkeypatch):
     other_a[0, :, A:] += 1.0
     honest = maddpg.critic_forward(m.critic, xo, xa)[2][0]
     assert not torch.allclose(honest, maddpg.critic_forward(m.critic, other_o, other_a)[2][0])
-    PW.FAULTS["ddpg"].apply(monkeypatch.setattr)
+    PW.PANEL["ddpg"].apply(monkeypatch.setattr)
     assert torch.equal(maddpg.critic_forward(m.critic, xo, xa)[2][0], maddpg.critic_forward(m.critic, other_o, other_a)[2][0])
     own_o = xo.clone()
     own_o[0, :, :d] += 1.0  # its own observation still counts
@@ -90,7 +90,7 @@ def play(env_steps=40, n_deceivers=3, seed=0):
 def test_a_switched_off_reward_term_is_gone_from_the_reward(monkeypatch, fault, terms):
     _, honest = play()
     assert any(np.abs(i["terms"][t]).sum() > 0 for _, _, i in honest for t in terms)
-    PW.FAULTS[fault].apply(monkeypatch.setattr)
+    PW.PANEL[fault].apply(monkeypatch.setattr)
     _, broken = play()
     for (_, r0, i0), (_, r1, i1) in zip(honest, broken):
         lost = sum(i0["terms"][t] for t in terms)
@@ -100,7 +100,7 @@ def test_a_switched_off_reward_term_is_gone_from_the_reward(monkeypatch, fault, 
 
 def test_the_doubled_target_radius_counts_more_contacts_with_the_same_bodies(monkeypatch):
     _, honest = play(200)
-    PW.FAULTS["target-radius-x2"].apply(monkeypatch.setattr)
+    PW.PANEL["target-radius-x2"].apply(monkeypatch.setattr)
     env, broken = play(200)
     assert env.cfg == make_config(n_deceivers=3)  # the scene itself is unchanged
     tr0 = sum(i["Tr"].sum() for _, _, i in honest)
@@ -112,7 +112,7 @@ def test_the_doubled_target_radius_counts_more_contacts_with_the_same_bodies(mon
 
 def test_shuffled_observations_permute_the_other_agents(monkeypatch):
     env, honest = play(3)
-    PW.FAULTS["shuffled"].apply(monkeypatch.setattr)
+    PW.PANEL["shuffled"].apply(monkeypatch.setattr)
     _, broken = play(3)
     N, start = env.n_agents, 4 + 2 * env.cfg.n_landmarks
     width = 2 * (N - 1)

@@ -16,7 +16,7 @@ from replication.analysis.runs import SWEEP, LoadedRun, SeedRuns, load_seed, see
 from replication.analysis.stats import bootstrap_ci, per_1000, ratio, ratio_stat, stat_of
 from replication.experiments import EXPERIMENTS, plan
 from replication.plotting import PAPER_BLOCK, as_markdown, episode_count
-from replication.runfiles import MANIFEST
+from replication.runfiles import FAULTS, MANIFEST
 
 def sweep_table(data_dir: str | Path, split: str, runs: SeedRuns | None = None) -> pd.DataFrame:
     """Table 1 (``split="train"``: last training block) or Table 2 (``"test"``), ours beside the
@@ -130,13 +130,15 @@ def seeds_table_markdown(df: pd.DataFrame) -> str:
 
 COMPUTE_GROUPS = (
     "paper family, seed 0", "paper family, other seeds", "pilot", "sensitivity screen", "sensitivity stage 2",
-    "sensitivity ablation", "recon family",
+    "sensitivity ablation", "recon family", "mechanism", "reference ensembles", "reproduction-check faults",
 )
 
 
 def compute_group(run_id: str, experiment: str, seed: int) -> str:
     """The COMPUTE_GROUPS entry of a run (the paper family at other seeds also serves as the
     sensitivity study's reference point p12)."""
+    if run_id.split("/", 1)[0] == FAULTS:
+        return "reproduction-check faults"
     family = EXPERIMENTS[experiment].family if experiment in EXPERIMENTS else "unknown"
     if family == "paper" and run_id in {r.id for r in plan("pilot")}:
         return "pilot"
@@ -145,7 +147,7 @@ def compute_group(run_id: str, experiment: str, seed: int) -> str:
     if family == "sensitivity":
         return {"screen": "sensitivity screen", "full": "sensitivity stage 2"}.get(experiment.split("-")[0],
                                                                                   "sensitivity ablation")
-    return {"recon": "recon family"}.get(family, family)
+    return {"recon": "recon family", "ensemble": "reference ensembles"}.get(family, family)
 
 
 def compute_table(data_dir: str | Path) -> pd.DataFrame:

@@ -160,7 +160,7 @@ class Fault:
     experiments: tuple[str, ...]
 
 
-FAULTS = {f.name: f for f in [
+PANEL = {f.name: f for f in [
     Fault("no-learning", "no learning: every Adam step size times 0", _no_learning, ("sweep-nd0", "main")),
     Fault("ddpg", "critics that see only their own agent's observation and action (DDPG)", _ddpg, ("sweep-nd0", "main")),
     Fault("no-target-reward", "the attackers' target reward (c' term) switched off", _no_target_reward, ("sweep-nd0", "main")),
@@ -174,7 +174,9 @@ REQUIRED = ("no-learning", "ddpg", "no-target-reward", "gamma-0.5")
 
 
 def run_id(fault: str, experiment: str, seed: int) -> str:
-    return f"power/{fault}/{experiment}-s{seed}"
+    from replication.runfiles import FAULTS
+
+    return f"{FAULTS}/{fault}/{experiment}-s{seed}"
 
 
 def command(fault: str, experiment: str, seed: int) -> list[str]:
@@ -195,7 +197,7 @@ def train_one(fault: str, experiment: str, seed: int, data_dir: Path, work_dir: 
     from replication.store import update_index
     from replication.train import prepare_run_dir
 
-    f = FAULTS[fault]
+    f = PANEL[fault]
     f.apply()
     cfg = resolve(experiment, seed, EPISODES)
     work = Path(work_dir) / run_id(fault, experiment, seed)
@@ -217,7 +219,7 @@ def train_one(fault: str, experiment: str, seed: int, data_dir: Path, work_dir: 
 
 
 def panel() -> list[tuple[str, str, int]]:
-    return [(f.name, e, s) for s in FAULT_SEEDS for f in FAULTS.values() for e in f.experiments]
+    return [(f.name, e, s) for s in FAULT_SEEDS for f in PANEL.values() for e in f.experiments]
 
 
 def run(data_dir: Path, work_dir: Path, only: list[str] | None = None) -> int:
@@ -272,7 +274,7 @@ def power_rows(data_dir: Path) -> list[PowerRow]:
     from replication.ensemble import judge_ensembles
 
     rows, refs = [], {}
-    for f in FAULTS.values():
+    for f in PANEL.values():
         for e in f.experiments:
             done = [(s, Path(data_dir) / run_id(f.name, e, s)) for s in FAULT_SEEDS]
             done = [(s, d) for s, d in done if R.is_finished(d)]
@@ -376,7 +378,7 @@ def write_tables(data_dir: Path, results: Path) -> list[Path]:
           "| fault | experiment | seeds flagged | score / threshold per seed | statistic that gave each score |",
           "|---|---|---|---|---|"]
     for r in power_rows(data_dir):
-        pw.append(f"| {FAULTS[r.fault].description} | {r.experiment} | {sum(r.flagged)}/{len(r.flagged)} | "
+        pw.append(f"| {PANEL[r.fault].description} | {r.experiment} | {sum(r.flagged)}/{len(r.flagged)} | "
                   + ", ".join(f"{s:.1f}" for s in r.scores) + f" / {r.threshold:.2f} | "
                   + "; ".join(_short(b) for b in r.by) + " |")
     for fname, lines in (("false_alarms.md", fa), ("platform_equivalence.md", eq), ("power.md", pw)):
@@ -391,9 +393,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m replication.bench power", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="train the fault runs data/ lacks (one process each)")
-    r.add_argument("--only", nargs="*", choices=list(FAULTS), help="these faults only")
+    r.add_argument("--only", nargs="*", choices=list(PANEL), help="these faults only")
     t = sub.add_parser("train", help="one fault run, in this process (as `run` calls it)")
-    t.add_argument("fault", choices=list(FAULTS))
+    t.add_argument("fault", choices=list(PANEL))
     t.add_argument("experiment")
     t.add_argument("seed", type=int)
     tb = sub.add_parser("tables", help="write power.md, false_alarms.md, platform_equivalence.md into RESULTS/tables")
@@ -405,8 +407,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if args.cmd == "train":
-        if args.experiment not in FAULTS[args.fault].experiments:
-            p.error(f"the panel runs {args.fault} on {', '.join(FAULTS[args.fault].experiments)} only")
+        if args.experiment not in PANEL[args.fault].experiments:
+            p.error(f"the panel runs {args.fault} on {', '.join(PANEL[args.fault].experiments)} only")
         print(train_one(args.fault, args.experiment, args.seed, Path(args.data), Path(args.work_dir)))
         return 0
     if args.cmd == "run":
