@@ -86,9 +86,20 @@ python-check:
 	echo "make: this archive needs Python $(PYTHON_VERSION) (environment.lock is compiled for it), but $(PYTHON) is $${v/none/not a working Python}: install python$(PYTHON_VERSION) and run make PYTHON=python$(PYTHON_VERSION) ...$(UV_HINT)" >&2; \
 	exit 1; fi
 
+# Offline (the lock's torch index unreachable, no proxy set), pip would retry that index for every
+# package; the lock is then installed without its index line, and torch must come from a local
+# wheel folder or mirror (PIP_FIND_LINKS, PIP_FLAGS, pip's configuration). The probe costs at most 3 s.
+INDEX_PROBE = import socket, sys, urllib.parse; u = urllib.parse.urlsplit(sys.argv[1]); \
+	socket.create_connection((u.hostname, u.port or 443), timeout=3)
 $(VENV)/.deps-installed: $(LOCK) | python-check
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
-	$(VPY) -m pip install --require-hashes $(PIP_FLAGS) -r $(LOCK)
+	@lock=$(LOCK); index=$$(sed -n 's/^--extra-index-url //p' $(LOCK)); \
+	if [ -n "$$index" ] && [ -z "$${HTTPS_PROXY:-$${https_proxy:-}}" ] \
+	&& ! $(PYTHON) -c '$(INDEX_PROBE)' "$$index" 2>/dev/null; then \
+	lock=$(VENV)/offline.lock; grep -v '^--extra-index-url ' $(LOCK) > $$lock; \
+	echo "make: $$index cannot be reached: installing $(LOCK) without it (torch from a local wheel folder or mirror)"; fi; \
+	echo "$(VPY) -m pip install --require-hashes $(PIP_FLAGS) -r $$lock"; \
+	$(VPY) -m pip install --require-hashes $(PIP_FLAGS) -r $$lock
 	touch $@
 
 $(VENV)/.installed: $(VENV)/.deps-installed pyproject.toml
