@@ -101,6 +101,13 @@ def fingerprints(families=None) -> dict[str, str]:
     return out
 
 
+def recipe_set_id() -> str:
+    """sha256 of the recipes' definitions (families, settings, lengths): a cached reference made
+    from other recipes is not this one's."""
+    spec = {"recipes": RECIPES, "set": RECIPE_SET, "episodes": RECIPE_EPISODES, "test_episodes": RECIPE_TEST_EPISODES}
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
+
+
 def fingerprint_id(fps: dict[str, str]) -> str:
     return hashlib.sha256(json.dumps(fps, sort_keys=True).encode()).hexdigest()
 
@@ -117,8 +124,9 @@ def worktree(commit: str):
             subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPO_DIR, capture_output=True)
 
 
-def _baseline(commit: str, families) -> tuple[str, dict[str, str]]:
-    """(code version, fingerprints) of commit ``commit``, computed with its own code (a git worktree)."""
+def _baseline(commit: str, families, skipped: list[str] | None = None) -> tuple[str, dict[str, str]]:
+    """(code version, fingerprints) of commit ``commit``, computed with its own code (a git worktree).
+    ``skipped`` gains the families whose settings did not exist at that commit."""
     with worktree(commit) as tree, tempfile.TemporaryDirectory() as tmp:
         cv = subprocess.run([sys.executable, "-c", "from replication.provenance import code_version; print(code_version())"],
                             cwd=tree, check=True, capture_output=True, text=True).stdout.strip()
@@ -127,6 +135,8 @@ def _baseline(commit: str, families) -> tuple[str, dict[str, str]]:
             out = Path(tmp) / fam
             res = subprocess.run(recipe_command(fam, out), cwd=tree, capture_output=True, text=True)
             if res.returncode == 2 and ("unknown" in res.stderr or "must be one of" in res.stderr):
+                if skipped is not None:
+                    skipped.append(fam)
                 continue  # the family's settings did not exist at that commit
             if res.returncode != 0:
                 raise RuntimeError(f"recipe {fam} failed at commit {commit}: {res.stderr.strip()[-500:]}")
@@ -200,9 +210,14 @@ def reference(pid: str | None = None, compute: bool = True, cert: dict | None = 
     if not commit:
         raise NoReference("data/certified.json names no reference commit")
     path = cache_dir() / "fingerprints" / pid / f"{commit}.json"
-    if path.exists():
-        return json.loads(path.read_text()), f"computed on this machine with commit {commit[:10]} ({path})"
-    if not compute:
+    if path.exists() or path.is_symlink():
+        fps, why = read_cached(path, pid, commit)
+        if fps is not None:
+            return fps, f"computed on this machine with commit {commit[:10]} ({path})"
+        if not compute:
+            raise NoReference(f"the cached reference {path} is not used: {why}")
+        print(f"reference: the cached reference {path} is not used ({why}); computing it again", file=sys.stderr)
+    elif not compute:
         raise NoReference(f"no reference for platform {pid} recorded or cached")
     if not has_commit(commit):
         raise NoReference(f"platform {pid} has no record in data/certified.json, and its reference cannot be computed: "
@@ -210,10 +225,67 @@ def reference(pid: str | None = None, compute: bool = True, cert: dict | None = 
                           "of the repository with its history.")
     print(f"computing the reference fingerprints of platform {pid} with commit {commit[:10]}'s own code "
           "(a few minutes; cached)", file=sys.stderr)
-    _, fps = _baseline(commit, list(RECIPES))
+    skipped: list[str] = []
+    _, fps = _baseline(commit, list(RECIPES), skipped)
+    path.unlink(missing_ok=True)  # a symbolic link or a refused file is replaced, not written through
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(path, fps)
+    atomic_write_json(path, cache_record(pid, commit, fps, skipped))
     return fps, f"computed on this machine with commit {commit[:10]} ({path})"
+
+
+CACHE_KEYS = ("platform", "reference_commit", "recipes", "fingerprints", "skipped")
+CACHE_DIGEST = "sha256"
+
+
+def cache_record(pid: str, commit: str, fps: dict[str, str], skipped: list[str]) -> dict:
+    """A cached reference: what it is of (platform, reference commit, recipe set), every recipe's
+    fingerprint or its absence at that commit, and the sha256 of all of that."""
+    rec = {"platform": pid, "reference_commit": commit, "recipes": recipe_set_id(), "fingerprints": dict(fps),
+           "skipped": sorted(skipped)}
+    rec[CACHE_DIGEST] = hashlib.sha256(json.dumps(rec, sort_keys=True).encode()).hexdigest()
+    return rec
+
+
+def read_cached(path: Path, pid: str, commit: str) -> tuple[dict[str, str] | None, str]:
+    """(fingerprints, "") of a cached reference that is what it says it is, else (None, why not).
+
+    It must be a file (not a link) of JSON with exactly ``CACHE_KEYS`` and its digest; name this
+    platform, this reference commit and this recipe set; give each recipe a 64-hex fingerprint or
+    list it as skipped (its settings did not exist at that commit), with ``main-blocks`` beside
+    ``main``; and its digest must match. The digest catches damage and stale formats, not a
+    deliberate forgery (it has no secret): the cache lies outside the repository, like a reader's
+    own pip cache."""
+    import re
+
+    if path.is_symlink():
+        return None, "a symbolic link"
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        return None, f"unreadable ({type(err).__name__})"
+    if not isinstance(rec, dict):
+        return None, f"not a cached reference (a JSON {type(rec).__name__})"
+    if set(rec) != {*CACHE_KEYS, CACHE_DIGEST}:
+        return None, "not a cached reference of this format (keys " + ", ".join(sorted(map(str, rec))[:6]) + ")"
+    body = {k: rec[k] for k in CACHE_KEYS}
+    if rec[CACHE_DIGEST] != hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest():
+        return None, "its digest does not match its content (damaged or edited)"
+    if rec["platform"] != pid:
+        return None, f"made for platform {rec['platform']}, not {pid}"
+    if rec["reference_commit"] != commit:
+        return None, f"made with commit {str(rec['reference_commit'])[:10]}, not the reference commit {commit[:10]}"
+    if rec["recipes"] != recipe_set_id():
+        return None, "made with other recipes"
+    fps, skipped = rec["fingerprints"], rec["skipped"]
+    if not isinstance(fps, dict) or not isinstance(skipped, list) or not all(
+            isinstance(v, str) and re.fullmatch(r"[0-9a-f]{64}", v) for v in fps.values()):
+        return None, "malformed fingerprints"
+    lacking = [f for f in RECIPES if f not in fps and f not in skipped]
+    if "main" in fps and "main-blocks" not in fps:
+        lacking.append("main-blocks")
+    if lacking:
+        return None, f"no fingerprint for {', '.join(lacking)}"
+    return dict(fps), ""
 
 
 def platform_record(fps: dict[str, str], how: str) -> dict:
@@ -227,6 +299,9 @@ def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: P
     platform's fingerprints only (data/ then goes stale). A damaged or hand-edited certificates
     file is refused (restore it from git), never sealed with a new digest."""
     path = REPO_DIR / CERTIFICATES
+    if baseline_commit and not has_commit(baseline_commit):
+        print(f"certify: --baseline-commit {baseline_commit}: no such commit in this checkout's git history", file=sys.stderr)
+        return 2
     if not reset and path.exists() and (bad := certificate_problems(path)):
         print(f"certify: {bad[0]}; restore it (e.g. `git checkout {CERTIFICATES}`) first", file=sys.stderr)
         return 1

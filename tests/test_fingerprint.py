@@ -50,8 +50,62 @@ def test_a_platform_without_a_record_uses_a_cached_reference_or_says_why_it_has_
         F.reference("some-other-cpu", compute=False, cert=cert)
     cached = tmp_path / "fingerprints" / "some-other-cpu" / f"{'0' * 40}.json"
     cached.parent.mkdir(parents=True)
-    cached.write_text(json.dumps({"main": "ab"}))
-    assert F.reference("some-other-cpu", cert=cert)[0] == {"main": "ab"}
+    good = F.cache_record("some-other-cpu", "0" * 40, VALID_FPS, [])
+    cached.write_text(json.dumps(good))
+    assert F.reference("some-other-cpu", cert=cert)[0] == VALID_FPS
+
+
+VALID_FPS = {**{f: f"{i:064x}" for i, f in enumerate(F.RECIPES)}, "main-blocks": "f" * 64}
+POISONED = {
+    "an empty object (FP09)": "{}",
+    "an empty list (FP10)": "[]",
+    "another code's bare fingerprints (FP11)": json.dumps(VALID_FPS),
+    "a truncated file (FP12)": json.dumps(F.cache_record("some-other-cpu", "0" * 40, VALID_FPS, []))[:-20],
+    "null (FP14)": "null",
+    "an edited fingerprint": json.dumps({**F.cache_record("some-other-cpu", "0" * 40, VALID_FPS, []),
+                                         "fingerprints": {**VALID_FPS, "main": "e" * 64}}),
+    "another platform's record": json.dumps(F.cache_record("another-cpu", "0" * 40, VALID_FPS, [])),
+    "another commit's record": json.dumps(F.cache_record("some-other-cpu", "1" * 40, VALID_FPS, [])),
+    "a recipe missing": json.dumps(F.cache_record("some-other-cpu", "0" * 40,
+                                                  {k: v for k, v in VALID_FPS.items() if k != "control"}, [])),
+    "not a digest": json.dumps(F.cache_record("some-other-cpu", "0" * 40, {**VALID_FPS, "main": "ab"}, [])),
+}
+
+
+@pytest.mark.parametrize("case", list(POISONED))
+def test_a_poisoned_cache_is_refused_by_name(tmp_path, monkeypatch, case):
+    """A cached reference counts only if it says what it is of and its digest fits; otherwise it is
+    recomputed (here: impossible, the commit is not in the history) or refused in one line that
+    names the file."""
+    monkeypatch.setenv(F.CACHE_ENV, str(tmp_path))
+    cert = {"platforms": {}, F.REFERENCE_COMMIT_KEY: "0" * 40}
+    cached = tmp_path / "fingerprints" / "some-other-cpu" / f"{'0' * 40}.json"
+    cached.parent.mkdir(parents=True)
+    cached.write_text(POISONED[case])
+    with pytest.raises(F.NoReference, match=f"the cached reference {cached} is not used"):
+        F.reference("some-other-cpu", compute=False, cert=cert)
+    with pytest.raises(F.NoReference, match="git history"):  # it is not trusted: recomputing is the only way on
+        F.reference("some-other-cpu", cert=cert)
+
+
+def test_a_linked_cache_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setenv(F.CACHE_ENV, str(tmp_path))
+    real = tmp_path / "real.json"
+    real.write_text(json.dumps(F.cache_record("some-other-cpu", "0" * 40, VALID_FPS, [])))
+    cached = tmp_path / "fingerprints" / "some-other-cpu" / f"{'0' * 40}.json"
+    cached.parent.mkdir(parents=True)
+    cached.symlink_to(real)
+    assert F.read_cached(cached, "some-other-cpu", "0" * 40) == (None, "a symbolic link")
+
+
+def test_a_skipped_recipe_is_named_as_skipped():
+    fps = {k: v for k, v in VALID_FPS.items() if k != "defenders-near-targets"}
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "c.json"
+        path.write_text(json.dumps(F.cache_record("p", "0" * 40, fps, ["defenders-near-targets"])))
+        assert F.read_cached(path, "p", "0" * 40) == (fps, "")
 
 
 def test_every_published_run_was_made_by_a_certified_code_version():
@@ -123,3 +177,62 @@ def test_a_checkout_is_dirty_when_its_code_differs_not_when_data_or_results_do(t
     assert provenance.git_state()["dirty"] is False
     (tmp_path / "replication/learner.py").write_text("1\n")
     assert provenance.git_state()["dirty"] is True
+
+
+def test_certify_names_an_unknown_baseline_commit(capsys):
+    """FP20: one line and exit 2, before any recipe runs."""
+    assert F.certify(baseline_commit="nosuch") == 2
+    err = capsys.readouterr().err
+    assert err == "certify: --baseline-commit nosuch: no such commit in this checkout's git history\n"
+
+
+CHANGED_REWARD = """
+import sys
+from replication.env import rewards
+evaluate = rewards.evaluate
+def changed(env, geom=None):  # the defenders' distance term times 1.01
+    info = evaluate(env, geom)
+    term = info["terms"]["defender/distance"]
+    info["reward"] = info["reward"] + 0.01 * term
+    info["terms"]["defender/distance"] = term * 1.01
+    return info
+rewards.evaluate = changed
+from replication.fingerprint import certify
+sys.exit(certify())
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("poison", ["{}", "bare"])
+def test_a_poisoned_cache_cannot_certify_a_changed_reward(tmp_path, poison):
+    """FP09/FP11 end to end, in a clone: on a platform with no record (ATEN_CPU_CAPABILITY=default),
+    a cache holding {} or the changed code's own fingerprints under the reference commit's name is
+    not trusted; the reference is computed with the reference commit's code, and certify refuses."""
+    import os
+    import subprocess
+    import sys
+
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "--quiet", "--no-hardlinks", str(REPO), str(clone)], check=True)
+    env = {**os.environ, "ATEN_CPU_CAPABILITY": "default", F.CACHE_ENV: str(tmp_path / "cache"), "OMP_NUM_THREADS": "1"}
+    pid = subprocess.run([sys.executable, "-c", "from replication.numerics import platform_id; print(platform_id())"],
+                         cwd=clone, env=env, capture_output=True, text=True, check=True).stdout.strip()
+    assert pid not in CERT["platforms"]
+    if poison == "bare":  # the changed code's own fingerprints, as an older cache kept them
+        fps = subprocess.run([sys.executable, "-c", CHANGED_REWARD.replace(
+            "from replication.fingerprint import certify\nsys.exit(certify())",
+            "import json; from replication.fingerprint import fingerprints; print(json.dumps(fingerprints()))")],
+            cwd=clone, env=env, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
+        content = fps
+    else:
+        content = poison
+    cached = tmp_path / "cache" / "fingerprints" / pid / f"{CERT[F.REFERENCE_COMMIT_KEY]}.json"
+    cached.parent.mkdir(parents=True)
+    cached.write_text(content)
+    before = (clone / P.CERTIFICATES).read_bytes()
+    proc = subprocess.run([sys.executable, "-c", CHANGED_REWARD], cwd=clone, env=env, capture_output=True, text=True,
+                          timeout=1800)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert f"the cached reference {cached} is not used" in proc.stderr
+    assert "fingerprints changed on platform" in proc.stderr
+    assert (clone / P.CERTIFICATES).read_bytes() == before
