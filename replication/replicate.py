@@ -160,6 +160,12 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
             print(f"  {run.id:<34} {st}")
         if st != "current":
             todo.append(run)
+    corrupt = [r for r in todo if status(r, data_dir, quick).startswith("corrupt")]
+    if corrupt:
+        print(f"{len(corrupt)} published run(s) disagree with their manifests; nothing is trained over them. Restore "
+              f"them (e.g. `git checkout -- {' '.join(str(Path(data_dir) / r.id) for r in corrupt[:3])}`) or remove "
+              "them to have them made again", file=sys.stderr)
+        return 1
     if not todo:
         print(f"every run of {', '.join(plans)} in {data_dir}/ is current ({len(runs)} runs)")
         # current means present and made by equivalent code; the bytes are checked here, so that a

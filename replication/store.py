@@ -22,7 +22,8 @@ from replication.runfiles import CERTIFIED, INDEX, TOP_FILES
 
 def run_status(folder: Path, cfg) -> str:
     """"current", "missing", or "stale: <why>" (or "incomplete: <why>": only test-phase outputs
-    lack) for a published run folder that should hold the run of configuration ``cfg``."""
+    lack; "corrupt: <why>": a file disagrees with the manifest, which no training should paper
+    over) for a published run folder that should hold the run of configuration ``cfg``."""
     d = Path(folder)
     if not (d / R.MANIFEST).exists():
         return "missing"
@@ -43,6 +44,9 @@ def run_status(folder: Path, cfg) -> str:
         return "incomplete: no test-phase outputs"
     if missing:
         return f"stale: missing {', '.join(missing)}"
+    problems = R.manifest_problems(d)
+    if problems:
+        return f"corrupt: {problems[0]}" + (f" (and {len(problems) - 1} more)" if len(problems) > 1 else "")
     return "current"
 
 

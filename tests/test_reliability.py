@@ -134,6 +134,18 @@ def test_replicate_refuses_in_one_line_when_certified_json_is_unreadable(data_co
     assert code == 2 and one_line_error(err) and "certified.json" in err, err
 
 
+def test_replicate_dry_run_calls_a_corrupt_run_corrupt_not_current(data_copy, capsys):
+    """One flipped byte in a published file: the dry run names it and exits 1, and the full run
+    trains nothing over it."""
+    log = data_copy / PILOT.name / R.LOG
+    raw = bytearray(log.read_bytes())
+    raw[len(raw) // 2] ^= 1
+    log.write_bytes(bytes(raw))
+    for extra in (["--dry-run"], []):
+        code, err = main_cli("replicate", *extra, "--data", data_copy, "--plan", "pilot", "--only", PILOT.name)
+        assert code == 1 and "disagree with their manifests" in err and f"git checkout -- {data_copy / PILOT.name}" in err
+
+
 # ----------------------------------------------------------------- 2. edited checkpoint metadata
 @pytest.mark.parametrize("key, change", [("log_bytes", lambda v: v - 1), ("episode", lambda v: v + 10)])
 def test_an_edited_checkpoint_meta_is_refused_on_resume(tmp_path, key, change):
