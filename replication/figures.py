@@ -126,6 +126,16 @@ def _strip_volatile(nb) -> None:
         cell.get("metadata", {}).pop("execution", None)
 
 
+def data_problems(data_dir: Path) -> list[str]:
+    """What in ``data_dir``'s run folders disagrees with their manifests (every file by sha256)."""
+    from replication.rundir import manifest_problems
+    from replication.store import run_folders
+
+    if not Path(data_dir).is_dir():
+        return []
+    return [p for run in run_folders(Path(data_dir))[0] for p in manifest_problems(run)]
+
+
 def build(data_dir: str | Path = "data", results_dir: str | Path = "results", only: list[str] | None = None,
           report: bool = True, log=print, notebooks: Path = NOTEBOOKS) -> list[Path]:
     """Execute the notebooks in order, then write the report and the HTML pages (results/html/, from every
@@ -136,6 +146,10 @@ def build(data_dir: str | Path = "data", results_dir: str | Path = "results", on
         raise FigureError(f"{data_dir}/ lacks the run(s) {', '.join(missing)}; run `python -m replication replicate` "
                           "first, or build from the reduced-length runs: "
                           "`python -m replication.figures --data scratch/quick/data --results scratch/quick/results`")
+    bad = data_problems(data_dir)
+    if bad:
+        raise FigureError(f"{len(bad)} problem(s) in {data_dir}/, so nothing is drawn from it; the first: {bad[0]} "
+                          f"(`python -m replication verify {data_dir}` lists them; restore the files, e.g. from git)")
     results_dir.mkdir(parents=True, exist_ok=True)
     done = []
     sources = notebook_sources(Path(notebooks), only)
@@ -175,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
         build(args.data, args.results, args.only, not args.no_report, notebooks=Path(args.notebooks))
     except FigureError as err:
         print(f"error: {err}", file=sys.stderr)
+        return 1
+    except OSError as err:  # e.g. a read-only results folder
+        print(f"error: cannot write the figures: {err.strerror or err}: {err.filename or args.results}", file=sys.stderr)
         return 1
     print(f"done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return 0

@@ -247,6 +247,8 @@ def test_compute_groups_follow_the_registry():
     assert R.compute_group("pilot-main-s1000-20k", "main", 1000) == "pilot"
     assert R.compute_group("sensitivity/screen-p01-nd0-s1", "screen-p01-nd0", 1) == "sensitivity screen"
     assert R.compute_group("sensitivity/ablate-p12-none-s0", "ablate-p12-none", 0) == "sensitivity ablation"
+    assert R.compute_group("ensemble/ensemble-main-s100", "ensemble-main", 100) == "reference ensembles"
+    assert R.compute_group("power/no-learning/main-s300", "main", 300) == "reproduction-check faults"
 
 
 def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built, tiny_data):
@@ -285,6 +287,36 @@ def test_failing_notebook_fails_the_build_by_name(tmp_path):
     assert proc.returncode == 1
     assert "broken.py" in proc.stderr and "RuntimeError" in proc.stderr and "no such figure" in proc.stderr
     assert (tmp_path / "out" / "notebooks" / "broken.failed.ipynb").exists()
+
+
+def test_figures_refuse_a_data_copy_with_a_swapped_file(tmp_path):
+    """TT06: a trajectory file swapped for another run's is refused before any notebook runs."""
+    import shutil
+
+    data = tmp_path / "data"
+    for name in ("main", "control"):
+        shutil.copytree(REPO / "data" / name, data / name)
+    shutil.copy2(REPO / "data" / "control" / "test_trajectories.json", data / "main" / "test_trajectories.json")
+    src = tmp_path / "nb"
+    src.mkdir()
+    (src / "note.py").write_text("# %%\nprint('drawn')\n")
+    proc = run("-m", "replication.figures", "--data", str(data), "--results", str(tmp_path / "out"),
+               "--notebooks", str(src), "--no-report")
+    assert proc.returncode == 1
+    assert "nothing is drawn from it" in proc.stderr and "main/test_trajectories.json: sha256 does not match" in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_figures_into_an_unwritable_folder_fail_in_one_line(tmp_path):
+    """HT04: no traceback (a path below a file stands in for a read-only folder, which root could write)."""
+    (tmp_path / "file").write_text("")
+    out = tmp_path / "file" / "out"
+    src = tmp_path / "nb"
+    src.mkdir()
+    (src / "note.py").write_text("# %%\nprint('x')\n")
+    proc = run("-m", "replication.figures", "--data", str(tmp_path / "data"), "--results", str(out),
+               "--notebooks", str(src), "--no-report")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr and "cannot write the figures" in proc.stderr
 
 
 def test_a_notebook_rebuilt_alone_gets_its_html_page_again(tmp_path):
