@@ -35,8 +35,27 @@ def cmd_train(args) -> int:
 
     if args.test_episodes < 0:
         raise ConfigError(f"--test-episodes must be >= 0, got {args.test_episodes}")
+    from replication import rundir as R
+
     cfg = resolve(args.experiment, args.seed, args.episodes, _parse_sets(args.set))
     out = Path(args.out) if args.out else Path("runs") / f"{args.experiment}-seed{args.seed}"
+    if (data := R.data_folder_of(out)) is not None:  # symbolic links resolved (CL09)
+        raise ConfigError(f"--out {out} lies in the data folder {data}: runs train in a work folder and reach data/ "
+                          "only by `replicate` publishing them; choose another --out")
+    if args.resume and R.is_finished(out) and not R.is_tested(out) and args.test_episodes \
+            and R.read_config(out).to_dict() == cfg.to_dict():
+        from replication.evaluate import test_run  # stopped after training, before its test episodes
+
+        print(f"the training in {out} is finished; playing its {args.test_episodes:,} test episodes", file=sys.stderr)
+        signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            stats = test_run(out, args.test_episodes)
+        except KeyboardInterrupt:
+            print(f"stopped during the test episodes; the training in {out} is kept: the same command resumes",
+                  file=sys.stderr)
+            return EXIT_INTERRUPTED
+        print(_format_test(stats), file=sys.stderr)
+        return 0
     trainer = prepare_run_dir(cfg, out, args.resume)
     if trainer.episode:
         print(f"resuming {out} at episode {trainer.episode:,} of {cfg.episodes:,}", file=sys.stderr)

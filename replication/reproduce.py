@@ -391,6 +391,9 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
 
     run = Path(run)
     cfg, manifest = published_run(run)
+    if out is not None and (data := R.data_folder_of(out)) is not None:  # CL10
+        raise ConfigError(f"--out {out} lies in the data folder {data}: a rerun is scratch, never published; "
+                          "choose another --out")
     length = cfg.episodes
     partial = quick or episodes is not None
     n = (QUICK_EPISODES if episodes is None else episodes) if partial else length

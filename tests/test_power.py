@@ -132,3 +132,25 @@ def test_train_refuses_a_fault_off_the_panel(capsys):
     with pytest.raises(SystemExit):
         PW.main(["train", "no-deceiver-reward", "sweep-nd0", "300"])
     assert "no-deceiver-reward on main only" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("run", ["sweep-nd0", "main"])
+def test_a_rerun_that_learns_nothing_is_flagged(run):
+    """The check has power where it matters most: with every Adam step size times 0, a quick rerun
+    of a published run exits 1 (the fault injected in a process of its own)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from replication.experiments import ENSEMBLE_OF
+    from replication.references import ensemble_runs
+
+    data = Path(__file__).resolve().parents[1] / "data"
+    if sum(len(v) for v in ensemble_runs(ENSEMBLE_OF[run], data).values()) < 16:
+        pytest.fail(f"data/ lacks the reference ensemble of {run} (`make replicate PLAN=ensemble`)")
+    proc = subprocess.run([sys.executable, "-m", "replication.bench", "power", "reproduce", "no-learning",
+                           str(data / run), "--quick", "--no-progress", "--data", str(data)],
+                          capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 1, proc.stdout[-3000:] + proc.stderr[-2000:]
+    assert "outside the reference's spread" in proc.stdout

@@ -612,3 +612,33 @@ def test_a_lock_that_is_not_a_plain_file_is_reported(tested, tmp_path, kind, cap
     capsys.readouterr()
     assert R.lock_holder(run) is None and verify(run) == 1
     assert f"MISMATCH {run / R.LOCK}: not listed in the manifest" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------- round 3: writes into data/, resuming before the test
+def test_train_refuses_an_out_that_a_link_puts_in_a_data_folder(data_copy, tmp_path):
+    """CL09: `train --out LINK/new`, LINK a symbolic link to a data folder."""
+    link = tmp_path / "link"
+    link.symlink_to(data_copy)
+    code, err = main_cli("train", "main", "--episodes", 20, "--out", link / "new", "--no-progress", *TINY_SET)
+    assert code == 2 and one_line_error(err) and f"lies in the data folder {data_copy}" in err, err
+    assert not (data_copy / "new").exists()
+
+
+def test_reproduce_refuses_an_out_in_a_data_folder(data_copy):
+    """CL10: a rerun is scratch; it never lands in data/."""
+    code, err = main_cli("reproduce", data_copy / PILOT.name, "--quick", "--out", data_copy / "X", "--data", data_copy)
+    assert code == 2 and one_line_error(err) and "lies in the data folder" in err, err
+    assert not (data_copy / "X").exists()
+
+
+def test_the_same_command_resumes_a_run_stopped_before_its_test_episodes(tmp_path):
+    """Killed after training, before the test phase: the same command with --resume plays the test
+    episodes and finishes the run."""
+    out = tmp_path / "run"
+    args = ["train", "main", "--episodes", 20, "--out", out, "--no-progress", *TINY_SET]
+    code, _ = main_cli(*args, "--test-episodes", 0)  # the state a kill between the two phases leaves
+    assert code == 0 and R.is_finished(out) and not R.is_tested(out)
+    code, err = main_cli(*args, "--test-episodes", 20, "--resume")
+    assert code == 0, err
+    assert "playing its 20 test episodes" in err and R.is_tested(out)
+    assert json.loads((out / R.TEST_STATS).read_text())["episodes"] == 20

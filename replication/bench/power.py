@@ -6,6 +6,8 @@
   seeds 300-303); the runs are published into data/power/<fault>/<experiment>-s<seed>/, their
   manifests naming the fault and the command that makes them again. Resumable: a run already in
   data/ is skipped.
+- ``reproduce FAULT ARGS``: ``python -m replication reproduce ARGS`` with the fault injected, to see
+  the check flag it.
 - ``tables``: judge every fault run and every ensemble run by the rule of replication.ensemble,
   against the reference replication.reproduce would use, and write into results/tables/:
   ``power.md`` (per fault and experiment: seeds flagged and the statistic that flagged each),
@@ -327,8 +329,27 @@ def _short(stat: str) -> str:
     return stat.replace("episodes ", "")
 
 
+def report_section(data_dir: Path, results: Path) -> list[str]:
+    """REPORT.md's section on the quick reproduction check: the three tables (written by
+    ``write_tables``), or a line saying what data/ still lacks."""
+    from replication.experiments import ENSEMBLE_OF
+    from replication.references import ensemble_runs
+
+    out = ["## What the quick reproduction check can see", "",
+           "`python -m replication reproduce RUN --quick` trains a published run's first 10,000 episodes again and scores "
+           "its whole curve against the experiment's reference ensemble (the rule: `paper/aggregation.md`, amendment of "
+           "2026-12-21). Below: how often it flags honest reruns, whether the two platforms' ensembles are "
+           "equivalent, and which injected faults it catches (`python -m replication.bench power tables`).", ""]
+    if not any(ensemble_runs(n, data_dir) for n in ENSEMBLE_OF.values()):
+        return out + ["data/ holds no reference ensemble yet (`make replicate PLAN=ensemble`).", ""]
+    for path in write_tables(data_dir, results):
+        lines = path.read_text().splitlines()
+        out += [("##" + lines[0]) if lines and lines[0].startswith("# ") else lines[0], *lines[1:], ""]
+    return out
+
+
 def write_tables(data_dir: Path, results: Path) -> list[Path]:
-    """Write power.md, false_alarms.md and platform_equivalence.md into ``results``/tables."""
+    """Write false_alarms.md, platform_equivalence.md and power.md into ``results``/tables."""
     from replication import ensemble as E
     from replication.experiments import ENSEMBLE_OF, ENSEMBLE_P14, EXPERIMENTS
     from replication.provenance import atomic_write_bytes
@@ -398,10 +419,13 @@ def main(argv=None) -> int:
     t.add_argument("fault", choices=list(PANEL))
     t.add_argument("experiment")
     t.add_argument("seed", type=int)
+    rp = sub.add_parser("reproduce", help="`python -m replication reproduce ARGS` with FAULT injected (a rerun the check must flag)")
+    rp.add_argument("fault", choices=list(PANEL))
+    rp.add_argument("args", nargs=argparse.REMAINDER, help="reproduce's own arguments, e.g. data/sweep-nd0 --quick")
     tb = sub.add_parser("tables", help="write power.md, false_alarms.md, platform_equivalence.md into RESULTS/tables")
     tb.add_argument("--results", default="results")
     for q in (r, t, tb):
-        q.add_argument("--data", default="data")
+        q.add_argument("--data", default="data")  # reproduce takes its own --data among its arguments
     for q in (r, t):
         q.add_argument("--work-dir", default="runs")
     args = p.parse_args(argv)
@@ -411,6 +435,11 @@ def main(argv=None) -> int:
             p.error(f"the panel runs {args.fault} on {', '.join(PANEL[args.fault].experiments)} only")
         print(train_one(args.fault, args.experiment, args.seed, Path(args.data), Path(args.work_dir)))
         return 0
+    if args.cmd == "reproduce":
+        from replication.cli import main as cli
+
+        PANEL[args.fault].apply()
+        return cli(["reproduce", *args.args])
     if args.cmd == "run":
         return run(Path(args.data), Path(args.work_dir), args.only)
     for path in write_tables(Path(args.data), Path(args.results)):
