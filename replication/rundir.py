@@ -229,12 +229,24 @@ def foreign_folder(dest: Path) -> str | None:
     return None
 
 
+def refuse_stray_files(run_dir: Path) -> None:
+    """RunError naming the files of ``run_dir`` that no run writes (K19: a file put into a run
+    folder from outside is never sealed into its manifest as an output)."""
+    known = {*PUBLISHED["full"], *PUBLISHED["blocks"], *WORK_FILES}
+    stray = [p.name for p in sorted(Path(run_dir).iterdir()) if (p.is_file() or p.is_symlink()) and p.name not in known
+             and not p.name.endswith(".tmp")]
+    if stray:
+        raise RunError(f"{run_dir} holds {', '.join(stray[:3])}, which no run writes; remove it, then run the same "
+                       "command again (with --resume where training stopped)")
+
+
 def write_manifest(run_dir: Path, cfg: RunConfig, extra: dict, command: list[str] | None = None, *,
                    reproduce: str) -> dict:
     """Manifest of a run folder: how to make it again and the sha256 of every output file.
     ``reproduce``: the command line that trains the run again (``replication.experiments.reproduce_line``)."""
     run_dir = Path(run_dir)
     old = read_json(run_dir / MANIFEST, "manifest") if (run_dir / MANIFEST).exists() else {}
+    refuse_stray_files(run_dir)
     outputs = {}
     for p in sorted(run_dir.iterdir()):
         if p.is_file() and p.name not in (MANIFEST, *WORK_FILES) and not p.name.endswith(".tmp"):

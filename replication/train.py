@@ -319,6 +319,7 @@ def prepare_run_dir(cfg: RunConfig, run_dir: Path, resume: bool) -> Trainer:
             if stored != cfg.to_dict():
                 raise RunError(f"--resume: {d} holds a run with another configuration (see {d / R.CONFIG}); "
                                "give the same experiment, seed, --episodes and --set")
+            R.refuse_stray_files(d)  # before training, not at its end
             trainer = Trainer(cfg, d, lock)
             if R.has_checkpoint(d):
                 trainer.load_checkpoint()

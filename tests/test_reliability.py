@@ -474,7 +474,7 @@ def test_replicate_checks_the_bytes_of_current_runs_before_figures_are_drawn(tmp
     capsys.readouterr()
     assert replicate(plans=("pilot",), data_dir=data) == 1
     out = capsys.readouterr().out
-    assert "MISMATCH" in out and str(log) in out
+    assert "corrupt: " in out and f"{log}: sha256 does not match the manifest" in out
 
 
 @pytest.mark.slow
@@ -642,3 +642,17 @@ def test_the_same_command_resumes_a_run_stopped_before_its_test_episodes(tmp_pat
     assert code == 0, err
     assert "playing its 20 test episodes" in err and R.is_tested(out)
     assert json.loads((out / R.TEST_STATS).read_text())["episodes"] == 20
+
+
+def test_a_stray_file_in_a_stopped_run_is_not_sealed_into_its_manifest(tmp_path):
+    """K19: the finish refuses it by name; once it is gone, the same command resumes and finishes."""
+    out = train_tiny(tmp_path / "run", episodes=40, stop_at=20)
+    (out / "notes.txt").write_text("not an output")
+    args = ["train", "main", "--episodes", 40, "--out", out, "--no-progress", *TINY_SET, "--test-episodes", 0, "--resume"]
+    code, err = main_cli(*args)
+    assert code == 2 and one_line_error(err) and "notes.txt, which no run writes" in err, err
+    assert not R.is_finished(out)
+    (out / "notes.txt").unlink()
+    code, err = main_cli(*args)
+    assert code == 0, err
+    assert "notes.txt" not in json.loads((out / R.MANIFEST).read_text())["outputs"]
