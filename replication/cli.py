@@ -72,6 +72,10 @@ def cmd_train(args) -> int:
             kept = "nothing of the run was kept: once fixed, run the same command again"
         raise RunError(f"{os_error(err)}; {kept}") from None
     print(f"finished: {out} ({trainer.wall_seconds:.0f} s training)", file=sys.stderr)
+    if trainer.stop_requested:  # asked during the last batch or the finish: the training is kept, the stop honoured
+        print("stopped after the training finished; the same command with --resume plays its test episodes",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     note = no_learning_note(cfg)
     if note:
         print(note, file=sys.stderr)

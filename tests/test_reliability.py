@@ -656,3 +656,39 @@ def test_a_stray_file_in_a_stopped_run_is_not_sealed_into_its_manifest(tmp_path)
     code, err = main_cli(*args)
     assert code == 0, err
     assert "notes.txt" not in json.loads((out / R.MANIFEST).read_text())["outputs"]
+
+
+@pytest.mark.parametrize("when", ["last batch", "finish"])
+def test_a_stop_in_the_last_batch_or_the_finish_is_honoured(tmp_path, monkeypatch, when):
+    """S10, S10b: a stop request at any moment before the test phase ends exits 130 and leaves the
+    run resumable; the same command with --resume then plays the test episodes."""
+    import signal
+
+    from replication.learner import Learner
+    from replication.train import Trainer
+
+    if when == "last batch":
+        real = Learner.run_batch
+
+        def run_batch(self):
+            stats = real(self)
+            if self.done:
+                signal.raise_signal(signal.SIGINT)
+            return stats
+        monkeypatch.setattr(Learner, "run_batch", run_batch)
+    else:
+        real = Trainer.finish
+
+        def finish(self):
+            signal.raise_signal(signal.SIGINT)
+            real(self)
+        monkeypatch.setattr(Trainer, "finish", finish)
+    out = tmp_path / "run"
+    args = ["train", "main", "--episodes", 20, "--out", out, "--no-progress", *TINY_SET, "--test-episodes", 20]
+    code, err = main_cli(*args)
+    assert code == 130, err
+    assert "stopped after the training finished" in err and not R.is_tested(out)
+    monkeypatch.undo()
+    code, err = main_cli(*args, "--resume")
+    assert code == 0, err
+    assert R.is_tested(out)
