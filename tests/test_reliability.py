@@ -692,3 +692,13 @@ def test_a_stop_in_the_last_batch_or_the_finish_is_honoured(tmp_path, monkeypatc
     code, err = main_cli(*args, "--resume")
     assert code == 0, err
     assert R.is_tested(out)
+
+
+def test_test_out_keeps_a_lock_file_that_was_there(tmp_path):
+    """CK03: `test RUN --out P` plays into P and leaves P's own .lock as it found it."""
+    out = tmp_path / "P"
+    out.mkdir()
+    (out / R.LOCK).write_text("someone else's\n")
+    code, err = main_cli("test", PILOT, "--episodes", 20, "--out", out)
+    assert code == 0, err
+    assert (out / R.LOCK).read_text() == "someone else's\n" and (out / R.TEST_STATS).exists()
