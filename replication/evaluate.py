@@ -51,8 +51,7 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
         raise RunError(f"{run_dir} is in the data folder {data} (published runs are read-only); "
                        "give --out FOLDER (another folder) to play its test episodes elsewhere")
     cfg, policy = open_run(run_dir)
-    held = R.lock(dest, "folder")
-    try:
+    with R.lock(dest, "folder") as held:
         if in_place and R.is_tested(run_dir):  # under the lock: one of two `test` commands on a run plays them
             raise RunError(f"{run_dir} already holds its test episodes (a published run is read-only); "
                            "give --out FOLDER (another folder) to play them elsewhere")
@@ -65,12 +64,8 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
             R.write_manifest(run_dir, cfg, {"test": {"episodes": episodes,
                                                      "command": f"python -m replication test {run_dir} --episodes {episodes}"}},
                              reproduce=reproduce_line(cfg))
-    except BaseException:
-        held.release()
-        raise
-    # in a run's own folder a .lock found there is a killed command's work file, done with now; a
-    # folder given by --out is someone else's: a .lock found there stays as it was (CK03)
-    held.release(done=in_place)
+        if not in_place:  # a folder given by --out is someone else's: a .lock found there stays as it was (CK03)
+            held.release()
     return stats
 
 

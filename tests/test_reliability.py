@@ -204,10 +204,10 @@ def test_the_already_tested_check_runs_under_the_lock(finished, tmp_path, monkey
 
     @contextlib.contextmanager
     def watched_lock(folder, what="run folder"):
-        with real_lock(folder, what):
+        with real_lock(folder, what) as lk:
             held["now"] = True
             try:
-                yield
+                yield lk
             finally:
                 held["now"] = False
 
