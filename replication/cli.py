@@ -175,9 +175,23 @@ def cmd_reproduce(args) -> int:
                      out=Path(args.out) if args.out else None, progress=not args.no_progress)
 
 
+def _spans(seeds) -> list[str]:
+    """Seeds as runs of consecutive numbers: (0, 1, 2, 5) -> ["0-2", "5"]."""
+    out: list[list[int]] = []
+    for s in seeds:
+        if out and s == out[-1][-1] + 1:
+            out[-1].append(s)
+        else:
+            out.append([s])
+    return [f"{r[0]}-{r[-1]}" if len(r) > 2 else ",".join(map(str, r)) for r in out]
+
+
 def cmd_list(args) -> int:
     from replication.experiments import EXPERIMENTS, PLANS, plan
 
+    families = sorted({e.family for e in EXPERIMENTS.values()})
+    if args.family and args.family not in families:  # CL12
+        raise ConfigError(f"unknown family {args.family!r}; known: {', '.join(families)}")
     for e in EXPERIMENTS.values():
         if args.family and e.family != args.family:
             continue
@@ -188,7 +202,7 @@ def cmd_list(args) -> int:
                 by_name.setdefault(x, []).append(str(s))
             alias += " (published as " + ", ".join(
                 f"{x} at seed{'s' if len(ss) > 1 else ''} {', '.join(ss)}" for x, ss in by_name.items()) + ")"
-        seeds = ",".join(map(str, e.seeds))
+        seeds = ",".join(_spans(e.seeds))
         print(f"{e.name:<20} {e.episodes:>8,} episodes  seeds {seeds:<5} {e.description}{alias}  [{e.paper}]")
     for name in PLANS:
         print(f"plan {name}: {len(plan(name))} runs")

@@ -702,3 +702,9 @@ def test_test_out_keeps_a_lock_file_that_was_there(tmp_path):
     code, err = main_cli("test", PILOT, "--episodes", 20, "--out", out)
     assert code == 0, err
     assert (out / R.LOCK).read_text() == "someone else's\n" and (out / R.TEST_STATS).exists()
+
+
+def test_list_names_an_unknown_family():
+    """CL12: not a silent exit 0."""
+    code, err = main_cli("list", "--family", "nosuch")
+    assert code == 2 and one_line_error(err) and "unknown family 'nosuch'; known: ensemble" in err
