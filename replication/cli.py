@@ -317,6 +317,10 @@ def main(argv: list[str] | None = None) -> int:
         except Interrupted as err:
             print(f"{err}; continue with the same command and --resume", file=sys.stderr)
             return EXIT_INTERRUPTED
+        except MemoryError:  # RF07, CL15: e.g. a replay buffer or a number of episodes past the memory limit
+            print(f"error: not enough memory for `{args.command}` with these settings (a smaller --set buffer_size, "
+                  "--episodes or batch needs less); nothing was written", file=sys.stderr)
+            return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -312,6 +312,10 @@ def prepare_run_dir(cfg: RunConfig, run_dir: Path, resume: bool) -> Trainer:
                                f"play them with `python -m replication test {d}`")
             raise RunError(f"{d} holds a finished run with its test episodes; nothing to "
                            f"{'resume' if resume else 'train'} there: choose another --out")
+        if resume and not (d / R.CONFIG).exists() and not any(p.name != R.LOCK for p in d.iterdir()):
+            # S01: stopped before the run began (e.g. Ctrl-C while the libraries loaded): the same command starts it
+            print(f"--resume: {d} holds no run yet; training starts at episode 0", file=sys.stderr)
+            resume = False
         if resume:
             if not (d / R.CONFIG).exists():
                 raise RunError(f"--resume: {d} holds no run to resume")

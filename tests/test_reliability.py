@@ -708,3 +708,19 @@ def test_list_names_an_unknown_family():
     """CL12: not a silent exit 0."""
     code, err = main_cli("list", "--family", "nosuch")
     assert code == 2 and one_line_error(err) and "unknown family 'nosuch'; known: ensemble" in err
+
+
+def test_a_buffer_past_the_memory_limit_fails_in_one_line(tmp_path):
+    """RF07: a replay buffer of 10 million rows under a 6 GB address-space limit."""
+    import resource
+    import subprocess
+    import sys
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (6_000_000_000, 6_000_000_000))
+
+    proc = subprocess.run([sys.executable, "-m", "replication", "train", "main", "--episodes", "200", "--out",
+                           str(tmp_path / "big"), "--no-progress", "--set", "buffer_size=10000000", "--test-episodes", "0"],
+                          capture_output=True, text=True, preexec_fn=limit, timeout=300)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and "not enough memory for `train`" in proc.stderr

@@ -256,10 +256,23 @@ def test_publish_refuses_a_work_folder_that_disagrees_with_its_manifest(tested_r
     assert not (tmp_path / "data" / "run").exists()
 
 
-def test_a_failed_check_under_the_lock_leaves_no_folder_behind(tmp_path):
-    code, err = main_cli("train", "main", "--out", tmp_path / "new", "--resume", *SMALL)
-    assert code == 2 and "holds no run to resume" in err
+def test_a_failure_under_the_lock_leaves_no_folder_behind(tmp_path, monkeypatch):
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(R, "write_config", full_disk)
+    code, err = main_cli("train", "main", "--out", tmp_path / "new", *SMALL)
+    assert code == 2 and "No space left on device" in err
     assert not (tmp_path / "new").exists()
+
+
+def test_resume_of_a_run_that_never_began_starts_it(tmp_path):
+    """S01: stopped before anything was written (Ctrl-C while the libraries load): the same command
+    with --resume starts the run instead of saying there is none."""
+    code, err = main_cli("train", "main", "--episodes", 20, "--out", tmp_path / "new", "--resume", "--test-episodes", 0,
+                         *SMALL)
+    assert code == 0, err
+    assert "holds no run yet; training starts at episode 0" in err and R.is_finished(tmp_path / "new")
 
 
 def test_sigterm_during_the_test_phase_keeps_the_training(tmp_path):
