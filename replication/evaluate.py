@@ -113,6 +113,9 @@ def add_test_outputs(run_dir: Path) -> str:
     if not R.is_tested(run_dir):
         raise RunError(f"{run_dir}: holds no tested run")
     if all((run_dir / f).exists() for f in R.TEST_EXTRAS):
+        bad = [p for p in R.manifest_problems(run_dir) if any(p.startswith(f"{run_dir / f}:") for f in R.TEST_EXTRAS)]
+        if bad:  # TT02: present but not the run's
+            raise RunError(f"{bad[0]}; restore it (e.g. from git), or remove it to have it made again")
         return "present"
     cfg, policy = open_run(run_dir)
     with R.lock(run_dir):

@@ -724,3 +724,11 @@ def test_a_buffer_past_the_memory_limit_fails_in_one_line(tmp_path):
                           capture_output=True, text=True, preexec_fn=limit, timeout=300)
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr and "not enough memory for `train`" in proc.stderr
+
+
+def test_add_test_outputs_does_not_call_a_corrupt_file_present(data_copy):
+    """TT02."""
+    traj = data_copy / PILOT.name / R.TRAJECTORIES
+    traj.write_text(traj.read_text().replace("positions", "Positions", 1))
+    code, err = main_cli("add-test-outputs", data_copy / PILOT.name)
+    assert code == 2 and f"error: {traj}: sha256 does not match the manifest" in err, err
