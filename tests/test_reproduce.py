@@ -341,3 +341,21 @@ def test_a_full_rerun_is_byte_identical_file_by_file(trained, tmp_path, capsys):
     files = dict(P.compare_files(blocks_run, tmp_path / "rerun", json.loads((blocks_run / R.MANIFEST).read_text())))
     assert set(files) == {*R.PUBLISHED["blocks"]} - {R.MANIFEST} | {f"{R.LOG} (full log; sha256 in the manifest)"}
     assert all(files.values())
+
+
+@pytest.mark.parametrize("how", ["a flipped byte (RP21)", "a valid gzip with Tr raised (RP22)"])
+def test_a_seed_whose_log_disagrees_with_its_manifest_is_refused(seeds, monkeypatch, capsys, how):
+    log = seeds / "paper" / "sweep-nd0-s1" / R.LOG
+    if how.startswith("a flipped"):
+        raw = bytearray(log.read_bytes())
+        raw[len(raw) // 2] ^= 1
+        log.write_bytes(bytes(raw))
+    else:
+        frame = pd.read_csv(log)
+        frame.loc[frame["episode"] < 100, "Tr"] += 500
+        log.write_bytes(gzip_bytes(frame_csv_bytes(frame)))
+    fake = FakeTraining()
+    for args in (["--data", seeds], ["--data", seeds, "--episodes", "500"]):
+        code, _, err = run_cli(monkeypatch, capsys, fake, seeds / "sweep-nd0", *args)
+        assert code == 2 and f"{log}: sha256 does not match the manifest" in err and "not used" in err, err
+    assert fake.calls == []  # refused before anything is trained
