@@ -92,7 +92,10 @@ def load_run(data_dir: str | Path, exp: str) -> tuple[pd.DataFrame, dict, dict]:
     elif (d / BLOCKS).exists():
         log = block_totals(pd.read_csv(d / BLOCKS))
     else:
-        raise FileNotFoundError(f"{d} holds no run (no {LOG} or {BLOCKS}); run `python -m replication replicate`")
+        where = Path(d).resolve()
+        raise FileNotFoundError(f"{where} holds no run (no {LOG} or {BLOCKS})" + (
+            "; a fresh clone has every run: is this the data folder you meant? (REPLICATION_DATA)"
+            if where.parent.exists() else f"; {where.parent} does not exist: set REPLICATION_DATA to the data folder"))
     log = log.sort_values("episode", ignore_index=True)
     test = json.loads((d / TEST_STATS).read_text())
     cfg = json.loads((d / CONFIG).read_text())
@@ -354,12 +357,18 @@ def show_png(path: str | Path) -> None:
     display(Image(filename=str(path), format="png"))
 
 
+REPO = Path(__file__).resolve().parents[1]
+"""The repository's root: where a notebook's default data/ and results/ are, whatever folder its
+kernel started in (JupyterLab starts it in notebooks/)."""
+
+
 def params(default_data: str = "data", default_results: str = "results") -> tuple[Path, Path]:
-    """DATA_DIR and RESULTS_DIR of a notebook, from REPLICATION_DATA / REPLICATION_RESULTS."""
+    """DATA_DIR and RESULTS_DIR of a notebook: REPLICATION_DATA / REPLICATION_RESULTS as given
+    (relative to the working folder), else the defaults below the repository's root."""
     import os
 
-    data = Path(os.environ.get("REPLICATION_DATA", default_data))
-    results = Path(os.environ.get("REPLICATION_RESULTS", default_results))
+    data = Path(os.environ["REPLICATION_DATA"]) if os.environ.get("REPLICATION_DATA") else REPO / default_data
+    results = Path(os.environ["REPLICATION_RESULTS"]) if os.environ.get("REPLICATION_RESULTS") else REPO / default_results
     results.mkdir(parents=True, exist_ok=True)
     return data, results
 
