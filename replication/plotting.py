@@ -357,18 +357,15 @@ def show_png(path: str | Path) -> None:
     display(Image(filename=str(path), format="png"))
 
 
-REPO = Path(__file__).resolve().parents[1]
-"""The repository's root: where a notebook's default data/ and results/ are, whatever folder its
-kernel started in (JupyterLab starts it in notebooks/)."""
-
-
 def params(default_data: str = "data", default_results: str = "results") -> tuple[Path, Path]:
     """DATA_DIR and RESULTS_DIR of a notebook: REPLICATION_DATA / REPLICATION_RESULTS as given
     (relative to the working folder), else the defaults below the repository's root."""
     import os
 
-    data = Path(os.environ["REPLICATION_DATA"]) if os.environ.get("REPLICATION_DATA") else REPO / default_data
-    results = Path(os.environ["REPLICATION_RESULTS"]) if os.environ.get("REPLICATION_RESULTS") else REPO / default_results
+    from replication.provenance import REPO_DIR  # whatever folder the kernel started in (JupyterLab: notebooks/)
+
+    data = Path(os.environ["REPLICATION_DATA"]) if os.environ.get("REPLICATION_DATA") else REPO_DIR / default_data
+    results = Path(os.environ["REPLICATION_RESULTS"]) if os.environ.get("REPLICATION_RESULTS") else REPO_DIR / default_results
     results.mkdir(parents=True, exist_ok=True)
     return data, results
 

@@ -167,7 +167,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     from replication.mechanism_report import section as mechanism_section
 
     out += mechanism_section(data_dir)
-    from replication.bench.power import report_section as reproduction_check_section
+    from replication.bench.power import reproduction_check_section
 
     out += reproduction_check_section(data_dir, results_dir)
     comp = compute_table(data_dir)

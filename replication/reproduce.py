@@ -555,6 +555,6 @@ def _report_quick(p, mine: dict[str, float], reference: dict[str, list[dict[str,
 def power_line(cfg: RunConfig, data_dir: Path, n: int) -> str | None:
     """One line from the power panel (replication.bench.power) for this run's experiment at this
     length, or None where the panel has no runs for it."""
-    from replication.bench.power import caught_line
+    from replication.faults import caught_line
 
     return caught_line(cfg, data_dir, n)

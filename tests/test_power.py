@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from replication import maddpg
-from replication.bench import power as PW
+from replication import faults as PW
 from replication.bench.update import synthetic_batch
 from replication.env import rewards
 from replication.env.config import make_config
@@ -31,7 +31,9 @@ def test_the_panel_is_the_preregistered_one():
     assert list(PW.PANEL) == ["no-learning", "ddpg", "no-target-reward", "gamma-0.5", "target-radius-x2",
                                "no-deceiver-reward", "shuffled"]
     assert PW.PANEL["no-deceiver-reward"].experiments == ("main",)
-    assert len(PW.panel()) == 4 * 13 and PW.FAULT_SEEDS == (300, 301, 302, 303)
+    from replication.bench.power import panel
+
+    assert len(panel()) == 4 * 13 and PW.FAULT_SEEDS == (300, 301, 302, 303)
 
 
 def test_no_learning_leaves_the_actor_and_critic_where_they_started(monkeypatch):
@@ -129,8 +131,10 @@ def test_shuffled_observations_permute_the_other_agents(monkeypatch):
 
 
 def test_train_refuses_a_fault_off_the_panel(capsys):
+    from replication.bench import power
+
     with pytest.raises(SystemExit):
-        PW.main(["train", "no-deceiver-reward", "sweep-nd0", "300"])
+        power.main(["train", "no-deceiver-reward", "sweep-nd0", "300"])
     assert "no-deceiver-reward on main only" in capsys.readouterr().err
 
 
