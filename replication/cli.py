@@ -247,8 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--jobs", type=int, default=1, help="experiments run at once (one core each)")
     rep.add_argument("--quick", action="store_true", help="reduced length, into scratch/quick (a few minutes)")
     rep.add_argument("--data", default="data", help="where finished runs are kept (default data/)")
-    rep.add_argument("--plan", action="append", default=None, help="paper, pilot, sensitivity, archive-seeds, recon or mechanism (repeatable; default: every plan but "
-                     "mechanism, the study in progress; with --quick paper)")
+    rep.add_argument("--plan", action="append", default=None, help="paper, pilot, sensitivity, archive-seeds, recon, mechanism or ensemble "
+                     "(repeatable; default: every plan but ensemble; with --quick paper)")
     rep.add_argument("--only", nargs="*", default=None, help="restrict to these experiments or run ids")
     rep.add_argument("--dry-run", action="store_true", help="only say what would run")
     rep.add_argument("--scheduler", default=None, metavar="ADDRESS",

@@ -41,9 +41,9 @@ QUICK = {
     "test_episodes": 100,
     "set": {"learning_starts": 2500, "batch_size": 256, "buffer_size": 100_000, "checkpoint_every": 100, "n_worlds": 50},
 }
-DEFAULT_PLANS = ("paper", "pilot", "sensitivity", "archive-seeds", "recon")
-"""The plans of the whole archive as published: every run data/ holds. A study still in progress
-(the ``mechanism`` plan, paper/mechanism.md) is continued with ``--plan mechanism``."""
+DEFAULT_PLANS = ("paper", "pilot", "sensitivity", "archive-seeds", "recon", "mechanism")
+"""The plans of the whole archive as published, both studies included. The reference ensembles of
+the quick reproduction check (``--plan ensemble``) join them once data/ holds every one of their runs."""
 
 
 def run_config(run: Run, quick: bool):
