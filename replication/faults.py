@@ -171,7 +171,7 @@ def command(fault: str, experiment: str, seed: int) -> list[str]:
 
 
 # ----------------------------------------------------------------- judging
-def _curves(folders: list[Path]) -> list[dict[str, float]]:
+def curves(folders: list[Path]) -> list[dict[str, float]]:
     from replication.references import curve_of, verified
 
     return [curve_of(verified(d), EPISODES) for d in folders]
@@ -183,7 +183,7 @@ def ensemble_curves(experiment: str, data_dir: Path) -> dict[str, list[dict[str,
     from replication.experiments import ENSEMBLE_OF
     from replication.references import ensemble_runs
 
-    return {p: _curves([d for _, d in runs]) for p, runs in ensemble_runs(ENSEMBLE_OF[experiment], data_dir).items()}
+    return {p: curves([d for _, d in runs]) for p, runs in ensemble_runs(ENSEMBLE_OF[experiment], data_dir).items()}
 
 
 @dataclass(frozen=True)
@@ -216,7 +216,7 @@ def power_rows(data_dir: Path) -> list[PowerRow]:
             if not any(len(v) >= 2 for v in refs[e].values()):
                 continue
             flags, by, scores, th = [], [], [], math.nan
-            for (s, d), y in zip(done, _curves([d for _, d in done])):
+            for (s, d), y in zip(done, curves([d for _, d in done])):
                 j = judge_ensembles(y, refs[e])
                 worst = min(j.against, key=lambda a: a[2].value - a[3].value)  # the reference it is nearest to passing
                 flags.append(not j.agrees)

@@ -158,3 +158,19 @@ def test_a_rerun_that_learns_nothing_is_flagged(run):
                           capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 1, proc.stdout[-3000:] + proc.stderr[-2000:]
     assert "outside the reference's spread" in proc.stdout
+
+
+def test_the_tables_are_built_from_the_ensembles_in_data(tmp_path):
+    """The three tables of the quick check, from data/ as committed (each run verified first)."""
+    from pathlib import Path
+
+    from replication.bench.power import write_tables
+    from replication.experiments import ENSEMBLE_OF
+    from replication.references import ensemble_runs
+
+    data = Path(__file__).resolve().parents[1] / "data"
+    paths = write_tables(data, tmp_path)
+    assert [p.name for p in paths] == ["false_alarms.md", "platform_equivalence.md", "power.md"]
+    present = [n for n in ENSEMBLE_OF.values() if sum(len(v) for v in ensemble_runs(n, data).values()) >= 6]
+    text = paths[0].read_text()
+    assert all(f"| {n} |" in text for n in present)

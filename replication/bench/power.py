@@ -25,7 +25,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from replication.faults import EPISODES, FAULT_SEEDS, PANEL, TEST_EPISODES, command, power_rows, run_id
+from replication.faults import EPISODES, FAULT_SEEDS, PANEL, TEST_EPISODES, command, curves, power_rows, run_id
 
 
 # ----------------------------------------------------------------- training one fault run
@@ -137,7 +137,7 @@ def write_tables(data_dir: Path, results: Path) -> list[Path]:
           "if the interval lies inside (-1, +1) (two one-sided tests at 5%, margin 1.0 s_p, stated before the runs).",
           "", "| ensemble | summary | difference | s_p | 90% interval / s_p | equivalent |", "|---|---|---|---|---|---|"]
     for name in names:
-        groups = {p: _curves([d for _, d in runs]) for p, runs in ensemble_runs(name, data_dir).items()}
+        groups = {p: curves([d for _, d in runs]) for p, runs in ensemble_runs(name, data_dir).items()}
         groups = {p: g for p, g in groups.items() if len(g) >= 3}
         if not groups:
             continue
