@@ -1,6 +1,7 @@
 # Build, test and replication entry points.
 #
-#   make test                 install the locked environment into .venv, run the tests (fast tier, ~3 min)
+#   make test                 install the locked environment into .venv, lint (ruff), run the tests (fast tier)
+#   make lint                 ruff: pyflakes, import order, lines of at most 140 characters
 #   make lab                  open the notebooks in JupyterLab (the .py sources open as notebooks through jupytext)
 #   make test-foreign         the fast tier under another CPU's kernels (ATEN_CPU_CAPABILITY=avx2 MKL_CBWR=AVX2)
 #   make test-slow / test-all the slow tier (signals, cross-process determinism, figure rebuilds) / both
@@ -54,6 +55,9 @@ HADOLINT := $(TOOLS)/bin/hadolint
 # lives in the tools folder, not in the locked environment.
 CFFCONVERT_VERSION ?= 2.0.0
 CFFCONVERT := $(TOOLS)/bin/cffconvert
+# ruff: pyflakes, import order and a line length of 140 ([tool.ruff] in pyproject.toml).
+RUFF_VERSION ?= 0.14.10
+RUFF := $(TOOLS)/bin/ruff
 # The index that serves the CPU build of torch (torch==2.13.0+cpu: PyPI has no "+cpu" builds).
 # `make lock` writes it into environment.lock as an --extra-index-url line, so that
 # `pip install -r environment.lock` finds torch anywhere with internet; the Dockerfile and
@@ -66,7 +70,7 @@ UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2
 # uv cannot write an index it did not read (and offline it cannot read this one), so the line
 # goes in after the lock's two header lines.
 ADD_INDEX = sed -i '2a --extra-index-url $(TORCH_INDEX)' 
-.PHONY: help python-check venv deps lab test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check install-check \
+.PHONY: help python-check venv deps lab lint test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check install-check \
 	lint-docker docker-test zenodo release clean distclean
 
 help:
@@ -107,7 +111,7 @@ $(VENV)/.installed: $(VENV)/.deps-installed pyproject.toml
 	touch $@
 
 # --- tests and runs ----------------------------------------------------------
-test: venv $(CFFCONVERT)
+test: venv $(CFFCONVERT) lint
 	$(VPY) -m pytest -q -m "not slow" tests
 
 # On an AVX-512 machine, AVX2 kernels in ATen and MKL stand in for a reader's CPU without AVX-512.
@@ -171,6 +175,13 @@ $(HADOLINT):
 $(CFFCONVERT):
 	test -x $(TOOLS)/bin/pip || $(PYTHON) -m venv $(TOOLS)
 	$(TOOLS)/bin/pip install --quiet cffconvert==$(CFFCONVERT_VERSION)
+
+$(RUFF):
+	test -x $(TOOLS)/bin/pip || $(PYTHON) -m venv $(TOOLS)
+	$(TOOLS)/bin/pip install --quiet ruff==$(RUFF_VERSION)
+
+lint: $(RUFF)
+	$(RUFF) check replication tests notebooks
 
 lock: $(UV_DEP)
 	tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \

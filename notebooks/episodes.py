@@ -35,8 +35,7 @@ import numpy as np
 from matplotlib.patches import Patch
 
 from replication import plotting as P
-from replication.env.render import COLOURS, FRAME_SECONDS
-from replication.env.render import save_animation, trajectory_frames
+from replication.env.render import COLOURS, FRAME_SECONDS, save_animation, trajectory_frames
 from replication.rundir import TRAJECTORIES, read_config, read_json
 
 P.style()

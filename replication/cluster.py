@@ -32,8 +32,8 @@ def run_task(run_id: str, cfg_dict: dict, test_episodes: int, log: str, command:
     """On a worker: train (or resume, or only test) one run; return its published files."""
     from replication import rundir as R
     from replication.evaluate import test_run
-    from replication.store import discard, work_state
     from replication.runconfig import RunConfig
+    from replication.store import discard, work_state
     from replication.train import prepare_run_dir
 
     cfg = RunConfig.from_dict(cfg_dict)

@@ -29,7 +29,8 @@ WARMUP = 1_000
 MARGIN = 1.0
 """The equivalence margin, in pooled between-seed standard deviations."""
 ROUNDING = 1e-9
-"""Allowance for floating-point rounding, relative to max(1, |mean|): at a zero spread here, and at each end of replication.reproduce's interval."""
+"""Allowance for floating-point rounding, relative to max(1, |mean|): at a zero spread here, and at
+each end of replication.reproduce's interval."""
 ROLE_PREFIXES = {"attackers": ("attacker",), "defenders": ("commander", "guardian"), "deceivers": ("deceiver",)}
 """Role -> the agent-name prefixes of its agents (their return/<agent> columns)."""
 STATISTIC_FAMILIES = ("log(1 + Tr)", "log(1 + T)", "attackers' return", "defenders' return", "deceivers' return", "Ta/T")

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from replication import rundir as R
-from replication.experiments import reproduce_line
 from replication.env.render import render_frame, save_animation, snapshot
+from replication.experiments import reproduce_line
 from replication.metrics import frame_csv_bytes, gzip_bytes, reach_frame, summarize
 from replication.provenance import atomic_write_bytes, atomic_write_json
 from replication.rollout import play, play_test_episodes

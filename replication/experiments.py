@@ -12,9 +12,12 @@ Families:
 | paper | main, control, long, sweep-nd0 ... sweep-nd4 | 0 | Figs 2-15, Tables 1-2 (sweep-nd3 is main) |
 | pilot | main and control at 20,000 episodes | 1000 | none (paper/pilot.md) |
 | sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity_design | paper/sensitivity.md |
-| recon | recon-main, recon-control, recon-long, recon-sweep-nd{0,1,2,4} at the selected constants | 0-4 (long 0-2) | once paper/selected-constants.json exists |
-| mechanism | sweep-pXX-nd{1,2,4} at the step-1 points (with the sensitivity family's full-pXX-nd{0,3} and ablate-p14-none) | 0-1 | paper/mechanism.md |
-| ensemble | ensemble-{main,control,sweep-nd0} at p12, ensemble-p14-{main,sweep-nd0}, 10,000 episodes | 100-115 (native kernels), 200-215 (AVX2 kernels) | none: the references of the quick reproduction check (paper/aggregation.md, 2026-12-21) |
+| recon | recon-{main,control,long,sweep-nd{0,1,2,4}} at the selected constants | 0-4 (long 0-2) | paper/selected-constants.json |
+| mechanism | sweep-pXX-nd{1,2,4} at the step-1 points (with full-pXX-nd{0,3} and ablate-p14-none) | 0-1 | paper/mechanism.md |
+| ensemble | ensemble-{main,control,sweep-nd0}, ensemble-p14-{main,sweep-nd0} (10,000 ep.) | 100-115, 200-215 | none |
+
+The ensemble family holds the references of the quick reproduction check (amendment of 2026-12-21
+in paper/aggregation.md): seeds 100-115 made with the native kernels, 200-215 with AVX2 kernels.
 
 Where two experiments differ only in their names, a run of one may be published as the other's
 (``Experiment.shared``, checked at import): the recon family's main and sweep-nd0 at seeds 0-1 are
@@ -35,10 +38,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from replication import mechanism as M
-from replication.paper import PAPER_EPISODES
 from replication import sensitivity_design as S
 from replication.env.config import ConfigError, make_config
 from replication.maddpg import MADDPGConfig
+from replication.paper import PAPER_EPISODES
 from replication.runconfig import GROUPS, RunConfig, RunSettings, field_owners, make_maddpg, parse_value
 
 __all__ = ["EXPERIMENTS", "Experiment", "PLANS", "Run", "RunConfig", "RunSettings", "overrides_of", "plan", "reproduce_line",

@@ -56,8 +56,8 @@ def execute(source: Path, data_dir: Path, results_dir: Path, build_dir: Path) ->
     """Convert, execute and keep one notebook; return (executed notebook, seconds)."""
     import jupytext
     import nbformat
-    from traitlets.config import Config
     from nbconvert.preprocessors import CellExecutionError, ExecutePreprocessor
+    from traitlets.config import Config
 
     build_dir.mkdir(parents=True, exist_ok=True)
     nb = jupytext.read(source)

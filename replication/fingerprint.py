@@ -32,9 +32,19 @@ from pathlib import Path
 
 from replication import rundir as R
 from replication.numerics import describe, platform_id
-from replication.provenance import (CERTIFICATES, DIGEST_KEY, REFERENCE_COMMIT_KEY, REPO_DIR, atomic_write_json,
-                                    certificate_problems, certificates, certificates_digest, code_version, git_state,
-                                    sha256_file)
+from replication.provenance import (
+    CERTIFICATES,
+    DIGEST_KEY,
+    REFERENCE_COMMIT_KEY,
+    REPO_DIR,
+    atomic_write_json,
+    certificate_problems,
+    certificates,
+    certificates_digest,
+    code_version,
+    git_state,
+    sha256_file,
+)
 
 RECIPE_EPISODES = 60
 RECIPE_TEST_EPISODES = 20

@@ -21,8 +21,8 @@ from replication.aggregate import PartValue, part_across_seeds
 from replication.analysis.stats import fmt, margin_cell
 from replication.experiments import Run
 from replication.metrics import decompose_tr
-from replication.paper import table_tr as paper_sweep_tr
 from replication.numerics import short_label
+from replication.paper import table_tr as paper_sweep_tr
 from replication.runfiles import LOG, MANIFEST, TEST_REACH
 
 FIRST_SHARE_MAX = 0.5
@@ -365,7 +365,7 @@ def _step1_lines(data_dir: Path, rows: list[dict]) -> list[str]:
            "Prediction: the stage-2 criterion (every seed, training window and test: Tr3 >= 2 x Tr0 and Ta/T3 <= 0.6) "
            "holds where c' + c'' <= 0 and b is -0.3 or -1, and fails where c' + c'' > 0. Runs at 81,000 episodes, "
            "seeds 0-1.", "",
-           "| point | c' | c'' | b | c' + c'' | predicted | Tr3/Tr0 train, test (seed 0; seed 1) | Ta/T3 test | criterion | agrees | made on |",
+           "| point | c' | c'' | b | c' + c'' | predicted | Tr3/Tr0 train, test (seed 0; seed 1) | Ta/T3 test | criterion | agrees | made on |",  # noqa: E501
            "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         cells = []

@@ -138,7 +138,7 @@ def overlap_sentence(table: pd.DataFrame) -> str:
     if same.empty:
         out = "No pair was made on one numeric platform."
     elif bad.empty:
-        out = f"{len(same)} of {len(same)} pairs made on one numeric platform agree byte for byte over {same['compared'].sum():,} episodes in all" + where + "."
+        out = f"{len(same)} of {len(same)} pairs made on one numeric platform agree byte for byte over {same['compared'].sum():,} episodes in all" + where + "."  # noqa: E501
     else:
         out = (f"{len(bad)} of {len(same)} pairs made on one numeric platform differ: "
                + ", ".join(f"{r.shorter} against {r.longer}" for r in bad.itertuples()) + where + ".")
@@ -149,7 +149,7 @@ def overlap_sentence(table: pd.DataFrame) -> str:
                 f"the first update (at {_episodes(across['first update'])}) are expected to agree, and their returns to "
                 f"about the log's last digit: {len(across) - len(split)} agree byte for byte"
                 + (f"; the logs of {len(split)} first differ at " + _episodes(split["first difference"]) if len(split) else "")
-                + (f", and their counts at " + _episodes(drift["counts differ from"]) if len(drift) else "")
+                + (", and their counts at " + _episodes(drift["counts differ from"]) if len(drift) else "")
                 + ".")
     return out
 

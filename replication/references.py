@@ -9,8 +9,8 @@ import json
 from pathlib import Path
 
 from replication import rundir as R
-from replication.rundir import RunFileError
 from replication.runconfig import RunConfig
+from replication.rundir import RunFileError
 
 
 def platform_of(manifest: dict) -> str | None:

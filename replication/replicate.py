@@ -29,7 +29,8 @@ from pathlib import Path
 
 from replication import rundir as R
 from replication.env.config import ConfigError
-from replication.experiments import EXPERIMENTS, Run, plan as plan_runs
+from replication.experiments import EXPERIMENTS, Run
+from replication.experiments import plan as plan_runs
 from replication.provenance import CERTIFICATES, REPO_DIR, certificate_problems
 from replication.rundir import RunError
 from replication.store import INDEX, TOP_FILES, discard, fmt_eta, run_folders, run_status, update_index, verify, work_state  # noqa: F401

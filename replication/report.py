@@ -41,32 +41,89 @@ import pandas as pd
 
 from replication import sensitivity
 from replication.analysis.claims import (  # noqa: F401  (re-exported)
-    IND, ROLLING, RULES, TEN_BLOCKS, V, VERDICTS, Outcome, across_seeds, chance, check_C1, check_C2, check_C3, check_C4,
-    check_C5, check_L1, check_L2, check_L3, check_M1, check_M2, check_M3, check_M4, check_M5, check_M6, check_M7, check_S1,
-    check_S2, check_S3, check_S4, early_peak_then_fall, judge_claims, sweep_of,
+    IND,
+    ROLLING,
+    RULES,
+    TEN_BLOCKS,
+    VERDICTS,
+    Outcome,
+    V,
+    across_seeds,
+    chance,
+    check_C1,
+    check_C2,
+    check_C3,
+    check_C4,
+    check_C5,
+    check_L1,
+    check_L2,
+    check_L3,
+    check_M1,
+    check_M2,
+    check_M3,
+    check_M4,
+    check_M5,
+    check_M6,
+    check_M7,
+    check_S1,
+    check_S2,
+    check_S3,
+    check_S4,
+    early_peak_then_fall,
+    judge_claims,
+    sweep_of,
 )
 from replication.analysis.runs import (  # noqa: F401  (re-exported)
-    FAMILIES, READS, SWEEP, LoadedRun, SeedRuns, family_experiment, load_families, load_seed, planned_seeds, run_folder,
-    seed_data, seed_zero, seeds_present, selection_seeds,
+    FAMILIES,
+    READS,
+    SWEEP,
+    LoadedRun,
+    SeedRuns,
+    family_experiment,
+    load_families,
+    load_seed,
+    planned_seeds,
+    run_folder,
+    seed_data,
+    seed_zero,
+    seeds_present,
+    selection_seeds,
 )
 from replication.analysis.sections import across_seeds_section, held_out_section  # noqa: F401  (re-exported)
 from replication.analysis.stats import (  # noqa: F401  (re-exported)
-    BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CI_LEVEL, STAT_COLUMNS, Stat, bootstrap_ci, fmt, mean_of, number, per_1000, ratio,
-    ratio_stat, slope, stat_digits, stat_of, strictly,
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    CI_LEVEL,
+    STAT_COLUMNS,
+    Stat,
+    bootstrap_ci,
+    fmt,
+    mean_of,
+    number,
+    per_1000,
+    ratio,
+    ratio_stat,
+    slope,
+    stat_digits,
+    stat_of,
+    strictly,
 )
 from replication.analysis.tables import (  # noqa: F401  (re-exported)
-    COMPUTE_GROUPS, SEED_COLUMNS, compute_group, compute_table, seeds_table, seeds_table_markdown, sweep_markdown,
-    sweep_table, sweep_values,
+    COMPUTE_GROUPS,
+    SEED_COLUMNS,
+    compute_group,
+    compute_table,
+    seeds_table,
+    seeds_table_markdown,
+    sweep_markdown,
+    sweep_table,
+    sweep_values,
 )
-from replication.overlap import overlap_table
-from replication.overlap import overlap_sentence
+from replication.overlap import overlap_sentence, overlap_table
 from replication.paper import PAPER_DIR
 from replication.paper import statements as paper_statements
 from replication.plotting import as_markdown
 from replication.runfiles import MANIFEST
-
-
-
 
 
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:

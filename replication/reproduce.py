@@ -42,11 +42,11 @@ from pathlib import Path
 from typing import Callable, TextIO
 
 from replication import rundir as R
-from replication.env.config import ConfigError
 from replication.ensemble import ROUNDING
+from replication.env.config import ConfigError
 from replication.references import curve_of, ensemble_of, ensemble_runs, verified
-from replication.rundir import RunError, RunFileError
 from replication.runconfig import RunConfig
+from replication.rundir import RunError, RunFileError
 from replication.runfiles import FAULTS
 
 QUICK_EPISODES = 10_000
@@ -384,7 +384,6 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
     there (a new or empty folder; default a temporary folder, removed after); ``train``: the
     training function (default ``train_rerun``); ``stream``: where the report goes (default
     standard output)."""
-    from replication import ensemble as E
     from replication.learner import THREADS
     from replication.numerics import describe, platform_id
     from replication.provenance import code_version, equivalent_versions

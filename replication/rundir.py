@@ -6,8 +6,8 @@ finished run. The files' names, and the folder's layout, are those of ``replicat
 from __future__ import annotations
 
 import errno
-import hashlib
 import fcntl
+import hashlib
 import json
 import os
 import shutil
@@ -24,13 +24,43 @@ from replication.env.config import ConfigError
 from replication.env.world import BattlefieldEnv
 from replication.learner import THREADS, Learner
 from replication.numerics import describe, platform_id
-from replication.policy import Policy, policy_info, save_policy as _save_policy
-from replication.provenance import (atomic_write_json, certificates, code_version, environment, equivalent_versions,
-                                    git_state, naming, sha256_file)
+from replication.policy import Policy, policy_info
+from replication.policy import save_policy as _save_policy
+from replication.provenance import (
+    atomic_write_json,
+    certificates,
+    code_version,
+    environment,
+    equivalent_versions,
+    git_state,
+    naming,
+    sha256_file,
+)
 from replication.runconfig import RunConfig
-from replication.runfiles import (BLOCKS, CERTIFIED, CKPT, CKPT_OLD, CKPT_TMP, CONFIG, INDEX, LOCK, LOG, MANIFEST,  # noqa: F401
-                                 PARTIAL_LOG, POLICY, PROGRESS, PUBLISHED, REPLAY, TEST_EXTRAS, TEST_LOG, TEST_REACH,
-                                 TEST_STATS, TOP_FILES, TRAJECTORIES, WORK_FILES)
+from replication.runfiles import (  # noqa: F401
+    BLOCKS,
+    CERTIFIED,
+    CKPT,
+    CKPT_OLD,
+    CKPT_TMP,
+    CONFIG,
+    INDEX,
+    LOCK,
+    LOG,
+    MANIFEST,
+    PARTIAL_LOG,
+    POLICY,
+    PROGRESS,
+    PUBLISHED,
+    REPLAY,
+    TEST_EXTRAS,
+    TEST_LOG,
+    TEST_REACH,
+    TEST_STATS,
+    TOP_FILES,
+    TRAJECTORIES,
+    WORK_FILES,
+)
 
 BUFFER_ARRAYS = ("obs", "act", "rew", "done")
 CKPT_FORMAT = 2

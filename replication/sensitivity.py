@@ -20,11 +20,36 @@ from replication.analysis.stats import fmt
 from replication.paper import reference_counts as paper_reference
 from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, TEST_STATS
 from replication.sensitivity_design import (  # noqa: F401  (the design, re-exported)
-    ABLATION_ARMS, ABLATION_SEEDS, ABLATION_TA_T_DROP, ABLATION_TR_FACTOR, ARCHIVE_POINT, BASE_POINT,
-    CHOSEN_FILE, FULL_EPISODES, FULL_SEEDS, FULL_WINDOW, N_SELECT, POINT, POINTS, Point, REPO_DIR,
-    SCREEN_EPISODES, SCREEN_SEEDS, SCREEN_WINDOW, SELECTION_FILE, TA_T_MAX, TR0_SCREEN_MAX,
-    TR_RATIO_MIN, ablation_experiment, ablation_name, ablation_points, full_name, read_chosen,
-    read_selection, screen_name, selected_ablation_point
+    ABLATION_ARMS,
+    ABLATION_SEEDS,
+    ABLATION_TA_T_DROP,
+    ABLATION_TR_FACTOR,
+    ARCHIVE_POINT,
+    BASE_POINT,
+    CHOSEN_FILE,
+    FULL_EPISODES,
+    FULL_SEEDS,
+    FULL_WINDOW,
+    N_SELECT,
+    POINT,
+    POINTS,
+    REPO_DIR,
+    SCREEN_EPISODES,
+    SCREEN_SEEDS,
+    SCREEN_WINDOW,
+    SELECTION_FILE,
+    TA_T_MAX,
+    TR0_SCREEN_MAX,
+    TR_RATIO_MIN,
+    Point,
+    ablation_experiment,
+    ablation_name,
+    ablation_points,
+    full_name,
+    read_chosen,
+    read_selection,
+    screen_name,
+    selected_ablation_point,
 )
 
 
@@ -360,7 +385,7 @@ def brief(data_dir: Path = Path("data"), ablation=None) -> list[str]:
         return []
     verdicts, held = chosen.get("stage2", {}), points_that_hold(chosen)
     failed = [pid for pid in verdicts if pid not in held]
-    out = (f"**Which constants decide the headline claims** (the pre-registered sensitivity study, [below](#which-constants-decide-the-headline-claims)): "
+    out = (f"**Which constants decide the headline claims** (the pre-registered sensitivity study, [below](#which-constants-decide-the-headline-claims)): "  # noqa: E501
            f"the paper's pattern holds at {', '.join(held) or 'no stage-2 point'}"
            + (f" and fails at {', '.join(failed)}" if failed else "") + "; the recon family runs at "
            + (f"**{chosen['point']}** ({POINT[chosen['point']].label})." if chosen.get("point") else "the archive's constants."))

@@ -56,7 +56,7 @@ def _design() -> tuple[Point, ...]:
     for cp, cdp in ((1.0, -5.0), (2.0, -5.0), (5.0, -5.0), (10.0, -5.0), (10.0, -10.0), (10.0, -20.0)):
         for b in (-0.05, -0.3, -1.0):
             pid = f"p{len(points) + 1:02d}"
-            scen = {k: v for k, v in (("c_prime", cp), ("c_dprime", cdp), ("b", b)) if v != {"c_prime": 10.0, "c_dprime": -5.0, "b": -1.0}[k]}
+            scen = {k: v for k, v in (("c_prime", cp), ("c_dprime", cdp), ("b", b)) if v != {"c_prime": 10.0, "c_dprime": -5.0, "b": -1.0}[k]}  # noqa: E501
             points.append(Point(pid, scen, f"c'={cp:g} c''={cdp:g} b={b:g}"))
     base = dict(points[4].scenario)
     assert points[4].id == BASE_POINT and base == {"c_prime": 2.0, "b": -0.3}

@@ -94,7 +94,7 @@ def answer(data_dir: Path, loaded: Loaded, step1: list[dict] | None = None) -> l
     if n0 and n3:
         out.append(f"1. **At the archive's constants** (p12: {_point(S.ARCHIVE_POINT)}) the central claim (S3, Tr grows "
                    f"with each deceiver up to N_d = 3) is **{s3['verdict']}** ({judged}): test Tr is {tr0:,.0f} per "
-                   f"1,000 episodes without deceivers and {tr3:,.0f} with three (means over seeds {', '.join(map(str, seeds or [0]))}), against the "
+                   f"1,000 episodes without deceivers and {tr3:,.0f} with three (means over seeds {', '.join(map(str, seeds or [0]))}), against the "  # noqa: E501
                    f"paper's {paper[0]:,.0f} and {paper[3]:,.0f}.")
     chosen = S.read_chosen().get("point")
     tr = MR.sweep_tr(data_dir, chosen) if chosen else None
@@ -247,7 +247,7 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
         parts.append(f"the ablation has the no-reward arm at {len(none)} of 5 seeds")
     if not parts:
         return []
-    return [f"In progress (`paper/mechanism.md`, `make replicate PLAN=mechanism`): " + "; ".join(parts) + ".", ""]
+    return ["In progress (`paper/mechanism.md`, `make replicate PLAN=mechanism`): " + "; ".join(parts) + ".", ""]
 
 
 def summary(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list[str]:

@@ -27,12 +27,12 @@ import numpy as np
 import torch
 
 from replication import rundir as R
+from replication.experiments import reproduce_line
 from replication.learner import Learner
 from replication.metrics import EpisodeStats, gzip_bytes
 from replication.provenance import atomic_write_bytes, git_state, naming
-from replication.experiments import reproduce_line
-from replication.rundir import RunError
 from replication.runconfig import RunConfig
+from replication.rundir import RunError
 
 
 class Interrupted(Exception):

@@ -8,8 +8,8 @@ import torch
 from torch.profiler import ProfilerActivity, profile
 
 from replication import bench
-from replication.maddpg import MADDPG, MADDPGConfig
 from replication.bench.update import bench_update, synthetic_batch, update_matmuls
+from replication.maddpg import MADDPG, MADDPGConfig
 
 
 def test_update_benchmark_reports_all_figures_on_a_small_problem():

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 from conftest import ENV
 
+from replication import replicate as RP
 from replication import rundir as R
 from replication.experiments import plan
-from replication import replicate as RP
 
 pytestmark = pytest.mark.slow
 

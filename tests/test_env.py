@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 
 from replication.env import (
-    BattlefieldEnv, ConfigError, ScenarioConfig, WorldState, bound, make_config, obs_layout, parallel_env,
-    relaxed_to_u, render_frame, save_animation,
+    BattlefieldEnv,
+    ConfigError,
+    ScenarioConfig,
+    WorldState,
+    bound,
+    make_config,
+    obs_layout,
+    parallel_env,
+    relaxed_to_u,
+    render_frame,
+    save_animation,
 )
 
 FAR = 50.0  # a coordinate far from everything

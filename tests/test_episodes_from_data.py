@@ -15,7 +15,6 @@ from pathlib import Path
 
 import jupytext
 import numpy as np
-import pytest
 
 from replication import rundir
 from replication.env.render import trajectory_frames

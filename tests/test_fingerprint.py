@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from replication import fingerprint as F
-from replication import rundir as R
 from replication import provenance as P
+from replication import rundir as R
 
 REPO = Path(__file__).resolve().parents[1]
 CERT = json.loads((REPO / P.CERTIFICATES).read_text()) if (REPO / P.CERTIFICATES).exists() else {}

@@ -8,8 +8,8 @@ import torch
 from safetensors.torch import load as st_load
 from safetensors.torch import save as st_save
 
-from replication.maddpg import MADDPG, MADDPGConfig, ReferenceMADDPG, critic_forward
 from replication.bench.update import synthetic_batch, update_flops
+from replication.maddpg import MADDPG, MADDPGConfig, ReferenceMADDPG, critic_forward
 
 OBS_DIMS = [40, 40, 40, 38, 38, 38, 38, 38]
 A, B = 5, 64

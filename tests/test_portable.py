@@ -27,11 +27,11 @@ import pandas as pd
 import pytest
 import torch
 
+from replication.bench.update import synthetic_batch
 from replication.env.config import ScenarioConfig
 from replication.env.world import BattlefieldEnv
 from replication.experiments import resolve
 from replication.maddpg import MADDPG, MADDPGConfig
-from replication.bench.update import synthetic_batch
 from replication.rundir import LOG
 from replication.train import prepare_run_dir
 
@@ -67,7 +67,7 @@ def scripted_rollout() -> pd.DataFrame:
 
 
 def warmup_log(tmp_path) -> pd.DataFrame:
-    cfg = resolve("main", 0, 60, {"n_worlds": 20, "learning_starts": 2000, "batch_size": 64, "buffer_size": 5000, "checkpoint_every": 10**6})
+    cfg = resolve("main", 0, 60, {"n_worlds": 20, "learning_starts": 2000, "batch_size": 64, "buffer_size": 5000, "checkpoint_every": 10**6})  # noqa: E501
     trainer = prepare_run_dir(cfg, tmp_path / "run", resume=False)
     trainer.train(progress=False)
     assert trainer.learner.updates == 0

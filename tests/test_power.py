@@ -2,16 +2,14 @@
 name says, installed with pytest's monkeypatch so that it is undone after the test. The panel's
 runs and tables are in data/power and results/tables (slow tier: a no-learning rerun is flagged)."""
 
-import dataclasses
 
 import numpy as np
 import pytest
 import torch
 
-from replication import maddpg
 from replication import faults as PW
+from replication import maddpg
 from replication.bench.update import synthetic_batch
-from replication.env import rewards
 from replication.env.config import make_config
 from replication.env.world import BattlefieldEnv
 

@@ -16,7 +16,6 @@ skips for the platform; without git history it fails and says why.
 """
 
 import json
-import shutil
 from pathlib import Path
 
 import pandas as pd

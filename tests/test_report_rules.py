@@ -178,7 +178,7 @@ def block_series(runs, exp, col):
     ("S2", lambda r: {**r, "sweep-nd4": (r["sweep-nd4"][0], {**r["sweep-nd4"][1], "Ta": 7_000}, r["sweep-nd4"][2])},
      "not reproduced"),
     # C5: the control run's deceivers draw defenders above chance, and its attackers are caught less
-    ("C5", lambda r: {**r, "control": (r["control"][0], {**r["control"][1], "lured": 0.8, "Ta": 100, "Ta_over_T": 100 / 13_000}, r["control"][2])},
+    ("C5", lambda r: {**r, "control": (r["control"][0], {**r["control"][1], "lured": 0.8, "Ta": 100, "Ta_over_T": 100 / 13_000}, r["control"][2])},  # noqa: E501
      "not reproduced"),
 ])
 def test_a_broken_series_breaks_its_rule(judge, claim, change, verdict):
@@ -223,7 +223,6 @@ def judge_seeds(monkeypatch):
     """judge_seeds({seed: runs}, planned={experiment: seeds}) -> {claim: (verdict, within noise)}
     across the seeds; the plans run every experiment at every seed given, unless ``planned`` says
     otherwise (judge_seeds.last holds the full result)."""
-    from replication.experiments import Run as RegistryRun
 
     def run(by_seed, planned=None):
         planned = planned or {}

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 from conftest import ENV, REPO, replicate_quick
+from test_train import SMALL, SMALL_SET, main_cli, wait_for
 
 from replication import rundir as R
 from replication.experiments import plan, resolve
 from replication.replicate import verify
 from replication.train import prepare_run_dir
-from test_train import SMALL, SMALL_SET, main_cli, wait_for
 
 
 @pytest.fixture(scope="module")

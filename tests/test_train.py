@@ -472,7 +472,7 @@ def test_result_modules_follow_the_import_graph(tmp_path):
     # a new module imported by the training step is covered at once
     (src / "schedule.py").write_text("RATE = 1\n")
     learner = src / "learner.py"
-    learner.write_text(learner.read_text().replace("from replication.buffer import", "from replication import schedule\nfrom replication.buffer import", 1))
+    learner.write_text(learner.read_text().replace("from replication.buffer import", "from replication import schedule\nfrom replication.buffer import", 1))  # noqa: E501
     assert "schedule.py" in prov.result_modules(src)
     base = prov.code_version(src)
     (src / "schedule.py").write_text("RATE = 2\n")

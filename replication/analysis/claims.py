@@ -136,7 +136,7 @@ def check_M3(d: SeedRuns) -> Outcome:
     ref = PP.value("M3", quantity)
     w = r.window(*PP.episodes("M3", quantity))
     q = float(w["Ta"].sum() / w["T"].sum()) if w["T"].sum() else np.nan
-    measured = (f"early Ta maximum {fmt(r.per_1000(peak))} per 1,000 episodes in the block ending at {r.when(at)}, 25k-30k mean {fmt(r.per_1000(late))}; "
+    measured = (f"early Ta maximum {fmt(r.per_1000(peak))} per 1,000 episodes in the block ending at {r.when(at)}, 25k-30k mean {fmt(r.per_1000(late))}; "  # noqa: E501
                 f"Ta/T over 29k-35k {fmt(q, 3)} (paper about {PP.fmt(ref)})")
     return Outcome([("Ta: early peak, then fall", holds),  # within a factor of two of the paper's value
                     (f"Ta/T over 29k-35k within {PP.fmt(ref / 2)}-{PP.fmt(ref * 2)}", ref / 2 <= q <= ref * 2)],
@@ -340,7 +340,7 @@ def check_L3(d: SeedRuns) -> Outcome:
                 f"Tr at 81k {fmt(r.per_1000(tr81))}, last block {fmt(r.per_1000(last))} per 1,000 episodes")
     return Outcome([("smoothed Tr peaks within 70k-90k", bool(lo <= at <= hi)), ("last-block Tr below Tr at 81k", bool(last < tr81))],
                    measured, [(quantity, best, paper_at)], [r],
-                   values=[V(None, paper_at, best - TEN_BLOCKS, best + TEN_BLOCKS), V(None, r.per_1000(last - tr81), high=0.0, strict=True)])
+                   values=[V(None, paper_at, best - TEN_BLOCKS, best + TEN_BLOCKS), V(None, r.per_1000(last - tr81), high=0.0, strict=True)])  # noqa: E501
 
 
 def sweep_of(d: SeedRuns) -> dict[int, LoadedRun | None]:
@@ -439,7 +439,7 @@ RULES: dict[str, Rule] = {k: Rule(*v) for k, v in {
            "(3) Control's Ta/T over the blocks after 70k is at least 0.8.", check_C2, ("control", "main")),
     "C3": ("(1) Control's last-block Tr is below the main run's last-block Tr. (2) Control's block Tr correlates "
            "with training time at r >= 0.8 (about linear growth). The drop at 79k-80k against main's last block is "
-           f"listed beside the paper's {PP.fmt(PP.value('C3', 'Tr drop against the main run (percent; stated)'))}%.", check_C3, ("control", "main")),
+           f"listed beside the paper's {PP.fmt(PP.value('C3', 'Tr drop against the main run (percent; stated)'))}%.", check_C3, ("control", "main")),  # noqa: E501
     "C4": ("Control run: (1) Ta > Tr in the last training block; (2) Ta > Tr over the test episodes.", check_C4, ("control",)),
     "C5": ("Judged by luring measures over the control run's test episodes, not by pictures. (1) The share of "
            "defender-steps whose nearest attacking agent is a deceiver is at or below chance, N_d/(N_d+2). "

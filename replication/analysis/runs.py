@@ -14,10 +14,18 @@ from pathlib import Path
 
 import pandas as pd
 
-from replication.experiments import Run as RegistryRun
 from replication.experiments import EXPERIMENTS, plan, sweep_runs
+from replication.experiments import Run as RegistryRun
 from replication.plotting import (
-    PAPER_BLOCK, PAPER_EPISODES, PaperScale, block_size_for, block_sums, data_columns, load_run, load_test_log, n_episodes,
+    PAPER_BLOCK,
+    PAPER_EPISODES,
+    PaperScale,
+    block_size_for,
+    block_sums,
+    data_columns,
+    load_run,
+    load_test_log,
+    n_episodes,
     role_returns,
 )
 from replication.runfiles import MANIFEST

@@ -13,8 +13,9 @@ from replication.analysis.claims import RULES, Outcome, across_seeds
 from replication.analysis.runs import FAMILIES, SeedRuns, selection_seeds
 from replication.analysis.stats import fmt, margin_cell, stat_digits
 from replication.analysis.tables import seeds_table, seeds_table_markdown
-from replication.experiments import Run as RegistryRun
 from replication.experiments import EXPERIMENTS
+from replication.experiments import Run as RegistryRun
+
 
 def _untestable_reason(r: dict) -> str:
     """Why a claim is not testable across seeds (``across_seeds``), for its table row."""
@@ -153,7 +154,7 @@ def across_seeds_section(data_dir: Path, family: str, data: dict[int, SeedRuns],
             "positive on the side where the part holds): " + (", ".join(weak) if weak else "none") + "."]
     if family == "recon":
         out += [""] + held_out_section(data_dir, data, res)
-    out += ["", f"**Tables 1 and 2 across seeds** (per 1,000 episodes; mean over the seeds at which the run "
+    out += ["", "**Tables 1 and 2 across seeds** (per 1,000 episodes; mean over the seeds at which the run "
             "exists, and the 95% bootstrap interval over them)", ""]
     for split, what in (("train", "Table 1: last training block"), ("test", "Table 2: test episodes")):
         out += [f"*{what}*", "", seeds_table_markdown(seeds_table(data_dir, split, family, seeds, data)), ""]

@@ -18,6 +18,7 @@ from replication.experiments import EXPERIMENTS, plan
 from replication.plotting import PAPER_BLOCK, as_markdown, episode_count
 from replication.runfiles import FAULTS, MANIFEST
 
+
 def sweep_table(data_dir: str | Path, split: str, runs: SeedRuns | None = None) -> pd.DataFrame:
     """Table 1 (``split="train"``: last training block) or Table 2 (``"test"``), ours beside the
     paper's, from the archive's constants at seed 0 (``runs``, if the caller has read them:

@@ -124,7 +124,8 @@ def main(argv=None) -> int:
         res = bench_checkpoint(repeats=1 if args.quick else 3, small=args.quick)
         print_checkpoint(res)
     else:
-        from replication.bench.training import bench_train as run, print_train
+        from replication.bench.training import bench_train as run
+        from replication.bench.training import print_train
 
         res = run(quick=args.quick)
         print_train(res)

@@ -63,7 +63,7 @@ def print_train(res: dict) -> None:
     print(f"  time shares (profiler)     matmuls {sh['matmul']:.0%}, random draws {sh['random']:.0%}, "
           f"other ops {sh['other']:.0%} (bias adds, ReLUs, softmax, clipping, Adam)")
     print(f"  its matmuls alone          {u['matmul_floor_ms']:8.1f} ms   (each timed by itself at its shape, summed)")
-    print(f"    with operands out of cache {u['matmul_floor_cold_ms']:6.1f} ms   (as a round's tens of MB of minibatch and activations are)")
+    print(f"    with operands out of cache {u['matmul_floor_cold_ms']:6.1f} ms   (as a round's tens of MB of minibatch and activations are)")  # noqa: E501
     print(f"  work per update            {u['update_gflop']:8.2f} GFLOP -> {u['batched_gflops']:.0f} GFLOP/s "
           f"(2048^3 matmul on this core: {u['matmul_2048_gflops']:.0f} GFLOP/s)")
     print(f"end to end (main setting, learning throughout): {e['episodes_per_s']:.1f} episodes/s, "

@@ -138,8 +138,9 @@ class BattlefieldEnv:
 
         Agents uniform in [-agent_spawn, agent_spawn]^2, landmarks in [-landmark_spawn,
         landmark_spawn]^2, velocities zero (MPE reset_world); with defender_spawn "near_targets" the
-        defenders are then moved near their targets (one more draw). ``seed`` reseeds the env's own generator; ``rng`` draws this reset from the caller's generator
-        instead (a training run's single start-state stream, shared by its batches of any size).
+        defenders are then moved near their targets (one more draw). ``seed`` reseeds the env's own
+        generator; ``rng`` draws this reset from the caller's generator instead (a training run's
+        single start-state stream, shared by its batches of any size).
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
@@ -272,7 +273,7 @@ class BattlefieldEnv:
         N, L, F, D = self.n_agents, self.cfg.n_landmarks, self.cfg.n_forests, self.n_def
         off = {}
         o = 0
-        for name, width in (("vel", 2 * N), ("pos", 2 * N), ("lm", 2 * N * L), ("rel", 2 * N * N), ("svel", 2 * N * N), ("flag", N * F), ("zero", 1)):
+        for name, width in (("vel", 2 * N), ("pos", 2 * N), ("lm", 2 * N * L), ("rel", 2 * N * N), ("svel", 2 * N * N), ("flag", N * F), ("zero", 1)):  # noqa: E501
             off[name] = o
             o += width
         # x and y of the pairwise blocks are stored as two planes: entry (i, k, axis)
