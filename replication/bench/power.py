@@ -67,11 +67,12 @@ def panel() -> list[tuple[str, str, int]]:
     return [(f.name, e, s) for s in FAULT_SEEDS for f in PANEL.values() for e in f.experiments]
 
 
-def run(data_dir: Path, work_dir: Path, only: list[str] | None = None) -> int:
-    """Train every fault run of the panel that ``data_dir`` lacks, one process each."""
+def run(data_dir: Path, work_dir: Path, only: list[str] | None = None, experiments: list[str] | None = None) -> int:
+    """Train every fault run of the panel that ``data_dir`` lacks (``only`` these faults, on
+    ``experiments``), one process each."""
     from replication import rundir as R
 
-    todo = [(f, e, s) for f, e, s in panel() if (not only or f in only)
+    todo = [(f, e, s) for f, e, s in panel() if (not only or f in only) and (not experiments or e in experiments)
             and not R.is_finished(Path(data_dir) / run_id(f, e, s))]
     print(f"power: {len(todo)} fault run(s) to train", flush=True)
     for i, (f, e, s) in enumerate(todo, 1):
@@ -179,6 +180,7 @@ def main(argv=None) -> int:
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="train the fault runs data/ lacks (one process each)")
     r.add_argument("--only", nargs="*", choices=list(PANEL), help="these faults only")
+    r.add_argument("--experiments", nargs="*", choices=["sweep-nd0", "main"], help="on these experiments only")
     t = sub.add_parser("train", help="one fault run, in this process (as `run` calls it)")
     t.add_argument("fault", choices=list(PANEL))
     t.add_argument("experiment")
@@ -205,7 +207,7 @@ def main(argv=None) -> int:
         PANEL[args.fault].apply()
         return cli(["reproduce", *args.args])
     if args.cmd == "run":
-        return run(Path(args.data), Path(args.work_dir), args.only)
+        return run(Path(args.data), Path(args.work_dir), args.only, args.experiments)
     for path in write_tables(Path(args.data), Path(args.results)):
         print(path)
     return 0
