@@ -129,10 +129,11 @@ def cmd_add_test_outputs(args) -> int:
     from tqdm import tqdm
 
     from replication.evaluate import add_test_outputs
+    from replication.runfiles import MANIFEST
     from replication.store import INDEX, run_folders, update_index
 
     target = Path(args.target)
-    if (target / "manifest.json").exists():
+    if (target / MANIFEST).exists():
         runs, root = [target], target.parent if (target.parent / INDEX).exists() else None
     else:
         runs, root = run_folders(target)[0], target

@@ -168,7 +168,7 @@ def build(data_dir: str | Path = "data", results_dir: str | Path = "results", on
         path = generate(data_dir, results_dir)
         log(f"{'report':<22} {time.perf_counter() - t0:6.1f} s -> {path}")
         done.append(path)
-    from replication.html import render
+    from replication.html_pages import render
 
     t0 = time.perf_counter()  # every page, also after --only: a notebook rebuilt alone must not leave its page stale
     pages = render(results_dir)

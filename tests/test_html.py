@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from replication.html import links
+from replication.html_pages import links
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 PAGES = sorted((RESULTS / "html").glob("*.html"))
