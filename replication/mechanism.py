@@ -14,9 +14,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from replication import sensitivity_design as S
+from replication import sensitivity_design as SD
 
-REPO_DIR = S.REPO_DIR
+REPO_DIR = SD.REPO_DIR
 STEP1_FILE = Path("paper/mechanism-step1.json")
 SEEDS = (0, 1)
 ABLATION_POINT = "p14"
@@ -31,7 +31,7 @@ reported apart from the reward-only points."""
 
 def reward_values(pid: str) -> tuple[float, float, float]:
     """(c', c'', b) of a design point (the archive's constants where the point does not set them)."""
-    scen = S.POINT[pid].scenario
+    scen = SD.POINT[pid].scenario
     return scen.get("c_prime", 10.0), scen.get("c_dprime", -5.0), scen.get("b", -1.0)
 
 
@@ -46,14 +46,14 @@ def predicted(pid: str) -> bool | None:
 
 def stage2_points() -> tuple[str, ...]:
     """The points stage 2 of the sensitivity study ran at full length (p12 and the selection)."""
-    return (S.ARCHIVE_POINT, *S.read_selection().get("stage2", []))
+    return (SD.ARCHIVE_POINT, *SD.read_selection().get("stage2", []))
 
 
 def step1_points() -> tuple[str, ...]:
     """Points step 1 runs: predicted to hold and not yet at full length; reward-only points first
     (by id), then the SECONDARY variants."""
     done = set(stage2_points())
-    todo = [p.id for p in S.POINTS if predicted(p.id) is True and p.id not in done]
+    todo = [p.id for p in SD.POINTS if predicted(p.id) is True and p.id not in done]
     return tuple(sorted(todo, key=lambda pid: (pid in SECONDARY, pid)))
 
 
@@ -66,7 +66,7 @@ def judged_points() -> tuple[str, ...]:
 def sweep_candidates() -> tuple[str, ...]:
     """Points step 3 may sweep: those predicted to hold (step 1's and stage 2's), but the selected
     point, whose sweep the recon family holds."""
-    chosen = S.read_chosen().get("point")
+    chosen = SD.read_chosen().get("point")
     return tuple(p for p in judged_points() if predicted(p) and p != chosen)
 
 
