@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -32,6 +33,7 @@ from pathlib import Path
 
 from replication import rundir as R
 from replication.numerics import describe, platform_id
+from replication.procs import die_with_parent
 from replication.provenance import (
     CERTIFICATES,
     DIGEST_KEY,
@@ -127,6 +129,8 @@ def worktree(commit: str):
     """A temporary git worktree of ``commit`` (its own code), removed on exit."""
     with tempfile.TemporaryDirectory() as tmp:
         tree = Path(tmp) / "tree"
+        # FP16: a worktree whose folder a killed run left behind, or lost, is unregistered first
+        subprocess.run(["git", "worktree", "prune"], cwd=REPO_DIR, capture_output=True)
         subprocess.run(["git", "worktree", "add", "--detach", str(tree), commit], cwd=REPO_DIR, check=True, capture_output=True)
         try:
             yield tree
@@ -143,7 +147,8 @@ def _baseline(commit: str, families, skipped: list[str] | None = None) -> tuple[
         fps = {}
         for fam in families:
             out = Path(tmp) / fam
-            res = subprocess.run(recipe_command(fam, out), cwd=tree, capture_output=True, text=True)
+            res = subprocess.run(recipe_command(fam, out), cwd=tree, capture_output=True, text=True,
+                                 preexec_fn=die_with_parent(os.getpid()))  # FP16: no orphan if this process is killed
             if res.returncode == 2 and ("unknown" in res.stderr or "must be one of" in res.stderr):
                 if skipped is not None:
                     skipped.append(fam)

@@ -31,6 +31,7 @@ from replication import rundir as R
 from replication.env.config import ConfigError
 from replication.experiments import EXPERIMENTS, Run
 from replication.experiments import plan as plan_runs
+from replication.procs import die_with_parent
 from replication.provenance import CERTIFICATES, REPO_DIR, certificate_problems
 from replication.rundir import RunError
 from replication.store import INDEX, TOP_FILES, discard, fmt_eta, run_folders, run_status, update_index, verify, work_state  # noqa: F401
@@ -75,24 +76,6 @@ def _command(run: Run, work: Path, cfg, quick: bool, state: str) -> list[str]:
     if state == "resumable":
         cmd.append("--resume")
     return cmd
-
-
-def _die_with_parent(parent: int):
-    """A preexec_fn that has the kernel send SIGTERM to the child when ``parent`` dies, however it
-    dies (SIGKILL included): the training then saves its checkpoint and exits, and the next
-    ``replicate`` resumes it. Linux only (prctl PR_SET_PDEATHSIG); elsewhere it does nothing."""
-    def arm() -> None:
-        import ctypes
-
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            return
-        if os.getppid() != parent:  # the parent died before the signal was armed
-            os._exit(130)
-
-    return arm if sys.platform.startswith("linux") else None
 
 
 def _episodes_done(work: Path) -> int:
@@ -244,7 +227,7 @@ def _run_all(todo: list[Run], jobs: int, quick: bool, data_dir: Path, runs_dir: 
                 logpath = runs_dir / f"{run.id}.log"
                 log = open(logpath, "ab")
                 proc = subprocess.Popen(_command(run, work, cfg, quick, state), stdout=log, stderr=subprocess.STDOUT,
-                                        start_new_session=True, preexec_fn=_die_with_parent(os.getpid()))
+                                        start_new_session=True, preexec_fn=die_with_parent(os.getpid()))
                 running[run.id] = (proc, work, log, run)
                 base[run.id] = _episodes_done(work) if state == "resumable" else (cfg.episodes if state == "trained" else 0)
                 what = "test episodes" if state == "trained" else ("resumed" if state == "resumable" else "started")

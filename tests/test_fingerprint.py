@@ -236,3 +236,22 @@ def test_a_poisoned_cache_cannot_certify_a_changed_reward(tmp_path, poison):
     assert f"the cached reference {cached} is not used" in proc.stderr
     assert "fingerprints changed on platform" in proc.stderr
     assert (clone / P.CERTIFICATES).read_bytes() == before
+
+
+def test_a_worktree_that_a_killed_run_left_registered_is_pruned(tmp_path, monkeypatch):
+    """FP16: a SIGKILL while the reference is computed leaves git a registered worktree whose
+    temporary folder is gone; the next computation unregisters it."""
+    import subprocess
+
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "--quiet", "--shared", str(REPO), str(clone)], check=True)
+    lost = tmp_path / "lost-tree"
+    subprocess.run(["git", "worktree", "add", "--detach", str(lost), "HEAD"], cwd=clone, check=True, capture_output=True)
+    subprocess.run(["rm", "-rf", str(lost)], check=True)  # what a killed run leaves: the registration only
+    listed = lambda: subprocess.run(["git", "worktree", "list", "--porcelain"], cwd=clone, capture_output=True,
+                                    text=True).stdout
+    assert str(lost) in listed()
+    monkeypatch.setattr(F, "REPO_DIR", clone)
+    with F.worktree("HEAD") as tree:
+        assert (tree / "replication").is_dir()
+    assert str(lost) not in listed() and listed().count("worktree ") == 1
