@@ -129,7 +129,9 @@ def write_tables(data_dir: Path, results: Path) -> list[Path]:
           "Honest reruns flagged by the rule of paper/aggregation.md (amendment of 2026-12-21): the reference "
           "ensembles' own runs, each judged against the others (leave-one-out, the threshold made from the others "
           "alone), against the other platform's ensemble, and against the pooled ensemble. The target within a "
-          "platform is at most 5%.", "",
+          "platform is at most 5%. Where the ensemble is smaller than 19 runs, the leave-one-out quantile is the largest "
+          "of the ensemble's scores, so an honest run is flagged with probability about 1/(n + 1) by construction: 6% "
+          "when 15 runs judge it (the leave-one-out column), 3% when 31 do (pooled).", "",
           "| ensemble | platform | n | leave-one-out | judged against the other platform | pooled leave-one-out |",
           "|---|---|---|---|---|---|"]
     eq = ["# Platform equivalence of the reference ensembles", "",
@@ -158,9 +160,11 @@ def write_tables(data_dir: Path, results: Path) -> list[Path]:
         eq += ["", f"Platforms: {', '.join(sorted({p for n in names for p in ensemble_runs(n, data_dir)}))}."]
 
     pw = ["# Power of the quick reproduction check", "",
-          f"Each fault injected by monkeypatching (replication/bench/power.py) into runs of {EPISODES:,} episodes at "
+          f"Each fault injected by monkeypatching (replication/faults.py) into runs of {EPISODES:,} episodes at "
           f"seeds {FAULT_SEEDS[0]}-{FAULT_SEEDS[-1]}, judged against the experiment's reference ensemble as `reproduce --quick` "
-          "judges a rerun. Required by paper/aggregation.md: the first four flagged at 3 or more of 4 seeds.", "",
+          "judges a rerun (the score against the platform ensemble it comes nearest to passing, and that ensemble's "
+          "threshold). Required by paper/aggregation.md: the first four flagged at 3 or more of 4 seeds. The returns "
+          "are the logged rewards, so a fault in a reward term shows in them directly.", "",
           "| fault | experiment | seeds flagged | score / threshold per seed | statistic that gave each score |",
           "|---|---|---|---|---|"]
     for r in power_rows(data_dir):
