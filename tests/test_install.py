@@ -55,7 +55,7 @@ def test_make_stops_in_one_line_under_another_python(tmp_path, fake_python, targ
     proc = subprocess.run(["make", "--no-print-directory", "-C", str(REPO), f"PYTHON={fake_python}", f"VENV={venv}", target],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode != 0
-    said = [line for line in proc.stderr.splitlines() if not line.startswith("make: ***")]
+    said = [line for line in proc.stderr.splitlines() if not re.match(r"make(\[\d+\])?: \*\*\*", line)]  # make's own line
     assert len(said) == 1, proc.stderr
     assert "needs Python 3.11" in said[0] and "is 3.12" in said[0] and "PYTHON=python3.11" in said[0]
     assert not venv.exists(), "nothing may be created before the check"
