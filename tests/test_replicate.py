@@ -99,7 +99,10 @@ def test_published_data_is_current_for_the_committed_code_and_configs():
     runs = [r for name in PLANS for r in plan(name)]
     stale = {r.id: s for r in runs if (s := status(r, DATA, quick=False)) not in ("current", "missing")}
     assert not stale, f"data/ is not current: {stale}; run `make replicate`"
-    known = {r.id for r in runs}
+    from replication.bench.power import panel
+    from replication.faults import run_id
+
+    known = {r.id for r in runs} | {run_id(*p) for p in panel()}  # and the fault panel's runs (data/power)
     assert not [str(d.relative_to(DATA)) for d in published_runs() if str(d.relative_to(DATA)) not in known]
 
 

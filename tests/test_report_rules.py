@@ -348,7 +348,7 @@ def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_na
     from replication import experiments as E
 
     def registry(chosen):  # the whole registry as it is built after that selection
-        monkeypatch.setattr(E.S, "read_chosen", lambda: chosen)
+        monkeypatch.setattr(E.SD, "read_chosen", lambda: chosen)
         return {e.name: e for e in [*E._paper(), *E._sensitivity(), *E._recon(chosen)]}
 
     point = registry({"point": "p14", "scenario": {"c_dprime": -10.0, "b": -0.3}})
