@@ -131,7 +131,7 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
     if (REPO_DIR / CERTIFICATES).exists() and (bad := certificate_problems(REPO_DIR / CERTIFICATES)):
         raise RunError(f"{bad[0]}; without it no published run counts as current and every run would be redone: "
                        f"restore {CERTIFICATES} (e.g. from git) first")
-    todo = []
+    todo, states = [], {}
     for run in runs:
         st = status(run, data_dir, quick)
         if st.startswith("incomplete") and not dry_run:  # a replay adds them (replication.evaluate)
@@ -144,7 +144,8 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
             print(f"  {run.id:<34} {st}")
         if st != "current":
             todo.append(run)
-    corrupt = [r for r in todo if status(r, data_dir, quick).startswith("corrupt")]
+        states[run.id] = st
+    corrupt = [r for r in todo if states[r.id].startswith("corrupt")]  # hashed once, above
     if corrupt:
         print(f"{len(corrupt)} published run(s) disagree with their manifests; nothing is trained over them. Restore "
               f"them (e.g. `git checkout -- {' '.join(str(Path(data_dir) / r.id) for r in corrupt[:3])}`) or remove "
