@@ -21,16 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from replication import rundir as R
-from replication.env.render import render_frame, save_animation, snapshot
+from replication.env.render import render_frame, save_animation
 from replication.experiments import reproduce_line
-from replication.metrics import frame_csv_bytes, gzip_bytes, reach_frame, summarize
 from replication.provenance import atomic_write_bytes, atomic_write_json
-from replication.rollout import play, play_test_episodes
+from replication.rollout import TestOutputs, play, test_outputs
 from replication.rundir import RunError, open_run
 
 RENDER_DIR = Path("scratch/render")
-RENDER_EPISODES = 1
-"""Episodes of the rendering stream whose positions a tested run records (episode seeds 0, ...)."""
 
 
 def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> dict:
@@ -55,49 +52,22 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
         if in_place and R.is_tested(run_dir):  # under the lock: one of two `test` commands on a run plays them
             raise RunError(f"{run_dir} already holds its test episodes (a published run is read-only); "
                            "give --out FOLDER (another folder) to play them elsewhere")
-        log, reach = play_test_episodes(cfg, policy, episodes)
-        stats = summarize(log)
-        atomic_write_bytes(dest / R.TEST_LOG, gzip_bytes(frame_csv_bytes(log)))
-        atomic_write_json(dest / R.TEST_STATS, stats)
-        _write_extras(dest, cfg, policy, reach)
+        out = test_outputs(cfg, policy, episodes)
+        atomic_write_bytes(dest / R.TEST_LOG, out.log)
+        atomic_write_bytes(dest / R.TEST_STATS, out.stats)
+        _write_extras(dest, out)
         if in_place:
             R.write_manifest(run_dir, cfg, {"test": {"episodes": episodes,
                                                      "command": f"python -m replication test {run_dir} --episodes {episodes}"}},
                              reproduce=reproduce_line(cfg))
         if not in_place:  # a folder given by --out is someone else's: a .lock found there stays as it was (CK03)
             held.release()
-    return stats
+    return out.summary
 
 
-def _write_extras(dest: Path, cfg, policy, reach) -> None:
-    atomic_write_bytes(dest / R.TEST_REACH, gzip_bytes(frame_csv_bytes(reach_frame(reach))))
-    atomic_write_json(dest / R.TRAJECTORIES, {
-        "stream": "rendering stream: start states from SeedSequence([seed, 7, episode_seed]), one episode each",
-        "units": "positions and radii in world units; positions[step][agent] = [x, y], step 0 = the reset",
-        "episodes": [trajectory(cfg, policy, k) for k in range(RENDER_EPISODES)]})
-
-
-def _plain(v):
-    v = v.item() if hasattr(v, "item") else v
-    return None if isinstance(v, float) and np.isnan(v) else v
-
-
-def trajectory(cfg, policy, episode_seed: int = 0) -> dict:
-    """One noise-free episode of the rendering stream: the landmarks, agent names, roles and radii,
-    the positions after the reset and after every step, and the episode's log row (None for an
-    empty value)."""
-    positions, snap, names = [], {}, []
-
-    def watch(env):
-        snap.update(snapshot(env, 0))
-        names[:] = env.names
-        positions.append([p for _, p, _ in snap["agents"]])
-
-    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 7, episode_seed]))
-    log = play(cfg, policy, 1, rng, n_worlds=1, on_step=watch)
-    return {"episode_seed": episode_seed, "names": list(names), "roles": [r for r, _, _ in snap["agents"]],
-            "radii": [a for _, _, a in snap["agents"]], "landmarks": snap["landmarks"], "positions": positions,
-            "log": {k: _plain(v) for k, v in log.iloc[0].items()}}
+def _write_extras(dest: Path, out: TestOutputs) -> None:
+    atomic_write_bytes(dest / R.TEST_REACH, out.reach)
+    atomic_write_bytes(dest / R.TRAJECTORIES, out.trajectories)
 
 
 def add_test_outputs(run_dir: Path) -> str:
@@ -121,11 +91,11 @@ def add_test_outputs(run_dir: Path) -> str:
     with R.lock(run_dir):
         manifest = R.read_json(run_dir / R.MANIFEST, "manifest")
         episodes = manifest["test"]["episodes"]
-        log, reach = play_test_episodes(cfg, policy, episodes)
-        if gzip_bytes(frame_csv_bytes(log)) != (run_dir / R.TEST_LOG).read_bytes():
+        out = test_outputs(cfg, policy, episodes)
+        if out.log != (run_dir / R.TEST_LOG).read_bytes():
             raise RunError(f"{run_dir}: the replayed test episodes differ from {R.TEST_LOG}; its test-phase outputs "
                            "can be added only with code and a numeric platform that reproduce the run")
-        _write_extras(run_dir, cfg, policy, reach)
+        _write_extras(run_dir, out)
         for name in R.TEST_EXTRAS:
             manifest["outputs"][name] = {"sha256": sha256_file(run_dir / name), "bytes": (run_dir / name).stat().st_size}
         manifest["outputs"] = dict(sorted(manifest["outputs"].items()))

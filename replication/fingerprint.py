@@ -21,7 +21,9 @@ commit C's own code and, when they agree, certifies C's code version.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import io
 import json
 import os
 import subprocess
@@ -59,8 +61,16 @@ RECIPES = {
     "deceivers-without-reward": ("main", {"deceiver_reward": "none"}),
     "target-contact-defender": ("main", {"target_contact": "defender", "c_prime": 2.0, "b": -0.3}),
     "defenders-near-targets": ("main", {"defender_spawn": "near_targets"}),
+    # 60 episodes of 20 worlds in 40 rows: the buffer wraps twice, so eviction at capacity is exercised
+    "buffer-at-capacity": ("main", {"buffer_size": 1000}),
+    "deceivers-still": ("main", {"deceiver_motion": "still"}),
+    "hidden-roles": ("main", {"defender_view": "nearest_first"}),
 }
 FILES = (R.CONFIG, R.LOG, R.POLICY, R.TEST_LOG, R.TEST_STATS)
+RESUMED_KEY = "main-resumed"
+"""Fingerprint of the main recipe stopped at its checkpoint and resumed by a new trainer: it must
+equal ``main`` (a resumed run equals an uninterrupted one), so it needs no reference of its own; and
+its manifest's training counters (updates, transitions) must equal the uninterrupted run's."""
 EXTRAS_KEY = "main-test-extras"
 """Fingerprint of the main recipe's test-phase extras (R.TEST_EXTRAS), kept apart from ``main`` so
 that code which adds them leaves the older fingerprints, and the runs they certify, as they were."""
@@ -85,15 +95,34 @@ def extras_digest(run_dir: Path) -> str | None:
     return digest_of(run_dir, R.TEST_EXTRAS)
 
 
-def run_recipe(family: str, out: Path) -> str:
-    """Train the family's recipe in-process into ``out``; its fingerprint."""
+def run_recipe(family: str, out: Path, resumed: bool = False) -> str:
+    """Train the family's recipe in-process into ``out``; its fingerprint. With ``resumed`` the
+    training is stopped at its checkpoint (episode ``checkpoint_every``) and finished by a new
+    trainer that resumes from it."""
     from replication.evaluate import test_run
     from replication.experiments import resolve
-    from replication.train import prepare_run_dir
+    from replication.train import Interrupted, prepare_run_dir
 
     exp, extra = RECIPES[family]
     cfg = resolve(exp, 0, RECIPE_EPISODES, {**RECIPE_SET, **extra})
     trainer = prepare_run_dir(cfg, out, resume=False)
+    if resumed:
+        run_batch = trainer.learner.run_batch
+
+        def stop_at_checkpoint():  # a stop request, as SIGTERM makes one, once the checkpoint is due
+            stats = run_batch()
+            if trainer.learner.episode >= RECIPE_SET["checkpoint_every"]:
+                trainer.stop_requested = True
+            return stats
+
+        trainer.learner.run_batch = stop_at_checkpoint
+        try:
+            with contextlib.redirect_stderr(io.StringIO()):  # the stop's own note
+                trainer.train(progress=False)
+            raise RuntimeError("the resumed recipe did not stop at its checkpoint")
+        except Interrupted:
+            pass
+        trainer = prepare_run_dir(cfg, out, resume=True)
     trainer.train(progress=False)
     test_run(out, RECIPE_TEST_EPISODES)
     if family == "main":  # the compact log of published runs (replication.rundir.publish)
@@ -110,6 +139,11 @@ def fingerprints(families=None) -> dict[str, str]:
             if fam == "main":
                 out["main-blocks"] = sha256_file(Path(tmp) / "main-published" / R.BLOCKS)
                 out[EXTRAS_KEY] = extras_digest(Path(tmp) / fam)
+                out[RESUMED_KEY] = run_recipe(fam, Path(tmp) / RESUMED_KEY, resumed=True)
+                counters = [{k: json.loads((Path(tmp) / d / R.MANIFEST).read_text()).get(k) for k in ("updates", "transitions")}
+                            for d in (fam, RESUMED_KEY)]
+                if counters[0] != counters[1]:  # the manifest's training counters, which no file digest covers
+                    out[RESUMED_KEY] = hashlib.sha256(f"counters differ: {counters}".encode()).hexdigest()
     return out
 
 
@@ -219,11 +253,13 @@ def reference(pid: str | None = None, compute: bool = True, cert: dict | None = 
     cert = certificates() if cert is None else cert
     pid = pid or platform_id()
     rec = cert.get("platforms", {}).get(pid)
-    if rec:
+    if rec and not (lacking := record_lacks(rec)):
         return dict(rec["fingerprints"]), f"data/certified.json, platform {pid}"
     commit = cert.get(REFERENCE_COMMIT_KEY)
     if not commit:
         raise NoReference("data/certified.json names no reference commit")
+    if rec:  # a record made before some recipes existed: those are stale there, computed here
+        return _completed(rec, lacking, pid, commit, compute)
     path = cache_dir() / "fingerprints" / pid / f"{commit}.json"
     if path.exists() or path.is_symlink():
         fps, why = read_cached(path, pid, commit)
@@ -246,6 +282,40 @@ def reference(pid: str | None = None, compute: bool = True, cert: dict | None = 
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(path, cache_record(pid, commit, fps, skipped))
     return fps, f"computed on this machine with commit {commit[:10]} ({path})"
+
+
+def record_lacks(rec: dict) -> list[str]:
+    """Recipes a platform's record in data/certified.json has no fingerprint for (it was made before
+    they existed) and does not list as skipped (settings newer than the reference commit)."""
+    return [f for f in RECIPES if f not in rec.get("fingerprints", {}) and f not in rec.get("skipped", [])]
+
+
+def _completed(rec: dict, lacking: list[str], pid: str, commit: str, compute: bool) -> tuple[dict[str, str], str]:
+    """A platform's record completed with the recipes it lacks, run with the reference commit's own
+    code on this machine (cached as a complete reference); never the record alone, as if current."""
+    path = cache_dir() / "fingerprints" / pid / f"{commit}.json"
+    source = (f"data/certified.json, platform {pid}, with {', '.join(lacking)} computed on this machine with "
+              f"commit {commit[:10]} ({path})")
+    if path.exists() or path.is_symlink():
+        fps, why = read_cached(path, pid, commit)
+        if fps is not None and all(fps.get(f) == v for f, v in rec["fingerprints"].items() if f in fps):
+            return fps, source
+        if not compute:
+            raise NoReference(f"the cached reference {path} is not used: {why or 'it disagrees with the record'}")
+    elif not compute:
+        raise NoReference(f"the record of platform {pid} lacks {', '.join(lacking)}, and no reference for them is cached")
+    if not has_commit(commit):
+        raise NoReference(f"the record of platform {pid} lacks {', '.join(lacking)} (made before those recipes existed), "
+                          f"and they cannot be computed here: that needs commit {commit} in the git history")
+    print(f"reference: the record of platform {pid} lacks {', '.join(lacking)}; computing them with commit {commit[:10]}'s "
+          "own code (a minute; cached)", file=sys.stderr)
+    skipped: list[str] = list(rec.get("skipped", []))
+    _, new = _baseline(commit, lacking, skipped)
+    fps = {**rec["fingerprints"], **new}
+    path.unlink(missing_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, cache_record(pid, commit, fps, skipped))
+    return fps, source
 
 
 CACHE_KEYS = ("platform", "reference_commit", "recipes", "fingerprints", "skipped")
@@ -332,6 +402,8 @@ def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: P
             return 1
         changed = sorted(f for f in old if f in now and old[f] != now[f])
         missing = sorted(f for f in old if f not in now)
+        if now.get(RESUMED_KEY) != now.get("main"):
+            changed.append(f"{RESUMED_KEY} (a resumed run differs from the uninterrupted one)")
         if changed or missing:
             print(f"fingerprints changed on platform {pid}: {', '.join(changed + missing)} (reference: {source}). "
                   "This code does not reproduce the certified runs; data/ is stale. Use --reset to start a new certificate.",
@@ -340,6 +412,13 @@ def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: P
         platforms = cert.setdefault("platforms", {})
         if pid not in platforms or set(now) - set(platforms[pid]["fingerprints"]):
             how = platforms.get(pid, {}).get("how") or f"equal to the reference ({source})"
+            if pid in platforms:
+                added = sorted(set(now) - set(platforms[pid]["fingerprints"]))
+                newer = [f for f in added if f not in old]
+                how += (f"; {date.today().isoformat()}: {', '.join(sorted(set(added) - set(newer)))} added, equal to the "
+                        f"reference ({source})" if set(added) - set(newer) else "")
+                how += (f"; {date.today().isoformat()}: {', '.join(newer)} (settings newer than the reference commit, or "
+                        "derived) added as computed with this code" if newer else "")
             platforms[pid] = platform_record(now, how)
     else:
         cert = {"platforms": {pid: platform_record(now, "computed with this code")}, REFERENCE_COMMIT_KEY: git["commit"]}

@@ -20,6 +20,7 @@ from replication.actions import action_type
 from replication.env.world import BattlefieldEnv
 from replication.maddpg import MADDPG, retain_freed_memory
 from replication.metrics import EpisodeStats
+from replication.policy import policy_bytes, policy_info
 from replication.runconfig import RunConfig
 from replication.seeding import int_seed, seed_streams
 
@@ -51,6 +52,10 @@ class Learner:
         if n_worlds not in self.envs:
             self.envs[n_worlds] = BattlefieldEnv(self.cfg.scenario, n_worlds=n_worlds, seed=None)
         return self.envs[n_worlds]
+
+    def policy_bytes(self) -> bytes:
+        """The bytes of the run's policy file (replication.policy): the current actors."""
+        return policy_bytes(self.model.actor_state_dict(), policy_info(self.names, self.obs_dims, self.cfg))
 
     def run_batch(self) -> EpisodeStats:
         """Play one batch of parallel episodes with exploration, storing and learning as it goes."""

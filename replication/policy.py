@@ -9,13 +9,12 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import torch
 from safetensors import safe_open
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file, save
 
 from replication.actions import action_type
 from replication.maddpg import LAYER_NAMES, actor_forward
@@ -77,12 +76,9 @@ def policy_info(names, obs_dims, cfg) -> dict:
             "experiment": cfg.experiment, "seed": cfg.seed, "scenario": cfg.to_dict()["scenario"]}
 
 
-def save_policy(path: Path, actor_tensors: dict[str, torch.Tensor], info: dict) -> None:
-    """Write a policy file: the actors' tensors and ``info`` (agents, obs_dims, action_type,
+def policy_bytes(actor_tensors: dict[str, torch.Tensor], info: dict) -> bytes:
+    """A policy file's bytes: the actors' tensors and ``info`` (agents, obs_dims, action_type,
     experiment, seed, scenario) as one JSON metadata key (safetensors does not keep the order of
-    several). Written beside ``path`` and renamed over it."""
+    several)."""
     meta = {"policy": json.dumps(info, sort_keys=True)}
-    tensors = {k: v.contiguous() for k, v in actor_tensors.items()}
-    tmp = path.with_name(path.name + ".tmp")
-    save_file(tensors, tmp, metadata=meta)
-    os.replace(tmp, path)
+    return save({k: v.contiguous() for k, v in actor_tensors.items()}, metadata=meta)

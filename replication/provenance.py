@@ -249,8 +249,11 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 
 def json_text(obj: Any) -> str:
-    """The project's JSON form of ``obj``: keys sorted, two-space indent, a final newline."""
-    return json.dumps(obj, indent=2, sort_keys=True) + "\n"
+    """The project's JSON form of ``obj``: keys sorted, two-space indent, a final newline (its one
+    definition is replication.runconfig.json_bytes, inside the code version: published files use it)."""
+    from replication.runconfig import json_bytes
+
+    return json_bytes(obj).decode()
 
 
 def atomic_write_json(path: Path, obj: Any) -> None:

@@ -21,6 +21,12 @@ from replication.maddpg import MADDPGConfig
 GROUPS = ("scenario", "maddpg", "run")
 
 
+def json_bytes(obj: Any) -> bytes:
+    """The project's JSON form of ``obj`` as bytes: keys sorted, two-space indent, a final newline
+    (config.json, test_stats.json, test_trajectories.json, and every other JSON file it writes)."""
+    return (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode()
+
+
 @dataclass(frozen=True)
 class RunSettings:
     """Settings of a training run that are neither scene nor algorithm."""
@@ -80,6 +86,10 @@ class RunConfig:
         if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or self.episodes < 1:
             raise ConfigError(f"--episodes must be >= 1, got {self.episodes!r}")
         check_maddpg(self.maddpg)
+
+    def config_bytes(self) -> bytes:
+        """The bytes of a run's config.json."""
+        return json_bytes(self.to_dict())
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -24,9 +24,9 @@ from replication.env.config import ConfigError
 from replication.env.world import BattlefieldEnv
 from replication.learner import THREADS, Learner
 from replication.numerics import describe, platform_id
-from replication.policy import Policy, policy_info
-from replication.policy import save_policy as _save_policy
+from replication.policy import Policy
 from replication.provenance import (
+    atomic_write_bytes,
     atomic_write_json,
     certificates,
     code_version,
@@ -188,7 +188,7 @@ def read_config(run_dir: Path) -> RunConfig:
 
 
 def write_config(run_dir: Path, cfg: RunConfig) -> None:
-    atomic_write_json(Path(run_dir) / CONFIG, cfg.to_dict())
+    atomic_write_bytes(Path(run_dir) / CONFIG, cfg.config_bytes())
 
 
 def is_finished(run_dir: Path) -> bool:
@@ -327,14 +327,7 @@ def _usual_mode(path: Path) -> None:
 
 
 def write_policy(run_dir: Path, learner: Learner) -> None:
-    info = policy_info(learner.names, learner.obs_dims, learner.cfg)
-    path = Path(run_dir) / POLICY
-    try:
-        _save_policy(path, learner.model.actor_state_dict(), info)
-    except SafetensorError as err:
-        path.with_name(path.name + ".tmp").unlink(missing_ok=True)
-        raise _as_os_error(err, path) from None
-    _usual_mode(path)
+    atomic_write_bytes(Path(run_dir) / POLICY, learner.policy_bytes())
 
 
 def open_run(run_dir: Path) -> tuple[RunConfig, Policy]:

@@ -24,7 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "data"
 NOTEBOOK = REPO / "notebooks" / "episodes.py"
 POLICY_PLAY = {"record_episodes", "render_run", "play", "play_test_episodes", "open_run", "load_policy", "add_test_outputs"}
-"""Names of the functions that load or play a trained policy (``replication.evaluate.trajectory`` is
+"""Names of the functions that load or play a trained policy (``replication.rollout.trajectory`` is
 left out: the notebook names its recorded episode so; it cannot reach the function without
 importing its module, which the test also rules out)."""
 POLICY_MODULES = {"replication.evaluate", "replication.rollout"}

@@ -116,7 +116,9 @@ def test_every_published_run_was_made_by_a_certified_code_version():
 def test_recipes_are_deterministic_and_tell_families_apart(now):
     again = F.fingerprints(["main"])
     assert again["main"] == now["main"]
-    assert len(set(now.values())) == len(now)
+    assert now[F.RESUMED_KEY] == now["main"]  # a resumed run equals the uninterrupted one
+    apart = {k: v for k, v in now.items() if k != F.RESUMED_KEY}
+    assert len(set(apart.values())) == len(apart)
 
 
 def sealed(cert: dict) -> str:
@@ -255,3 +257,32 @@ def test_a_worktree_that_a_killed_run_left_registered_is_pruned(tmp_path, monkey
     with F.worktree("HEAD") as tree:
         assert (tree / "replication").is_dir()
     assert str(lost) not in listed() and listed().count("worktree ") == 1
+
+
+def test_a_record_made_before_a_recipe_existed_is_completed_here_never_trusted_alone(tmp_path, monkeypatch):
+    """A platform's record that lacks a newer recipe is stale for it: the reference is the record
+    plus that recipe run with the reference commit's own code on this machine (cached), or none."""
+    monkeypatch.setenv(F.CACHE_ENV, str(tmp_path))
+    old = {k: v for k, v in VALID_FPS.items() if k != "buffer-at-capacity"}
+    cert = {"platforms": {"some-other-cpu": {"fingerprints": old}}, F.REFERENCE_COMMIT_KEY: "0" * 40}
+    assert F.record_lacks(cert["platforms"]["some-other-cpu"]) == ["buffer-at-capacity"]
+    with pytest.raises(F.NoReference, match="lacks buffer-at-capacity"):
+        F.reference("some-other-cpu", compute=False, cert=cert)
+    with pytest.raises(F.NoReference, match="git history"):  # computing it needs the reference commit
+        F.reference("some-other-cpu", cert=cert)
+    cached = tmp_path / "fingerprints" / "some-other-cpu" / f"{'0' * 40}.json"
+    cached.parent.mkdir(parents=True)
+    cached.write_text(json.dumps(F.cache_record("some-other-cpu", "0" * 40, VALID_FPS, [])))
+    fps, source = F.reference("some-other-cpu", cert=cert)
+    assert fps == VALID_FPS and "buffer-at-capacity computed on this machine" in source
+    # a cache that disagrees with the record on a recipe the record holds is not this platform's reference
+    cached.write_text(json.dumps(F.cache_record("some-other-cpu", "0" * 40, {**VALID_FPS, "main": "e" * 64}, [])))
+    with pytest.raises(F.NoReference, match="disagrees with the record"):
+        F.reference("some-other-cpu", compute=False, cert=cert)
+
+
+def test_a_complete_record_is_the_reference():
+    cert = {"platforms": {"cpu": {"fingerprints": dict(VALID_FPS)}}, F.REFERENCE_COMMIT_KEY: "0" * 40}
+    assert F.reference("cpu", compute=False, cert=cert) == (VALID_FPS, "data/certified.json, platform cpu")
+    skipped = {"cpu": {"fingerprints": {k: v for k, v in VALID_FPS.items() if k != "hidden-roles"}, "skipped": ["hidden-roles"]}}
+    assert F.reference("cpu", compute=False, cert={**cert, "platforms": skipped})[1] == "data/certified.json, platform cpu"

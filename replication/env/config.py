@@ -22,6 +22,8 @@ DECEIVER_REWARDS = ("deception", "evade", "none")
 INTEGRATORS = ("mpe", "mpe2")
 TARGET_CONTACTS = ("attacker", "defender")
 DEFENDER_SPAWNS = ("uniform", "near_targets")
+DECEIVER_MOTIONS = ("learned", "still")
+DEFENDER_VIEWS = ("by_role", "nearest_first")
 
 
 class ConfigError(ValueError):
@@ -124,6 +126,9 @@ class ScenarioConfig:
     deceiver_reward: str = "deception"
     """"deception": eq. 7; "evade": the controlled experiment (contact penalty + evasion only);
     "none": no reward at all but the boundary term (deceivers as extra bodies; ablation only)."""
+    deceiver_motion: str = "learned"
+    """"learned": deceivers move by their policies; "still": their movement command is always zero,
+    so they stay where they start unless pushed (inert bodies; paper/headroom.md, part 2 only)."""
     h1: float = 1.0
     """h1: height of the Gaussian bump of eq. 7 (ours)."""
     alpha1: float = 10.0
@@ -142,6 +147,13 @@ class ScenarioConfig:
     """b''': deceiver reward per unit distance to its nearest attacker (ours)."""
     b_evade: float = 0.05
     """Controlled run only: deceiver reward per unit distance to its nearest defender (ours)."""
+
+    # --- what defenders see, not in the paper ---
+    defender_view: str = "by_role"
+    """"by_role": a defender's entries of the attacking agents (relative positions and velocities)
+    come in agent order, attackers then deceivers (MPE); "nearest_first": in every defender's
+    observation they are sorted by distance to that defender, agents it cannot see last, so no
+    entry tells a deceiver from an attacker (hidden roles; paper/headroom.md, part 3 only)."""
 
     # --- attacking team, not in the paper ---
     boundary_coef: float = 2.0
@@ -196,11 +208,13 @@ _SIMPLE_WORLD_COMM = dict(
 )
 
 # Fields added after the first published runs, with the default that reproduces those runs.
-LATER_FIELDS = {"target_contact": "attacker", "defender_spawn": "uniform", "near_target_spread": 0.15}
+LATER_FIELDS = {"target_contact": "attacker", "defender_spawn": "uniform", "near_target_spread": 0.15,
+                "deceiver_motion": "learned", "defender_view": "by_role"}
 
 _INT_FIELDS = {f.name for f in dataclasses.fields(ScenarioConfig) if f.type in ("int", int)}
 _STR_CHOICES = {"preset": PRESETS, "deceiver_reward": DECEIVER_REWARDS, "integrator": INTEGRATORS,
-                "target_contact": TARGET_CONTACTS, "defender_spawn": DEFENDER_SPAWNS}
+                "target_contact": TARGET_CONTACTS, "defender_spawn": DEFENDER_SPAWNS,
+                "deceiver_motion": DECEIVER_MOTIONS, "defender_view": DEFENDER_VIEWS}
 _POSITIVE = {
     "dt", "defender_size", "attacker_size", "target_size", "obstacle_size", "forest_size",
     "defender_accel", "attacker_accel", "defender_max_speed", "attacker_max_speed",

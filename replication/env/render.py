@@ -12,6 +12,8 @@ from typing import Iterable
 
 import numpy as np
 
+from .world import snapshot
+
 COLOURS = {
     "commander": (0.60, 0.12, 0.12),
     "guardian": (0.95, 0.40, 0.40),
@@ -38,19 +40,6 @@ def _disc(img: np.ndarray, cx: float, cy: float, r: float, colour, alpha: float 
     if edge:
         ring = (np.clip(1.0 - np.abs(d - r), 0.0, 1.0) * 0.8)[..., None]
         patch[:] = patch * (1 - ring)
-
-
-def snapshot(env, world: int = 0) -> dict:
-    """The drawable state of one world of a BattlefieldEnv: ``landmarks``, a list of
-    [kind, [x, y], radius] in drawing order (forests underneath), and ``agents``, a list of
-    [role, [x, y], radius]; positions and radii in world units."""
-    s = env.state
-    lm, ls = s.landmark_pos[world], env.landmark_size
-    kinds = [("obstacle", env.sl_obstacle), ("target", env.sl_target), ("forest", env.sl_forest)]
-    landmarks = [[kind, [float(p[0]), float(p[1])], float(r)]
-                 for kind, sl in sorted(kinds, key=lambda k: k[0] != "forest") for p, r in zip(lm[sl], ls[sl])]
-    agents = [[role, [float(p[0]), float(p[1])], float(r)] for role, p, r in zip(env.roles, s.agent_pos[world], env.size)]
-    return {"landmarks": landmarks, "agents": agents}
 
 
 def draw_frame(landmarks, agents, size: int = 600, extent: float = 1.3) -> np.ndarray:

@@ -207,6 +207,9 @@ class BattlefieldEnv:
         u = np.asarray(u, dtype=np.float64)
         if u.shape != (self.n_worlds, self.n_agents, 2):
             raise ValueError(f"u must have shape {(self.n_worlds, self.n_agents, 2)}, got {u.shape}")
+        if c.deceiver_motion == "still":  # inert deceivers: no movement of their own
+            u = u.copy()
+            u[:, self.n_def + self.n_att:] = 0.0
         force = u * self.accel[None, :, None] + self.contact_forces()
         if c.integrator == "mpe2":
             s.agent_pos = s.agent_pos + s.agent_vel * c.dt
@@ -266,7 +269,23 @@ class BattlefieldEnv:
             ],
             axis=1,
         )
-        return np.take(src, self._obs_index, axis=1).reshape(E, N, self.obs_pad)
+        obs = np.take(src, self._obs_index, axis=1).reshape(E, N, self.obs_pad)
+        if self.cfg.defender_view == "nearest_first":
+            self._sort_attacking_entries(obs, geom, vis)
+        return obs
+
+    def _sort_attacking_entries(self, obs: np.ndarray, geom: "Geometry", vis: np.ndarray) -> None:
+        """Hidden roles, in place: in each defender's observation, the attacking agents' relative
+        positions and velocities in order of distance to that defender, nearest first, agents it
+        cannot see last (their entries are zeros); one permutation for both blocks."""
+        D, N, A, L = self.n_def, self.n_agents, self.n_team, self.cfg.n_landmarks
+        pos0 = 4 + 2 * L + 2 * (D - 1)  # defenders' layout: ... | others: defenders, then the team | team vels
+        vel0 = 4 + 2 * L + 2 * (N - 1)
+        key = np.where(vis[:, :D, D:] > 0, geom.dist[:, :D, D:N], np.inf)  # (E, D, A)
+        order = np.argsort(key, axis=-1, kind="stable")
+        for start in (pos0, vel0):
+            block = obs[:, :D, start:start + 2 * A].reshape(-1, D, A, 2)
+            obs[:, :D, start:start + 2 * A] = np.take_along_axis(block, order[..., None], axis=2).reshape(-1, D, 2 * A)
 
     def _build_obs_index(self) -> np.ndarray:
         """Index table (N, obs_pad) into the source row built by ``observe``."""
@@ -299,6 +318,19 @@ class BattlefieldEnv:
     def agent_obs(self, obs: np.ndarray, i: int) -> np.ndarray:
         """Agent i's unpadded observation from a padded array (..., N, obs_pad)."""
         return obs[..., i, : self.obs_dims[i]]
+
+
+def snapshot(env, world: int = 0) -> dict:
+    """The drawable state of one world of a BattlefieldEnv: ``landmarks``, a list of
+    [kind, [x, y], radius] in drawing order (forests underneath), and ``agents``, a list of
+    [role, [x, y], radius]; positions and radii in world units."""
+    s = env.state
+    lm, ls = s.landmark_pos[world], env.landmark_size
+    kinds = [("obstacle", env.sl_obstacle), ("target", env.sl_target), ("forest", env.sl_forest)]
+    landmarks = [[kind, [float(p[0]), float(p[1])], float(r)]
+                 for kind, sl in sorted(kinds, key=lambda k: k[0] != "forest") for p, r in zip(lm[sl], ls[sl])]
+    agents = [[role, [float(p[0]), float(p[1])], float(r)] for role, p, r in zip(env.roles, s.agent_pos[world], env.size)]
+    return {"landmarks": landmarks, "agents": agents}
 
 
 def relaxed_to_u(action: np.ndarray) -> np.ndarray:
