@@ -15,6 +15,7 @@ Families:
 | recon | recon-{main,control,long,sweep-nd{0,1,2,4}} at the selected constants | 0-4 (long 0-2) | paper/selected-constants.json |
 | mechanism | sweep-pXX-nd{1,2,4} at the step-1 points (with full-pXX-nd{0,3} and ablate-p14-none) | 0-1 | paper/mechanism.md |
 | ensemble | ensemble-{main,control,sweep-nd0}, ensemble-p14-{main,sweep-nd0} (10,000 ep.) | 100-115, 200-215 | none |
+| headroom | headroom-{p03,p17}-ndK, headroom-p03-{none,still,evade}, headroom-p03-hidden-nd{0,3} | 0-4 | paper/headroom.md |
 
 The ensemble family holds the references of the quick reproduction check (amendment of 2026-12-21
 in paper/aggregation.md): seeds 100-115 made with the native kernels, 200-215 with AVX2 kernels.
@@ -37,6 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from replication import headroom as H
 from replication import mechanism as M
 from replication import sensitivity_design as SD
 from replication.env.config import ConfigError, make_config
@@ -257,8 +259,14 @@ def _ensembles(chosen: dict) -> list[Experiment]:
     return out
 
 
+def _headroom() -> list[Experiment]:
+    """paper/headroom.md: the sweep at two points with room for Tr to rise, the arms and hidden roles at p03."""
+    return [Experiment(name, what, SD.FULL_EPISODES, scene, "paper/headroom.md", family="headroom", seeds=H.STUDY_SEEDS,
+                       log="blocks", shared=shared) for name, what, scene, shared in H.experiments()]
+
+
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(SD.read_chosen()), *_mechanism(),
-                                                           *_ensembles(SD.read_chosen())]}
+                                                           *_ensembles(SD.read_chosen()), *_headroom()]}
 
 
 def _sensitivity_plan() -> list[Run]:
@@ -337,6 +345,7 @@ PLANS = {
     "ensemble": _ensemble_plan,
     "ensemble-native": lambda: _ensemble_plan("native"),
     "ensemble-avx2": lambda: _ensemble_plan("avx2"),
+    "headroom": lambda: [r for r in (Run(n, s) for n, s in H.plan_order()) if r.folder == r.id],
 }
 
 
