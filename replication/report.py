@@ -227,6 +227,9 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     from replication.bench.power import reproduction_check_section
 
     out += reproduction_check_section(data_dir, results_dir)
+    from replication.bench.mutants import mutation_section
+
+    out += mutation_section(data_dir, results_dir)
     comp = compute_table(data_dir)
     comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",

@@ -54,5 +54,7 @@ INDEX = "index.json"
 checks both). It also marks a data folder: everything under it is read-only."""
 CERTIFIED = "certified.json"
 """The data folder's behavioural fingerprints and certified code versions (replication.fingerprint)."""
-TOP_FILES = (INDEX, CERTIFIED)
+MUTATION_PANEL = "mutants.json"
+"""The mutation panel of certification (replication.bench.mutants), with its own sha256."""
+TOP_FILES = (INDEX, CERTIFIED, MUTATION_PANEL)
 """The files a data folder itself holds besides run folders."""

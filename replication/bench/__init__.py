@@ -1,5 +1,6 @@
 """Benchmarks: ``python -m replication.bench env``, ``... train``, ``... checkpoint`` and ``... kernels``;
-and ``... power``, the power panel of the reproduction check (replication.bench.power).
+``... power``, the power panel of the reproduction check (replication.bench.power); and
+``... mutants``, the mutation panel of certification (replication.bench.mutants).
 
 The environment's is here; the others are modules of this package: ``update`` (one MADDPG update
 round, batched against a per-agent loop), ``training`` (update round and end-to-end training),
@@ -98,6 +99,10 @@ def print_env(res: dict) -> None:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["mutants"]:  # the mutation panel of certification
+        from replication.bench.mutants import main as mutants
+
+        return mutants(argv[1:])
     if argv[:1] == ["power"]:  # the reproduction check's power panel has commands of its own
         from replication.bench.power import main as power
 
