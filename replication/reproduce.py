@@ -295,7 +295,7 @@ def train_rerun(cfg: RunConfig, out: Path, test_episodes: int, progress: bool) -
     trainer = prepare_run_dir(cfg, out, resume=False)
     try:
         trainer.train(progress=progress)
-    except Interrupted:  # nothing to resume: the rerun's folder is scratch
+    except Interrupted:  # nothing to resume: the rerun's folder is scratch (RP19: see reproduce)
         raise KeyboardInterrupt from None
     if test_episodes:
         test_run(out, test_episodes)
@@ -437,7 +437,13 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
     with tempfile.TemporaryDirectory(prefix="replication-reproduce-") as tmp:
         dest = Path(out) if out is not None else Path(tmp) / "rerun"
         t0 = time.time()
-        seconds = train(rcfg, dest, test_episodes, progress)
+        try:
+            seconds = train(rcfg, dest, test_episodes, progress)
+        except KeyboardInterrupt:
+            if out is not None:  # RP19: no --resume to advise; what to do with the folder instead
+                print(f"stopped; reproduce does not resume a rerun: {dest} holds the stopped one; remove it, and the "
+                      "same command starts again (--out needs a new or empty folder)", file=sys.stderr)
+            raise
         wall = time.time() - t0
         if partial:
             same, detail = compare_prefix(run, dest, n)

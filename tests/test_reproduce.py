@@ -332,6 +332,21 @@ def test_a_partial_rerun_equals_the_first_blocks(trained, capsys):
     assert f"s0 {blocks_run}" in out  # the run itself is seed 0, not data/'s copy of it
 
 
+def test_a_stopped_rerun_says_what_to_do_with_its_folder_not_to_resume(trained, tmp_path, capsys):
+    """RP19: reproduce has no --resume; a stopped rerun kept with --out is named, to be removed."""
+    data, _ = trained
+
+    def stopped(cfg, out, test_episodes, progress):
+        out.mkdir()
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        P.reproduce(data / "sweep-nd0", episodes=100, data_dir=data, out=tmp_path / "rerun", train=stopped, progress=False)
+    err = capsys.readouterr().err
+    assert "--resume" not in err
+    assert f"{tmp_path / 'rerun'} holds the stopped one; remove it" in err
+
+
 def test_a_full_rerun_is_byte_identical_file_by_file(trained, tmp_path, capsys):
     data, blocks_run = trained
     code = P.reproduce(blocks_run, data_dir=data, out=tmp_path / "rerun", progress=False)
