@@ -732,3 +732,20 @@ def test_add_test_outputs_does_not_call_a_corrupt_file_present(data_copy):
     traj.write_text(traj.read_text().replace("positions", "Positions", 1))
     code, err = main_cli("add-test-outputs", data_copy / PILOT.name)
     assert code == 2 and f"error: {traj}: sha256 does not match the manifest" in err, err
+
+
+@pytest.mark.slow
+def test_rendering_past_the_memory_limit_fails_in_one_line(tested, tmp_path):
+    """CL15: render --episodes 1000000000 under a 6 GB address-space limit."""
+    import resource
+    import subprocess
+    import sys
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (6_000_000_000, 6_000_000_000))
+
+    proc = subprocess.run([sys.executable, "-m", "replication", "render", str(tested), "--episodes", "1000000000",
+                           "--out", str(tmp_path / "anim")], capture_output=True, text=True, preexec_fn=limit, timeout=300)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and "not enough memory for `render`" in proc.stderr
+    assert not (tmp_path / "anim").exists() or not any((tmp_path / "anim").iterdir())
