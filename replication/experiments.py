@@ -38,13 +38,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from replication import headroom as H
 from replication import mechanism as M
 from replication import sensitivity_design as SD
 from replication.env.config import ConfigError, make_config
 from replication.maddpg import MADDPGConfig
 from replication.paper import PAPER_EPISODES
 from replication.runconfig import GROUPS, RunConfig, RunSettings, field_owners, make_maddpg, parse_value
+from replication.studies.headroom import design as H
 
 __all__ = ["EXPERIMENTS", "Experiment", "PLANS", "Run", "RunConfig", "RunSettings", "overrides_of", "plan", "reproduce_line",
            "resolve"]

@@ -177,8 +177,8 @@ def test_the_checks_find_a_cycle_a_private_import_and_an_oversized_module(tmp_pa
 FILE_READS = {"open", "read_text", "read_bytes", "read_csv", "load", "loads", "load_run", "load_test_log", "load_seed",
               "seed_data", "load_families", "read"}
 """Calls that read a file (or load runs from data/)."""
-PURE = ("replication.analysis.claims", "replication.analysis.stats")
-"""Modules that compute on runs already read: the claims' rules and the statistics they use."""
+PURE = ("replication.analysis.claims", "replication.analysis.stats", "replication.studies.headroom.rules")
+"""Modules that compute on runs already read: the claims' rules, the statistics they use, and each study's rules."""
 
 
 def file_reads(path: Path) -> list[str]:

@@ -1,0 +1,11 @@
+"""The studies wing: one folder per pre-registered study, each with the same parts.
+
+- ``design.py``: which runs the study makes and in which order (the registry, replication.experiments,
+  turns them into experiments and a plan); constants only, importing nothing from the registry;
+- ``rules.py``: the pre-registered decision rules as pure functions of numbers already read (no file
+  I/O: tests/test_layout.py holds them so), each with a synthetic case in the tests.
+
+The headroom study (paper/headroom.md) is the first to live here; the sensitivity and mechanism
+studies (``sensitivity_design.py``, ``sensitivity.py``, ``mechanism.py``, ``mechanism_report.py``)
+still live at the package's top level.
+"""

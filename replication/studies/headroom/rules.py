@@ -1,0 +1,82 @@
+"""The headroom study's decision rules (paper/headroom.md), on numbers already read.
+
+Every input is a sequence of per-seed values of one arm (test Tr per 1,000 episodes, or Ta/T).
+Pure: no file is read here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import stats
+
+RATIO = 1.4
+"""An arm is "above" another if the ratio of their mean test Tr is at least this..."""
+TEST_LEVEL = 0.05
+"""...and a one-sided Welch t test on log(1 + Tr) is significant at this level."""
+NO_PREFERENCE_SHARE = {nd: 2 / (nd + 2) for nd in range(5)}
+"""Ta/T that defenders with no preference between attacking agents give: 2 attackers of N_d + 2."""
+
+READINGS = ("learned luring", "bodies", "moving bodies, another policy")
+
+
+def welch_greater(a, b) -> float:
+    """One-sided p value of Welch's t test that mean log(1 + a) > mean log(1 + b)."""
+    la, lb = np.log1p(np.asarray(a, float)), np.log1p(np.asarray(b, float))
+    if len(la) < 2 or len(lb) < 2:
+        return math.nan
+    return float(stats.ttest_ind(la, lb, equal_var=False, alternative="greater").pvalue)
+
+
+def above(a, b) -> dict:
+    """Whether arm ``a`` is above arm ``b``: mean ratio >= RATIO and Welch p < TEST_LEVEL (both needed)."""
+    ma, mb = float(np.mean(a)), float(np.mean(b))
+    ratio = ma / mb if mb > 0 else math.inf
+    p = welch_greater(a, b)
+    return {"ratio": ratio, "p": p, "above": bool(ratio >= RATIO and p < TEST_LEVEL)}
+
+
+def control_readings(full, no_reward, still, none) -> dict:
+    """Part 2's readings from the arms' per-seed test Tr: ``full`` (deception reward), ``no_reward``,
+    ``still`` and ``none`` (N_d = 0). Returns each comparison and the readings that hold (possibly
+    several, possibly none):
+    - learned luring: full above no reward, and full above still;
+    - bodies: still above none, and full not above still;
+    - moving bodies, another policy: no reward above still, and full not above no reward."""
+    c = {"full>no_reward": above(full, no_reward), "full>still": above(full, still),
+         "still>none": above(still, none), "no_reward>still": above(no_reward, still)}
+    holds = []
+    if c["full>no_reward"]["above"] and c["full>still"]["above"]:
+        holds.append("learned luring")
+    if c["still>none"]["above"] and not c["full>still"]["above"]:
+        holds.append("bodies")
+    if c["no_reward>still"]["above"] and not c["full>no_reward"]["above"]:
+        holds.append("moving bodies, another policy")
+    return {"comparisons": c, "readings": holds}
+
+
+def seeds_that_flip(arms: dict[str, list[float]], decide) -> list[tuple[str, int]]:
+    """(arm, seed index) whose removal alone changes ``decide(**arms)`` (an arm keeps >= 2 seeds)."""
+    base = decide(**arms)
+    out = []
+    for name, values in arms.items():
+        for i in range(len(values)):
+            if len(values) <= 2:
+                continue
+            fewer = {**arms, name: [v for k, v in enumerate(values) if k != i]}
+            if decide(**fewer) != base:
+                out.append((name, i))
+    return out
+
+
+def share_below_no_preference(ta_share, nd: int) -> dict:
+    """Part 3: whether Ta/T over seeds lies below 2 / (N_d + 2) (one-sided t test at TEST_LEVEL), with
+    the mean and its 95% t interval."""
+    x = np.asarray(ta_share, float)
+    ref = NO_PREFERENCE_SHARE[nd]
+    res = stats.ttest_1samp(x, ref, alternative="less")
+    half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
+    return {"mean": float(x.mean()), "ci": (float(x.mean() - half), float(x.mean() + half)), "no_preference": ref,
+            "p": float(res.pvalue), "below": bool(res.pvalue < TEST_LEVEL)}
+
