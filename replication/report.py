@@ -230,6 +230,10 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     from replication.bench.mutants import mutation_section
 
     out += mutation_section(data_dir, results_dir)
+    from replication.studies import STUDIES
+
+    for study in STUDIES:
+        out += study.section(data_dir)
     comp = compute_table(data_dir)
     comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",

@@ -49,3 +49,24 @@ def test_the_no_preference_share_and_its_test():
     assert H.share_below_no_preference([0.2, 0.25, 0.3, 0.22, 0.28], 3)["below"]
     near = H.share_below_no_preference([0.38, 0.42, 0.40, 0.39, 0.41], 3)
     assert not near["below"] and near["ci"][0] < 0.4 < near["ci"][1]
+
+
+def test_the_first_deceivers_share_of_the_rise():
+    assert H.first_deceiver_share({0: 1_000, 1: 8_000, 2: 9_000, 3: 11_000}) == pytest.approx(0.7)
+    assert H.first_deceiver_share({0: 1_000, 1: 1_500, 2: 2_000, 3: 900}) != H.first_deceiver_share({0: 1, 1: 1, 2: 1, 3: 1})  # NaN
+
+
+def test_the_report_judges_each_part_once_its_runs_are_in(monkeypatch):
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    levels = {D.sweep_experiment("p03", 3): 30_000, D.arm_name("none"): 15_000, D.arm_name("still"): 10_000,
+              D.sweep_experiment("p03", 0): 2_000}
+    runs = {name: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.4} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for name, v in levels.items()}
+    monkeypatch.setattr(R, "read", lambda data_dir: runs)
+    text = "\n".join(R.section("data"))
+    assert "Reading: **learned luring**; no single seed changes it." in text
+    assert "p03: not judged yet" in text and "Part 3" in text and "Not judged yet: it needs all five seeds of hidden" in text
+    monkeypatch.setattr(R, "read", lambda data_dir: {k: v for k, v in runs.items() if k != D.arm_name("still")})
+    assert "Not judged yet: it needs all five seeds of the full" in "\n".join(R.section("data"))

@@ -213,6 +213,7 @@ SHARED_NAMES = {
     "REPO_DIR": "the one checkout path; the design modules name it without importing provenance",
     "fmt": "paper.fmt prints a paper number as the paper does; analysis.stats.fmt prints ours to given digits",
     "load_policy": "the package's entry point (replication.load_policy) is rundir's, imported when called",
+    "section": "a study's lines of REPORT.md: the one name of the studies' protocol (replication.studies)",
 }
 """Public names defined at the top level of more than one module, and why each may be."""
 

@@ -56,6 +56,13 @@ def control_readings(full, no_reward, still, none) -> dict:
     return {"comparisons": c, "readings": holds}
 
 
+def first_deceiver_share(tr: dict[int, float]) -> float:
+    """The first deceiver's share of the rise of Tr from N_d = 0 to 3: (Tr1 - Tr0) / (Tr3 - Tr0);
+    NaN without a rise (paper/mechanism.md, step 3, part b)."""
+    rise = tr[3] - tr[0]
+    return (tr[1] - tr[0]) / rise if rise > 0 else math.nan
+
+
 def seeds_that_flip(arms: dict[str, list[float]], decide) -> list[tuple[str, int]]:
     """(arm, seed index) whose removal alone changes ``decide(**arms)`` (an arm keeps >= 2 seeds)."""
     base = decide(**arms)
