@@ -230,10 +230,12 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     from replication.bench.mutants import mutation_section
 
     out += mutation_section(data_dir, results_dir)
+    from replication.dataview import DataView
     from replication.studies import STUDIES
 
+    view = DataView(data_dir)
     for study in STUDIES:
-        out += study.section(data_dir)
+        out += study.section(view)
     comp = compute_table(data_dir)
     comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",

@@ -65,8 +65,8 @@ def test_the_report_judges_each_part_once_its_runs_are_in(monkeypatch):
     runs = {name: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.4} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
             for name, v in levels.items()}
     monkeypatch.setattr(R, "read", lambda data_dir: runs)
-    text = "\n".join(R.section("data"))
+    text = "\n".join(R.section(None))
     assert "Reading: **learned luring**; no single seed changes it." in text
     assert "p03: not judged yet" in text and "Part 3" in text and "Not judged yet: it needs all five seeds of hidden" in text
     monkeypatch.setattr(R, "read", lambda data_dir: {k: v for k, v in runs.items() if k != D.arm_name("still")})
-    assert "Not judged yet: it needs all five seeds of the full" in "\n".join(R.section("data"))
+    assert "Not judged yet: it needs all five seeds of the full" in "\n".join(R.section(None))

@@ -4,8 +4,9 @@
   turns them into experiments and a plan); constants only, importing nothing from the registry;
 - ``rules.py``: the pre-registered decision rules as pure functions of numbers already read (no file
   I/O: tests/test_layout.py holds them so), each with a synthetic case in the tests;
-- ``report.py``: ``section(data_dir)``, the study's lines of REPORT.md (what data/ holds of it, each
-  test once its runs have landed). The report builder adds every study of ``STUDIES`` in order.
+- ``report.py``: ``section(view)``, the study's lines of REPORT.md (what data/ holds of it, each test
+  once its runs have landed), reading data/ only through the ``DataView`` it is given
+  (replication.dataview). The report builder makes one view and adds every study of ``STUDIES``.
 
 The headroom study (paper/headroom.md) is the first to live here; the sensitivity and mechanism
 studies (``sensitivity_design.py``, ``sensitivity.py``, ``mechanism.py``, ``mechanism_report.py``)

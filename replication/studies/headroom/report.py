@@ -2,28 +2,34 @@
 once all of its runs have landed (paper/headroom.md; rules in ``rules``).
 
 ``read`` gathers, per experiment of the study and seed, test Tr and Ta/T (per 1,000 test episodes)
-and Tr in the last 1,000 training episodes, from the runs' test statistics and compact logs.
+and Tr in the last 1,000 training episodes, from the runs' test statistics and compact logs, through
+one DataView (each file read once, checked against its manifest).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
+from replication.dataview import DataView
 from replication.studies.headroom import design as D
 from replication.studies.headroom import rules as H
 
 
-def read(data_dir: Path) -> dict[str, dict[int, dict]]:
-    """experiment -> seed -> {"test_Tr", "test_Ta_over_T", "train_Tr"} for the runs data/ holds."""
-    from replication.sensitivity import FULL_WINDOW, run_counts
+def read(view: DataView) -> dict[str, dict[int, dict]]:
+    """experiment -> seed -> {"test_Tr", "test_Ta_over_T", "train_Tr"} for the full-length runs data/ holds."""
+    from replication.experiments import EXPERIMENTS
+    from replication.sensitivity import FULL_WINDOW, test_counts, window_counts
 
     out: dict[str, dict[int, dict]] = {}
     for name, *_ in D.experiments():
         for seed in D.STUDY_SEEDS:
-            got = run_counts(data_dir, name, seed, FULL_WINDOW)
-            if got is not None:
-                train, test = got
-                out.setdefault(name, {})[seed] = {"test_Tr": test.Tr, "test_Ta_over_T": test.ta_over_t, "train_Tr": train.Tr}
+            folder = view.folder(name, seed)
+            if not view.has(folder):
+                continue
+            episodes = view.config(folder)["episodes"]
+            if episodes != EXPERIMENTS[name].episodes:  # a reduced-length run is not part of the study
+                continue
+            train = window_counts(view.compact_log(folder), FULL_WINDOW, episodes)
+            test = test_counts(view.test_stats(folder))
+            out.setdefault(name, {})[seed] = {"test_Tr": test.Tr, "test_Ta_over_T": test.ta_over_t, "train_Tr": train.Tr}
     return out
 
 
@@ -43,8 +49,8 @@ def _fmt(x: float) -> str:
     return f"{x:,.0f}"
 
 
-def section(data_dir: Path) -> list[str]:
-    runs = read(data_dir)
+def section(view: DataView) -> list[str]:
+    runs = read(view)
     planned = sum(len(D.STUDY_SEEDS) for _ in D.experiments())
     have = sum(len(v) for v in runs.values())
     out = ["## The headroom study: deception where Tr has room to rise", "",
