@@ -75,6 +75,23 @@ class DataView:
             self._parsed[key] = pd.read_csv(io.BytesIO(self.raw(folder, name)), compression=compression)
         return self._parsed[key]
 
+    def sealed(self, name: str, remake: str) -> dict | None:
+        """A sealed JSON file at the data folder's top (replication.provenance.read_sealed), or None
+        if there is none; DataError if its sha256 does not match."""
+        from replication.provenance import read_sealed
+
+        path = self.dir / name
+        key = (path, "sealed")
+        if key not in self._parsed:
+            if not path.exists():
+                return None
+            self.reads[str(path)] += 1
+            try:
+                self._parsed[key] = read_sealed(path, remake)
+            except ValueError as err:
+                raise DataError(str(err)) from None
+        return self._parsed[key]
+
     # ------------------------------------------------------------------ runs
     def folder(self, experiment: str, seed: int) -> str:
         """Where the registry publishes ``experiment`` at ``seed`` (``Run.folder``)."""

@@ -258,3 +258,32 @@ def json_text(obj: Any) -> str:
 
 def atomic_write_json(path: Path, obj: Any) -> None:
     atomic_write_bytes(path, json_text(obj).encode())
+
+
+SEAL_KEY = "sha256"
+"""The key of a sealed JSON file (data/mutants.json, data/headroom-behaviour.json) holding the sha256
+of the rest of its content, in the project's JSON form."""
+
+
+def seal_digest(record: dict) -> str:
+    return hashlib.sha256(json_text({k: v for k, v in record.items() if k != SEAL_KEY}).encode()).hexdigest()
+
+
+def write_sealed(path: Path, record: dict) -> dict:
+    """Write ``record`` with its own sha256 under SEAL_KEY (replacing any old one); returns what was written."""
+    record = {k: v for k, v in record.items() if k != SEAL_KEY}
+    record[SEAL_KEY] = seal_digest(record)
+    atomic_write_json(path, record)
+    return record
+
+
+def read_sealed(path: Path, remake: str) -> dict:
+    """A sealed JSON file's content after checking its sha256; ValueError naming the file and the
+    command ``remake`` that makes it again otherwise."""
+    try:
+        record = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{path}: unreadable ({type(err).__name__}); make it again with `{remake}`") from None
+    if not isinstance(record, dict) or record.get(SEAL_KEY) != seal_digest(record):
+        raise ValueError(f"{path}: its sha256 does not match its content (damaged or edited); make it again with `{remake}`")
+    return record

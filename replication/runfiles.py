@@ -56,5 +56,8 @@ CERTIFIED = "certified.json"
 """The data folder's behavioural fingerprints and certified code versions (replication.fingerprint)."""
 MUTATION_PANEL = "mutants.json"
 """The mutation panel of certification (replication.bench.mutants), with its own sha256."""
-TOP_FILES = (INDEX, CERTIFIED, MUTATION_PANEL)
+BEHAVIOUR = "headroom-behaviour.json"
+"""The headroom study's behaviour measures of its runs (replication.studies.headroom.behaviour), with
+their source runs' digests and its own sha256."""
+TOP_FILES = (INDEX, CERTIFIED, MUTATION_PANEL, BEHAVIOUR)
 """The files a data folder itself holds besides run folders."""

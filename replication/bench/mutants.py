@@ -18,7 +18,6 @@ hold every other mutant to being caught.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import shutil
@@ -31,7 +30,6 @@ from pathlib import Path
 from replication.provenance import PACKAGE_DIR, REPO_DIR
 
 PANEL_PATH = "data/mutants.json"
-DIGEST = "sha256"
 TABLE = "tables/mutants.md"
 OLD_FAMILIES = ("main", "main-blocks", "main-test-extras", "control", "sweep-nd0", "deceivers-without-reward",
                 "target-contact-defender", "defenders-near-targets")
@@ -242,37 +240,25 @@ def run_panel(only: list[str] | None = None, out: Path | None = None) -> dict:
     return panel
 
 
-def _digest(panel: dict) -> str:
-    from replication.runconfig import json_bytes
-
-    return hashlib.sha256(json_bytes({k: v for k, v in panel.items() if k != DIGEST})).hexdigest()
+PANEL_COMMAND = "python -m replication.bench mutants run"
 
 
 def write_panel(path: Path, panel: dict) -> None:
-    """Write the panel with its sha256; mutants run before with the same code and platform are kept."""
-    from replication.provenance import atomic_write_json
+    """Write the panel, sealed with its sha256; mutants run before with the same code and platform are kept."""
+    from replication.provenance import write_sealed
 
     if path.exists():
         old = read_panel(path)
         if old["code_version"] == panel["code_version"] and old["platform"] == panel["platform"]:
-            panel = {**old, "mutants": {**old["mutants"], **panel["mutants"]}, "date": panel["date"],
-                     "command": "python -m replication.bench mutants run"}
-    panel = {k: v for k, v in panel.items() if k != DIGEST}
-    panel[DIGEST] = _digest(panel)
-    atomic_write_json(path, panel)
+            panel = {**old, "mutants": {**old["mutants"], **panel["mutants"]}, "date": panel["date"], "command": PANEL_COMMAND}
+    write_sealed(path, panel)
 
 
 def read_panel(path: Path) -> dict:
     """The panel file, after checking its sha256 (ValueError otherwise)."""
-    path = Path(path)
-    try:
-        panel = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
-        raise ValueError(f"{path}: unreadable ({type(err).__name__})") from None
-    if not isinstance(panel, dict) or panel.get(DIGEST) != _digest(panel):
-        raise ValueError(f"{path}: its sha256 does not match its content (damaged or edited); "
-                         "make it again with `python -m replication.bench mutants run`")
-    return panel
+    from replication.provenance import read_sealed
+
+    return read_sealed(path, PANEL_COMMAND)
 
 
 def panel_table(panel: dict) -> str:

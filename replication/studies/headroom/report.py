@@ -110,4 +110,39 @@ def section(view: DataView) -> list[str]:
                 f"{'below' if share['below'] else 'not below'}.",
                 f"- Tr with hidden roles over Tr with roles visible (N_d = 3): ratio {vs['ratio']:.2f}, p {vs['p']:.3g}: "
                 f"{'above' if vs['above'] else 'not above'}.", ""]
+    out += behaviour_lines(view)
     return out
+
+
+MEASURES = (("near_target", "near a target", "{:.2f}"), ("contacts_attackers", "contacts with attackers", "{:,.0f}"),
+            ("contacts_deceivers", "with deceivers", "{:,.0f}"), ("dist_attacker", "to nearest attacker", "{:.2f}"),
+            ("dist_deceiver", "to nearest deceiver", "{:.2f}"), ("reach_share", "reach share", "{:.2f}"),
+            ("dwell", "dwell", "{:.1f}"))
+
+
+def behaviour_lines(view: DataView) -> list[str]:
+    """Part 4: the seed means of each experiment's behaviour measures, from data/headroom-behaviour.json."""
+    from replication.runfiles import BEHAVIOUR
+    from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND, NEAR
+
+    out = ["### Part 4: what the defenders do (test episodes)", ""]
+    record = view.sealed(BEHAVIOUR, BEHAVIOUR_COMMAND) if view is not None else None
+    if not record:
+        return out + [f"No measures yet (`{BEHAVIOUR_COMMAND}` writes data/{BEHAVIOUR}).", ""]
+    out += [f"Means over the seeds measured; near a target: the share of defender-steps within {NEAR} of a target; "
+            "contacts per 1,000 episodes; distances in world units; reach share and dwell as in the mechanism study's "
+            "step 2.", "", "| experiment | seeds | " + " | ".join(m[1] for m in MEASURES) + " |",
+            "|---" * (len(MEASURES) + 2) + "|"]
+    for name, *_ in D.experiments():
+        got = [record["runs"][f] for f in (view.folder(name, s) for s in D.STUDY_SEEDS) if f in record["runs"]]
+        if not got:
+            continue
+        cells = []
+        for key, _, fmt in MEASURES:
+            vals = [g[key] for g in got if g.get(key) is not None]
+            cells.append(fmt.format(sum(vals) / len(vals)) if vals else "—")
+        out.append(f"| {name} | {len(got)} | " + " | ".join(cells) + " |")
+    if record.get("not_replayed"):
+        out += ["", f"Not measured: {len(record['not_replayed'])} runs made on another numeric platform, where alone a "
+                "replay reproduces their test episodes: " + ", ".join(sorted(record["not_replayed"])) + "."]
+    return out + [""]

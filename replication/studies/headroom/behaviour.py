@@ -1,5 +1,10 @@
 """What the defenders do in a run's test episodes (paper/headroom.md, part 4), from a replay.
 
+``python -m replication.studies.headroom.behaviour`` measures every run of the study that data/
+holds and writes ``data/headroom-behaviour.json`` (each run's measures beside its manifest's
+sha256, the platform that replayed it, and the file's own sha256); REPORT reads that file, so a
+reader on another numeric platform, where the replay cannot reproduce, still reads the measures.
+
 The run's test episodes are played again with its published policy from its own test stream,
 batch by batch as ``replication.rollout.play`` plays them; the replayed per-episode log must equal
 the published ``test_episodes.csv.gz`` byte for byte (else ``ReplayMismatch``: another numeric
@@ -16,6 +21,8 @@ Measures (means over the test episodes' defender-steps unless said otherwise; wo
 
 from __future__ import annotations
 
+import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +31,7 @@ import pandas as pd
 from replication import rundir as R
 from replication.env.world import BattlefieldEnv
 from replication.metrics import EpisodeStats, decompose_tr, frame_csv_bytes, gzip_bytes
+from replication.runfiles import BEHAVIOUR
 from replication.seeding import seed_streams
 
 NEAR = 0.3
@@ -80,3 +88,84 @@ def measures(run_dir: Path) -> dict:
             "contacts_attackers": 1000 * Ta / episodes, "contacts_deceivers": 1000 * (T - Ta) / episodes,
             "dist_attacker": dist_a / steps, "dist_deceiver": (dist_d / steps) if cfg.scenario.n_deceivers else None,
             "reach_share": tr["reach_share"], "dwell": tr["dwell"], "Tr_per_1000": tr["Tr_per_1000"]}
+
+
+# ----------------------------------------------------------------- the study's file of measures
+BEHAVIOUR_COMMAND = "python -m replication.studies.headroom.behaviour"
+
+
+def read_file(path: Path) -> dict:
+    """data/headroom-behaviour.json after checking its own sha256 (ValueError otherwise)."""
+    from replication.provenance import read_sealed
+
+    return read_sealed(path, BEHAVIOUR_COMMAND)
+
+
+def source_digest(run_dir: Path) -> str:
+    """The sha256 of a run's manifest: what the measures were computed from."""
+    return R.sha256_file(Path(run_dir) / R.MANIFEST)
+
+
+def update(data_dir: Path, progress: bool = True) -> dict:
+    """Measure every run of the study that data/ holds and the file lacks (or holds for another copy of
+    the run), and write data/headroom-behaviour.json. Entries keyed by run folder, each with its
+    source manifest's sha256; the platform and code version that replayed them are recorded."""
+    from tqdm import tqdm
+
+    from replication.numerics import platform_id
+    from replication.provenance import code_version, write_sealed
+    from replication.studies.headroom import design as D
+
+    data_dir = Path(data_dir)
+    path = data_dir / BEHAVIOUR
+    record = read_file(path) if path.exists() else {"runs": {}}
+    folders = []
+    for name, *_ in D.experiments():
+        for seed in D.STUDY_SEEDS:
+            from replication.experiments import Run
+
+            folder = Run(name, seed).folder
+            if R.is_tested(data_dir / folder):
+                folders.append(folder)
+    here = platform_id()
+    todo, elsewhere = [], {}
+    for f in folders:
+        if record["runs"].get(f, {}).get("source") == source_digest(data_dir / f):
+            continue
+        made = platform_id(json.loads((data_dir / f / R.MANIFEST).read_text())["numeric_platform"])
+        if made == here:
+            todo.append(f)
+        else:  # the replay could not reproduce the run here: it waits for a machine of its platform
+            elsewhere[f] = made
+    record["not_replayed"] = dict(sorted({**{k: v for k, v in record.get("not_replayed", {}).items()
+                                               if k not in record["runs"]}, **elsewhere}.items()))
+    for folder in tqdm(todo, desc="behaviour", unit="run", disable=not progress):
+        record["runs"][folder] = {"source": source_digest(data_dir / folder), **measures(data_dir / folder),
+                                  "replayed_on": platform_id(), "code_version": code_version()}
+    record["runs"] = dict(sorted(record["runs"].items()))
+    record["not_replayed"] = {k: v for k, v in record["not_replayed"].items() if k not in record["runs"]}
+    record["command"] = BEHAVIOUR_COMMAND
+    record["what"] = "paper/headroom.md, part 4: what the defenders do in each run's test episodes (replayed)"
+    return write_sealed(path, record)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m replication.studies.headroom.behaviour",
+                                 description="measure what the defenders do in the headroom study's runs (part 4)")
+    ap.add_argument("--data", default="data")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        rec = update(Path(args.data), progress=not args.no_progress)
+    except (ReplayMismatch, R.RunFileError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"{Path(args.data) / BEHAVIOUR}: {len(rec['runs'])} runs measured; {len(rec['not_replayed'])} made on "
+          "another numeric platform wait for a machine of theirs (listed under not_replayed)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

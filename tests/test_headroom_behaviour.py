@@ -7,7 +7,8 @@ import shutil
 import pytest
 
 from replication import rundir as R
-from replication.behaviour import NEAR, ReplayMismatch, measures
+from replication.runfiles import BEHAVIOUR
+from replication.studies.headroom.behaviour import NEAR, ReplayMismatch, measures
 
 
 @pytest.fixture(scope="module")
@@ -59,8 +60,40 @@ def test_a_test_log_that_fails_its_digest_is_refused(tested_run, tmp_path):
 def test_the_replay_batches_as_the_test_phase_does():
     import inspect
 
-    from replication.behaviour import TEST_BATCH
     from replication.rollout import play
+    from replication.studies.headroom.behaviour import TEST_BATCH
 
     assert inspect.signature(play).parameters["n_worlds"].default == TEST_BATCH
     assert NEAR == 0.3  # paper/headroom.md, part 4
+
+
+def test_the_studys_file_of_measures_is_made_once_per_run_and_checked(tested_run, tmp_path):
+    from replication.studies.headroom import behaviour as B
+    from replication.studies.headroom.design import arm_name
+
+    data = tmp_path / "data"
+    folder = data / "headroom" / f"{arm_name('still')}-s0"  # a run where the study publishes one
+    shutil.copytree(tested_run, folder)
+    first = B.update(data, progress=False)
+    assert list(first["runs"]) == [f"headroom/{arm_name('still')}-s0"]
+    entry = first["runs"][f"headroom/{arm_name('still')}-s0"]
+    assert entry["source"] == B.source_digest(folder) and entry["episodes"] == 20
+    assert B.update(data, progress=False) == B.read_file(data / BEHAVIOUR)  # nothing new: the same file
+    text = (data / BEHAVIOUR).read_text().replace('"episodes": 20', '"episodes": 21')
+    (data / BEHAVIOUR).write_text(text)
+    with pytest.raises(ValueError, match="sha256 does not match"):
+        B.read_file(data / BEHAVIOUR)
+
+
+def test_a_run_made_on_another_platform_waits_for_one_of_its_own(tested_run, tmp_path):
+    from replication.studies.headroom import behaviour as B
+    from replication.studies.headroom.design import arm_name
+
+    data = tmp_path / "data"
+    folder = data / "headroom" / f"{arm_name('none')}-s1"
+    shutil.copytree(tested_run, folder)
+    manifest = json.loads((folder / R.MANIFEST).read_text())
+    manifest["numeric_platform"]["cpu_vendor"] = "SomeOtherVendor"
+    (folder / R.MANIFEST).write_text(json.dumps(manifest))
+    rec = B.update(data, progress=False)
+    assert rec["runs"] == {} and list(rec["not_replayed"]) == [f"headroom/{arm_name('none')}-s1"]
