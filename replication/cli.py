@@ -187,6 +187,18 @@ def _spans(seeds) -> list[str]:
     return [f"{r[0]}-{r[-1]}" if len(r) > 2 else ",".join(map(str, r)) for r in out]
 
 
+def cmd_study(args) -> int:
+    """``python -m replication study NAME COMMAND [ARGS]``: a command of one study of the wing."""
+    from replication.studies import COMMANDS
+
+    study = COMMANDS.get(args.study)
+    if study is None:
+        raise ConfigError(f"unknown study {args.study!r}; known: {', '.join(COMMANDS)}")
+    if args.what not in study:
+        raise ConfigError(f"study {args.study} has no command {args.what!r}; its commands: {', '.join(study)}")
+    return study[args.what](args.args)
+
+
 def cmd_list(args) -> int:
     from replication.experiments import EXPERIMENTS, PLANS, plan
 
@@ -280,6 +292,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-progress", action="store_true", help="no progress bar")
     rp.set_defaults(func=cmd_reproduce)
 
+    st = sub.add_parser("study", help="a command of a study of the studies wing (e.g. `study headroom behaviour`)")
+    st.add_argument("study", help="the study (replication.studies.COMMANDS)")
+    st.add_argument("what", help="its command")
+    st.add_argument("args", nargs=argparse.REMAINDER, help="the command's own arguments")
+    st.set_defaults(func=cmd_study)
     ls = sub.add_parser("list", help="the experiment registry and its plans")
     ls.add_argument("--family", default=None, help="only this family (paper, sensitivity, recon)")
     ls.set_defaults(func=cmd_list)

@@ -70,3 +70,17 @@ def test_the_report_judges_each_part_once_its_runs_are_in(monkeypatch):
     assert "p03: not judged yet" in text and "Part 3" in text and "Not judged yet: it needs all five seeds of hidden" in text
     monkeypatch.setattr(R, "read", lambda data_dir: {k: v for k, v in runs.items() if k != D.arm_name("still")})
     assert "Not judged yet: it needs all five seeds of the full" in "\n".join(R.section(None))
+
+
+def test_a_study_command_is_named_by_study_and_command():
+    import contextlib
+    import io
+
+    from replication.cli import main
+
+    for argv, message in ((["study", "nosuch", "x"], "unknown study 'nosuch'; known: headroom"),
+                          (["study", "headroom", "nosuch"], "study headroom has no command 'nosuch'; its commands: behaviour")):
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            assert main(argv) == 2
+        assert err.getvalue() == f"error: {message}\n"

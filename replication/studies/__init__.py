@@ -17,3 +17,13 @@ from replication.studies.headroom import report as headroom
 
 STUDIES = (headroom,)
 """The studies whose sections REPORT.md carries, in order."""
+
+
+def _headroom_behaviour(argv: list[str]) -> int:
+    from replication.studies.headroom.behaviour import main
+
+    return main(argv)
+
+
+COMMANDS = {"headroom": {"behaviour": _headroom_behaviour}}
+"""study -> command -> function(argv) -> exit status: ``python -m replication study NAME COMMAND``."""

@@ -1,6 +1,6 @@
 """What the defenders do in a run's test episodes (paper/headroom.md, part 4), from a replay.
 
-``python -m replication.studies.headroom.behaviour`` measures every run of the study that data/
+``python -m replication study headroom behaviour`` measures every run of the study that data/
 holds and writes ``data/headroom-behaviour.json`` (each run's measures beside its manifest's
 sha256, the platform that replayed it, and the file's own sha256); REPORT reads that file, so a
 reader on another numeric platform, where the replay cannot reproduce, still reads the measures.
@@ -91,7 +91,7 @@ def measures(run_dir: Path) -> dict:
 
 
 # ----------------------------------------------------------------- the study's file of measures
-BEHAVIOUR_COMMAND = "python -m replication.studies.headroom.behaviour"
+BEHAVIOUR_COMMAND = "python -m replication study headroom behaviour"
 
 
 def read_file(path: Path) -> dict:
@@ -152,7 +152,7 @@ def update(data_dir: Path, progress: bool = True) -> dict:
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m replication.studies.headroom.behaviour",
+    ap = argparse.ArgumentParser(prog=BEHAVIOUR_COMMAND,
                                  description="measure what the defenders do in the headroom study's runs (part 4)")
     ap.add_argument("--data", default="data")
     ap.add_argument("--no-progress", action="store_true")
