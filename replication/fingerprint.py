@@ -66,6 +66,10 @@ RECIPES = {
     "deceivers-still": ("main", {"deceiver_motion": "still"}),
     "hidden-roles": ("main", {"defender_view": "nearest_first"}),
 }
+TEST_EPISODES_OF = {"test-in-batches": 120}
+"""Recipes that play other than RECIPE_TEST_EPISODES test episodes: 120 are played in two batches
+(rollout.play's 100, then 20), as a published run's 1,000 are in ten."""
+RECIPES["test-in-batches"] = ("main", {})
 FILES = (R.CONFIG, R.LOG, R.POLICY, R.TEST_LOG, R.TEST_STATS)
 RESUMED_KEY = "main-resumed"
 """Fingerprint of the main recipe stopped at its checkpoint and resumed by a new trainer: it must
@@ -79,8 +83,9 @@ that code which adds them leaves the older fingerprints, and the runs they certi
 def recipe_command(family: str, out: Path, python: str = sys.executable) -> list[str]:
     exp, extra = RECIPES[family]
     sets = {**RECIPE_SET, **extra}
+    tests = TEST_EPISODES_OF.get(family, RECIPE_TEST_EPISODES)
     return [python, "-m", "replication", "train", exp, "--seed", "0", "--episodes", str(RECIPE_EPISODES), "--out", str(out),
-            "--no-progress", "--test-episodes", str(RECIPE_TEST_EPISODES), *[a for k, v in sets.items() for a in ("--set", f"{k}={v}")]]
+            "--no-progress", "--test-episodes", str(tests), *[a for k, v in sets.items() for a in ("--set", f"{k}={v}")]]
 
 
 def digest_of(run_dir: Path, files=FILES) -> str:
@@ -124,7 +129,7 @@ def run_recipe(family: str, out: Path, resumed: bool = False) -> str:
             pass
         trainer = prepare_run_dir(cfg, out, resume=True)
     trainer.train(progress=False)
-    test_run(out, RECIPE_TEST_EPISODES)
+    test_run(out, TEST_EPISODES_OF.get(family, RECIPE_TEST_EPISODES))
     if family == "main":  # the compact log of published runs (replication.rundir.publish)
         R.publish(out, out.with_name(out.name + "-published"), "blocks")
     return digest_of(out)
@@ -150,7 +155,8 @@ def fingerprints(families=None) -> dict[str, str]:
 def recipe_set_id() -> str:
     """sha256 of the recipes' definitions (families, settings, lengths): a cached reference made
     from other recipes is not this one's."""
-    spec = {"recipes": RECIPES, "set": RECIPE_SET, "episodes": RECIPE_EPISODES, "test_episodes": RECIPE_TEST_EPISODES}
+    spec = {"recipes": RECIPES, "set": RECIPE_SET, "episodes": RECIPE_EPISODES, "test_episodes": RECIPE_TEST_EPISODES,
+            **({"test_episodes_of": TEST_EPISODES_OF} if TEST_EPISODES_OF else {})}
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
 
 

@@ -159,8 +159,6 @@ MUTANTS: dict[str, tuple[str, str, str, str]] = {
 EQUIVALENT = {
     "buffer-high-water": "high_water only bounds the rows a checkpoint saves; past capacity it exceeds n_rows and the "
                          "slice [0, high_water) still saves every row, so no byte of any file changes",
-    "maddpg-padded-rows": "a padded input row is always zero, so its weight gradient is exactly zero with or without "
-                          "the mask; Adam leaves a zero-gradient weight unchanged",
     "reward-contact-closed": "d = l + l' exactly has probability zero for positions drawn from continuous distributions; "
                              "no recipe step puts two discs exactly at their radius sum",
 }
@@ -244,12 +242,14 @@ PANEL_COMMAND = "python -m replication.bench mutants run"
 
 
 def write_panel(path: Path, panel: dict) -> None:
-    """Write the panel, sealed with its sha256; mutants run before with the same code and platform are kept."""
+    """Write the panel, sealed with its sha256; mutants run before with the same code, platform and
+    recipes are kept."""
     from replication.provenance import write_sealed
 
     if path.exists():
         old = read_panel(path)
-        if old["code_version"] == panel["code_version"] and old["platform"] == panel["platform"]:
+        same = ("code_version", "platform", "recipe_set")
+        if all(old.get(k) == panel[k] for k in same):
             panel = {**old, "mutants": {**old["mutants"], **panel["mutants"]}, "date": panel["date"], "command": PANEL_COMMAND}
     write_sealed(path, panel)
 
