@@ -159,6 +159,9 @@ MUTANTS: dict[str, tuple[str, str, str, str]] = {
 EQUIVALENT = {
     "buffer-high-water": "high_water only bounds the rows a checkpoint saves; past capacity it exceeds n_rows and the "
                          "slice [0, high_water) still saves every row, so no byte of any file changes",
+    "maddpg-padded-rows": "a padded input entry of the critic is always exactly zero, so the weight gradient of its "
+                          "row is a sum of zeros with or without the mask, and Adam moves a weight whose gradient has "
+                          "always been zero by exactly zero",
     "reward-contact-closed": "d = l + l' exactly has probability zero for positions drawn from continuous distributions; "
                              "no recipe step puts two discs exactly at their radius sum",
 }
