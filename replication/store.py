@@ -17,7 +17,7 @@ from pathlib import Path
 
 from replication import rundir as R
 from replication.provenance import REPO_DIR, atomic_write_json, certificate_problems, equivalent_versions, sha256_file
-from replication.runfiles import CERTIFIED, INDEX, TOP_FILES
+from replication.runfiles import BEHAVIOUR, CERTIFIED, INDEX, MUTATION_PANEL, TOP_FILES
 
 
 def run_status(folder: Path, cfg) -> str:
@@ -174,6 +174,23 @@ def _platform_of(manifest: dict) -> str | None:
         return p.get("id")
 
 
+def _sealed_problems(data_dir: Path) -> list[str]:
+    """The data folder's top files that carry their own sha256 (replication.provenance.read_sealed):
+    each must match it."""
+    from replication.bench.mutants import PANEL_COMMAND
+    from replication.provenance import read_sealed
+    from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND
+
+    out = []
+    for name, command in ((MUTATION_PANEL, PANEL_COMMAND), (BEHAVIOUR, BEHAVIOUR_COMMAND)):
+        if (data_dir / name).exists():
+            try:
+                read_sealed(data_dir / name, command)
+            except ValueError as err:
+                out.append(str(err))
+    return out
+
+
 def verify(target: Path = Path("data")) -> int:
     """Check a data folder (every run, data/index.json, data/certified.json, stray entries) or one
     run folder against the manifests' sha256. A run folder that lies in a data folder is also checked
@@ -195,6 +212,8 @@ def verify(target: Path = Path("data")) -> int:
     if data_dir is not None and runs:
         problems += _index_problems(data_dir, runs, whole)
         problems += _certificate_problems(data_dir, runs)
+    if whole:
+        problems += _sealed_problems(target)
     checked = 0
     for d in runs:
         try:

@@ -94,3 +94,22 @@ def test_a_sample_of_mutants_is_caught(mutant, by):
         assert by in verdict["changed"]
     else:
         assert verdict["resume_differs"]
+
+
+def test_verify_checks_the_panels_own_digest(tmp_path, capsys):
+    import shutil
+
+    from replication.store import verify
+
+    if not PANEL.exists():
+        pytest.skip("data/mutants.json not made yet")
+    run = "sensitivity/full-p03-nd0-s0"
+    data = tmp_path / "data"
+    shutil.copytree(REPO_DIR / "data" / run, data / run)
+    shutil.copy(REPO_DIR / "data" / "index.json", data / "index.json")
+    shutil.copy(PANEL, data / PANEL.name)
+    verify(data)
+    assert "mutants.json" not in capsys.readouterr().out
+    (data / PANEL.name).write_text(PANEL.read_text().replace('"caught_after": true', '"caught_after": false', 1))
+    verify(data)
+    assert f"MISMATCH {data / PANEL.name}: its sha256 does not match" in capsys.readouterr().out
