@@ -318,7 +318,7 @@ def mutation_section(data_dir: Path, results: Path) -> list[str]:
     if dest is None:
         return out + ["data/ holds no mutation panel yet.", ""]
     lines = dest.read_text().splitlines()
-    return out + [f"#{lines[0]}", *lines[1:], ""]
+    return out + [f"##{lines[0]}", *lines[1:], ""]
 
 
 def main(argv: list[str] | None = None) -> int:
