@@ -345,7 +345,7 @@ PLANS = {
     "ensemble": _ensemble_plan,
     "ensemble-native": lambda: _ensemble_plan("native"),
     "ensemble-avx2": lambda: _ensemble_plan("avx2"),
-    "headroom": lambda: [r for r in (Run(n, s) for n, s in H.plan_order()) if r.folder == r.id],
+    "headroom": lambda: [r for r in (Run(n, s) for n, s in H.plan_order() if n in EXPERIMENTS) if r.folder == r.id],
 }
 
 

@@ -177,15 +177,18 @@ def _platform_of(manifest: dict) -> str | None:
 def _sealed_problems(data_dir: Path) -> list[str]:
     """The data folder's top files that carry their own sha256 (replication.provenance.read_sealed):
     each must match it."""
-    from replication.bench.mutants import PANEL_COMMAND
     from replication.provenance import read_sealed
-    from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND
 
     out = []
-    for name, command in ((MUTATION_PANEL, PANEL_COMMAND), (BEHAVIOUR, BEHAVIOUR_COMMAND)):
-        if (data_dir / name).exists():
+    for name in (MUTATION_PANEL, BEHAVIOUR):
+        path = data_dir / name
+        if path.exists():
             try:
-                read_sealed(data_dir / name, command)
+                command = json.loads(path.read_text()).get("command", "its command")
+            except (OSError, ValueError, AttributeError):
+                command = "its command"
+            try:
+                read_sealed(path, command)
             except ValueError as err:
                 out.append(str(err))
     return out
