@@ -18,6 +18,10 @@ Landmark and other-agent entries are positions relative to i; in-forest flags ar
 is hidden from i (zeros) unless both are in one same forest, or neither is in any forest; the
 commander sees everyone. Observations are returned zero-padded to a common width ``obs_pad`` in
 an array (E, N, obs_pad); ``obs_dims[i]`` is agent i's true width.
+
+Scene options (paper/headroom.md): with ``defender_view`` "nearest_first" each defender's entries of
+the attacking team (its "others" positions and its attacking-team velocities) are listed nearest
+first, agents it cannot see last; with ``deceiver_motion`` "still" deceivers' commands give no force.
 """
 
 from __future__ import annotations
