@@ -65,11 +65,11 @@ RECIPES = {
     "buffer-at-capacity": ("main", {"buffer_size": 1000}),
     "deceivers-still": ("main", {"deceiver_motion": "still"}),
     "hidden-roles": ("main", {"defender_view": "nearest_first"}),
+    "test-in-batches": ("main", {}),  # its test episodes: TEST_EPISODES_OF
 }
 TEST_EPISODES_OF = {"test-in-batches": 120}
 """Recipes that play other than RECIPE_TEST_EPISODES test episodes: 120 are played in two batches
 (rollout.play's 100, then 20), as a published run's 1,000 are in ten."""
-RECIPES["test-in-batches"] = ("main", {})
 FILES = (R.CONFIG, R.LOG, R.POLICY, R.TEST_LOG, R.TEST_STATS)
 RESUMED_KEY = "main-resumed"
 """Fingerprint of the main recipe stopped at its checkpoint and resumed by a new trainer: it must
