@@ -27,13 +27,14 @@ import pandas as pd
 
 from replication import paper as PP
 from replication import plotting as P
+from replication.dataview import load_run
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
 
 
 def blocks(exp):
-    log, test, cfg = P.load_run(DATA_DIR, exp)
+    log, test, cfg = load_run(DATA_DIR, exp)
     n = P.n_episodes(log)
     B = P.block_size_for(n)
     roles = P.role_returns(log)

@@ -26,12 +26,13 @@ import numpy as np
 
 from replication import paper as PP
 from replication import plotting as P
+from replication.dataview import load_run
 from replication.report import SWEEP, sweep_markdown, sweep_table
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
 tables = {split: sweep_table(DATA_DIR, split) for split in ("train", "test")}
-runs = {k: P.load_run(DATA_DIR, e) for k, e in SWEEP.items()}  # (log, test, config) of each N_d
+runs = {k: load_run(DATA_DIR, e) for k, e in SWEEP.items()}  # (log, test, config) of each N_d
 blocks = {k: P.block_size_for(P.n_episodes(log)) for k, (log, _, _) in runs.items()}
 tests = {k: test["episodes"] for k, (_, test, _) in runs.items()}
 seeds = sorted({cfg["seed"] for _, _, cfg in runs.values()})

@@ -28,13 +28,14 @@ import pandas as pd
 
 from replication import paper as PP
 from replication import plotting as P
+from replication.dataview import load_run
 from replication.report import TEN_BLOCKS
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
 ROLLING = 5  # blocks in the rolling mean of Tr (as in replication.report, claim L3)
 
-log, test, cfg = P.load_run(DATA_DIR, "long")
+log, test, cfg = load_run(DATA_DIR, "long")
 n = P.n_episodes(log)
 B = P.block_size_for(n)
 S = P.PaperScale(n, P.PAPER_EPISODES["long"], B)
@@ -42,7 +43,7 @@ roles = P.role_returns(log)
 rewards = P.block_sums(roles, P.data_columns(roles), B)
 counts = P.block_sums(log, ["T", "Ta", "Tr"], B)
 
-mlog, mtest, _ = P.load_run(DATA_DIR, "main")
+mlog, mtest, _ = load_run(DATA_DIR, "main")
 mroles = P.role_returns(mlog)
 # the main run is cut into blocks of the long run's size, so the two curves share one ordinate
 mrewards = P.block_sums(mroles, P.data_columns(mroles), B)

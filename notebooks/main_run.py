@@ -28,12 +28,13 @@ import pandas as pd
 
 from replication import paper as PP
 from replication import plotting as P
+from replication.dataview import load_run
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
 EXP = "main"
 
-log, test, cfg = P.load_run(DATA_DIR, EXP)
+log, test, cfg = load_run(DATA_DIR, EXP)
 n = P.n_episodes(log)
 B = P.block_size_for(n)
 S = P.PaperScale(n, P.PAPER_EPISODES[EXP], B)

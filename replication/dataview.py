@@ -19,7 +19,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, TEST_STATS
+from replication.metrics import block_totals, blocks
+from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, TEST_LOG, TEST_STATS
 
 
 class DataError(ValueError):
@@ -62,6 +63,16 @@ class DataView:
             raise DataError(f"{path}: sha256 does not match its manifest (a damaged or edited copy); restore it from git")
         return data
 
+    def problems(self, folder: str | Path) -> list[str]:
+        """``replication.rundir.manifest_problems`` of the run in ``folder``, computed once, its files
+        hashed from this view's reads (so a file checked here is not read from disk again)."""
+        key = (self.dir / folder, "problems")
+        if key not in self._parsed:
+            from replication.rundir import manifest_problems
+
+            self._parsed[key] = manifest_problems(self.dir / folder, read=self._read)
+        return self._parsed[key]
+
     def json(self, folder: str | Path, name: str):
         key = (self.dir / folder / name, "json")
         if key not in self._parsed:
@@ -69,10 +80,24 @@ class DataView:
         return self._parsed[key]
 
     def csv(self, folder: str | Path, name: str) -> pd.DataFrame:
+        """A published CSV file (gzip-compressed if its name ends in .gz), parsed once; a copy each
+        call, so no caller sees another's changes."""
         key = (self.dir / folder / name, "csv")
         if key not in self._parsed:
             compression = "gzip" if name.endswith(".gz") else None
             self._parsed[key] = pd.read_csv(io.BytesIO(self.raw(folder, name)), compression=compression)
+        return self._parsed[key].copy()
+
+    def outputs(self, folder: str | Path) -> dict:
+        """The files a run's manifest lists (name -> {"sha256", ...}); {} without a manifest."""
+        return (self.manifest(folder) or {}).get("outputs") or {}
+
+    def index(self) -> dict:
+        """The data folder's index.json (run id -> the sha256 of its manifest), or {}."""
+        path = self.dir / "index.json"
+        key = (path, "json")
+        if key not in self._parsed:
+            self._parsed[key] = json.loads(self._read(path)) if path.exists() else {}
         return self._parsed[key]
 
     def sealed(self, name: str, remake: str) -> dict | None:
@@ -113,11 +138,72 @@ class DataView:
         """The run's training log as 100-episode blocks (replication.metrics.blocks)."""
         key = (self.dir / folder, "blocks")
         if key not in self._parsed:
-            outputs = self.manifest(folder).get("outputs") or {}
-            if BLOCKS in outputs:
-                self._parsed[key] = self.csv(folder, BLOCKS)
-            else:
-                from replication.metrics import blocks
+            self._parsed[key] = self.csv(folder, BLOCKS) if BLOCKS in self.outputs(folder) else blocks(self.csv(folder, LOG))
+        return self._parsed[key].copy()
 
-                self._parsed[key] = blocks(self.csv(folder, LOG))
-        return self._parsed[key]
+    def run(self, folder: str | Path) -> tuple[pd.DataFrame, dict, dict]:
+        """(training log, test statistics, configuration) of the run in ``folder``, the log sorted by
+        episode; FileNotFoundError, saying where it looked, if no run is published there.
+
+        A run published with its full log gives one row per training episode. A run published with
+        the compact log (blocks.csv.gz) gives one row per 100 episodes, as totals
+        (``replication.metrics.block_totals``: column ``episode`` is the row's first episode, column
+        ``episodes`` its length); sums over rows, ``n_episodes`` and ``episode_count`` of
+        replication.plotting read both forms alike."""
+        outputs = self.outputs(folder)
+        if LOG in outputs:
+            log = self.csv(folder, LOG)
+        elif BLOCKS in outputs:
+            log = block_totals(self.csv(folder, BLOCKS))
+        else:
+            where = (self.dir / folder).resolve()
+            raise FileNotFoundError(f"{where} holds no run (no {LOG} or {BLOCKS} in a manifest)" + (
+                "; a fresh clone has every run: is this the data folder you meant? (REPLICATION_DATA)"
+                if where.parent.exists() else f"; {where.parent} does not exist: set REPLICATION_DATA to the data folder"))
+        return log.sort_values("episode", ignore_index=True), self.test_stats(folder), self.config(folder)
+
+    def test_log(self, folder: str | Path) -> pd.DataFrame:
+        """The per-episode log of the run's noise-free test episodes."""
+        return self.csv(folder, TEST_LOG)
+
+    def full_run(self, experiment: str, seed: int) -> tuple[pd.DataFrame, int, str] | None:
+        """(compact training log, episodes, folder) of the registry's ``experiment`` at ``seed``
+        (replication.metrics.blocks: one row per 100 episodes), or None unless it is published at the
+        experiment's full length (a reduced-length run is no part of a study)."""
+        from replication.experiments import EXPERIMENTS
+
+        folder = self.folder(experiment, seed)
+        if not self.has(folder):
+            return None
+        episodes = self.config(folder)["episodes"]
+        if episodes != EXPERIMENTS[experiment].episodes:
+            return None
+        return self.compact_log(folder), episodes, folder
+
+
+def view_for(folder: str | Path, view: "DataView | None" = None) -> tuple[DataView, str]:
+    """(a view, the folder relative to it) for reading the run in ``folder``: ``view`` where the
+    folder lies below its data folder, else a new view of the folder's parent."""
+    folder = Path(folder)
+    if view is not None:
+        try:
+            return view, folder.relative_to(view.dir).as_posix()
+        except ValueError:
+            pass
+    return DataView(folder.parent), folder.name
+
+
+def view_of(data: "str | Path | DataView") -> DataView:
+    """``data`` if it is a view already, else a new view of the folder ``data`` (which then reads
+    its files afresh): the readers below take either, so a report build hands one view to all."""
+    return data if isinstance(data, DataView) else DataView(Path(data))
+
+
+def load_run(data: "str | Path | DataView", folder: str) -> tuple[pd.DataFrame, dict, dict]:
+    """``DataView.run`` of ``folder`` under ``data`` (a data folder or a view of one)."""
+    return view_of(data).run(folder)
+
+
+def load_test_log(data: "str | Path | DataView", folder: str) -> pd.DataFrame:
+    """``DataView.test_log`` of ``folder`` under ``data`` (a data folder or a view of one)."""
+    return view_of(data).test_log(folder)

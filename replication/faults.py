@@ -171,19 +171,23 @@ def command(fault: str, experiment: str, seed: int) -> list[str]:
 
 
 # ----------------------------------------------------------------- judging
-def curves(folders: list[Path]) -> list[dict[str, float]]:
+def curves(folders: list[Path], view=None) -> list[dict[str, float]]:
+    """The curve statistics of each run folder's quick length, each verified first (read through
+    ``view``, a replication.dataview.DataView, where given)."""
     from replication.references import curve_of, verified
 
-    return [curve_of(verified(d), EPISODES) for d in folders]
+    return [curve_of(verified(d, view), EPISODES, view) for d in folders]
 
 
-def ensemble_curves(experiment: str, data_dir: Path) -> dict[str, list[dict[str, float]]]:
+def ensemble_curves(experiment: str, data) -> dict[str, list[dict[str, float]]]:
     """Platform -> the curve statistics of the runs of the reference ensemble of the paper's
-    ``experiment`` (at the archive's constants)."""
+    ``experiment`` (at the archive's constants); ``data``: a data folder or a DataView."""
+    from replication.dataview import view_of
     from replication.experiments import ENSEMBLE_OF
     from replication.references import ensemble_runs
 
-    return {p: curves([d for _, d in runs]) for p, runs in ensemble_runs(ENSEMBLE_OF[experiment], data_dir).items()}
+    view = view_of(data)
+    return {p: curves([d for _, d in runs], view) for p, runs in ensemble_runs(ENSEMBLE_OF[experiment], view).items()}
 
 
 @dataclass(frozen=True)
@@ -198,25 +202,27 @@ class PowerRow:
     threshold: float
 
 
-def power_rows(data_dir: Path) -> list[PowerRow]:
-    """Each fault and experiment with fault runs in ``data_dir``, judged against that experiment's
-    ensemble as replication.reproduce would."""
+def power_rows(data) -> list[PowerRow]:
+    """Each fault and experiment with fault runs in ``data`` (a data folder or a DataView), judged
+    against that experiment's ensemble as replication.reproduce would."""
     from replication import rundir as R
+    from replication.dataview import view_of
     from replication.ensemble import judge_ensembles
 
+    view = view_of(data)
     rows, refs = [], {}
     for f in PANEL.values():
         for e in f.experiments:
-            done = [(s, Path(data_dir) / run_id(f.name, e, s)) for s in FAULT_SEEDS]
+            done = [(s, view.dir / run_id(f.name, e, s)) for s in FAULT_SEEDS]
             done = [(s, d) for s, d in done if R.is_finished(d)]
             if not done:
                 continue
             if e not in refs:
-                refs[e] = ensemble_curves(e, data_dir)
+                refs[e] = ensemble_curves(e, view)
             if not any(len(v) >= 2 for v in refs[e].values()):
                 continue
             flags, by, scores, th = [], [], [], math.nan
-            for (s, d), y in zip(done, curves([d for _, d in done])):
+            for (s, d), y in zip(done, curves([d for _, d in done], view)):
                 j = judge_ensembles(y, refs[e])
                 worst = min(j.against, key=lambda a: a[2].value - a[3].value)  # the reference it is nearest to passing
                 flags.append(not j.agrees)

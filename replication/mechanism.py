@@ -11,13 +11,15 @@ the selected point (``ablate-p14-none``, seeds 1-4). Design only: no reading of 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from replication import sensitivity_design as SD
+from replication.decision import Decision
 
 REPO_DIR = SD.REPO_DIR
 STEP1_FILE = Path("paper/mechanism-step1.json")
+STEP1 = Decision(STEP1_FILE, "paper/mechanism.md, steps 1 and 3")
+"""Step 1's outcome, recorded once (``python -m replication.mechanism_report record-step1``)."""
 SEEDS = (0, 1)
 ABLATION_POINT = "p14"
 NO_REWARD_SEEDS = (1, 2, 3, 4)
@@ -80,7 +82,4 @@ def sweep_name(pid: str, nd: int) -> str:
 
 def read_step1(repo_dir: Path | None = None) -> dict:
     """Step 1's recorded outcome (paper/mechanism-step1.json): {"sweep_points": [...], ...}, or {}."""
-    try:
-        return json.loads(((repo_dir or REPO_DIR) / STEP1_FILE).read_text())
-    except (OSError, ValueError):
-        return {}
+    return STEP1.at(repo_dir).read()

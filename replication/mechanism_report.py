@@ -8,7 +8,6 @@ deceivers at one point.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -19,11 +18,12 @@ from replication import mechanism as M
 from replication import sensitivity as S
 from replication.aggregate import PartValue, part_across_seeds
 from replication.analysis.stats import fmt, margin_cell
+from replication.dataview import view_of
 from replication.experiments import Run
 from replication.metrics import decompose_tr
 from replication.numerics import short_label
 from replication.paper import table_tr as paper_sweep_tr
-from replication.runfiles import LOG, MANIFEST, TEST_REACH
+from replication.runfiles import LOG, TEST_REACH
 
 FIRST_SHARE_MAX = 0.5
 """Shape criterion (b): the first deceiver gives less than this share of the rise from 0 to 3."""
@@ -55,11 +55,10 @@ def made_on(data_dir: Path, pid: str) -> list[str]:
 def platforms_of(data_dir: Path, runs) -> list[str]:
     """The numeric platforms (numerics.short_label) that made the (experiment, seed) runs found in
     data/, sorted; a run without a readable manifest is left out."""
-    labels = set()
+    view, labels = view_of(data_dir), set()
     for exp, s in runs:
-        path = Path(data_dir) / Run(exp, s).folder / MANIFEST
         try:
-            labels.add(short_label(json.loads(path.read_text())["numeric_platform"]))
+            labels.add(short_label(view.manifest(Run(exp, s).folder)["numeric_platform"]))
         except (OSError, ValueError, KeyError, TypeError):
             continue
     return sorted(labels)
@@ -129,27 +128,20 @@ def step1_record(data_dir: Path) -> dict:
 
 
 def record_step1(data_dir: Path = Path("data"), repo_dir: Path | None = None) -> int:
-    """Write paper/mechanism-step1.json (once; a second call must find the same record). 0 on
-    success, 1 if step 1 is incomplete or the recorded outcome differs."""
-    import json
+    """Write paper/mechanism-step1.json once (``replication.decision.Decision``): 0 when written or
+    already recording the same outcome, 1 while step 1 is incomplete, 2 (``EXIT_REFUSED``) when the
+    recorded outcome differs from what the runs now give."""
     from datetime import date
 
-    path = (repo_dir or M.REPO_DIR) / M.STEP1_FILE
     try:
         rec = step1_record(data_dir)
     except ValueError as err:
         print(f"record-step1: {err}")
         return 1
-    if path.exists():
-        old = json.loads(path.read_text())
-        same = {k: v for k, v in old.items() if k != "date"} == rec
-        print(f"{path} already records step 1" + ("" if same else "; the runs now give a different outcome"))
-        return 0 if same else 1
-    from replication.provenance import atomic_write_json
-
-    atomic_write_json(path, {**rec, "date": date.today().isoformat()})
-    print(f"recorded step 1 in {path}: mechanism {rec['verdict']}; step 3 sweeps {', '.join(rec['sweep_points']) or 'no point'}")
-    return 0
+    status = M.STEP1.at(repo_dir).record({**rec, "date": date.today().isoformat()})
+    if status == 0:
+        print(f"step 1: mechanism {rec['verdict']}; step 3 sweeps {', '.join(rec['sweep_points']) or 'no point'}")
+    return status
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -168,13 +160,14 @@ def main(argv: list[str] | None = None) -> int:
 
 
 # ----------------------------------------------------------------- step 2
-def decomposition(folder: Path, window: int = S.FULL_WINDOW) -> dict:
-    """Tr as a product in a published run: {"test": decompose_tr of its test episodes, "train": the
-    last ``window`` training episodes (reach share and dwell; None without a per-episode log)}."""
-    folder = Path(folder)
-    out = {"test": decompose_tr(pd.read_csv(folder / TEST_REACH)), "train": None}
-    if (folder / LOG).exists():
-        log = pd.read_csv(folder / LOG, usecols=["episode", "Tr"])
+def decomposition(data_dir, folder: str, window: int = S.FULL_WINDOW) -> dict:
+    """Tr as a product in the run published in ``folder`` of ``data_dir`` (a data folder or a
+    DataView): {"test": decompose_tr of its test episodes, "train": the last ``window`` training
+    episodes (reach share and dwell; None without a per-episode log)}."""
+    view = view_of(data_dir)
+    out = {"test": decompose_tr(view.csv(folder, TEST_REACH)), "train": None}
+    if LOG in view.outputs(folder):
+        log = view.csv(folder, LOG)[["episode", "Tr"]]
         last = log[log["episode"] >= log["episode"].max() + 1 - window]
         hit = last["Tr"] > 0
         out["train"] = {"episodes": len(last), "reach_share": float(hit.mean()),
@@ -207,15 +200,15 @@ def decomposition_table(data_dir: Path, pid: str | None, seeds=None) -> pd.DataF
     """One row per N_d of a sweep: the test decomposition's seed means (reach share, first step,
     dwell, Tr per 1,000) and, where per-episode logs exist, the training window's; the number of
     seeds the row averages. Rows only where every seed's run is in data/."""
-    rows = []
+    view, rows = view_of(data_dir), []
     for nd, exp in sweep_experiments(pid).items():
         parts = []
         for s in seeds or sweep_seeds(pid):
-            d = Path(data_dir) / Run(exp, s).folder
-            if not (d / TEST_REACH).exists():
+            folder = Run(exp, s).folder
+            if TEST_REACH not in view.outputs(folder):
                 parts = None
                 break
-            parts.append(decomposition(d))
+            parts.append(decomposition(view, folder))
         if not parts:
             continue
         row = {"N_d": nd, "seeds": len(parts)}
@@ -232,13 +225,13 @@ def step1_decomposition(data_dir: Path, step1: list[dict] | None = None) -> pd.D
     """Tr as a product at step 1's points: one row per point and N_d (0, 3) whose runs at both of
     ``sensitivity.FULL_SEEDS`` are in data/, with the seed means of the test decomposition (reach
     share, first step, dwell, Tr per 1,000 test episodes). ``step1``: step1_rows, if already read."""
-    rows = []
-    for r in step1_rows(data_dir) if step1 is None else step1:
+    view, rows = view_of(data_dir), []
+    for r in step1_rows(view) if step1 is None else step1:
         for nd in (0, 3):
-            folders = [Path(data_dir) / Run(S.full_name(r["point"], nd), s).folder for s in S.FULL_SEEDS]
-            if not all((d / TEST_REACH).exists() for d in folders):
+            folders = [Run(S.full_name(r["point"], nd), s).folder for s in S.FULL_SEEDS]
+            if not all(TEST_REACH in view.outputs(d) for d in folders):
                 continue
-            parts = [decompose_tr(pd.read_csv(d / TEST_REACH)) for d in folders]
+            parts = [decompose_tr(view.csv(d, TEST_REACH)) for d in folders]
             rows.append({"point": r["point"], "c_sum": r["c_prime"] + r["c_dprime"], "b": r["b"], "N_d": nd,
                          "secondary": r["secondary"], "criterion": r["criterion"],
                          **{k: float(np.mean([p[k] for p in parts])) for k in ("reach_share", "first_step", "dwell",
@@ -250,14 +243,14 @@ def step1_decomposition(data_dir: Path, step1: list[dict] | None = None) -> pd.D
 def sweep_frame(data_dir: Path, pid: str | None) -> pd.DataFrame:
     """Long form of a sweep, one row per N_d and seed with the run in data/: Tr and Ta/T in the last
     1,000 training episodes and in test, and the test decomposition (reach share, first step, dwell)."""
-    rows = []
+    view, rows = view_of(data_dir), []
     for nd, exp in sweep_experiments(pid).items():
         for s in sweep_seeds(pid):
-            got = S.run_counts(data_dir, exp, s, S.FULL_WINDOW)
-            d = Path(data_dir) / Run(exp, s).folder
-            if got is None or not (d / TEST_REACH).exists():
+            got = S.run_counts(view, exp, s, S.FULL_WINDOW)
+            folder = Run(exp, s).folder
+            if got is None or TEST_REACH not in view.outputs(folder):
                 continue
-            dec = decompose_tr(pd.read_csv(d / TEST_REACH))
+            dec = decompose_tr(view.csv(folder, TEST_REACH))
             rows.append({"N_d": nd, "seed": s, "Tr_train": got[0].Tr, "Tr_test": got[1].Tr,
                          "TaT_train": got[0].ta_over_t, "TaT_test": got[1].ta_over_t, "reach_share": dec["reach_share"],
                          "first_step": dec["first_step"], "dwell": dec["dwell"]})
@@ -350,8 +343,8 @@ def _seed_mean_ci(values) -> str:
 
 
 def section(data_dir: Path = Path("data")) -> list[str]:
-    """The REPORT.md section of the study (Markdown lines)."""
-    data_dir = Path(data_dir)
+    """The REPORT.md section of the study (Markdown lines); ``data_dir``: a data folder or a DataView."""
+    data_dir = view_of(data_dir)
     out = ["## What raises Tr: the mechanism and ablation study", "",
            "Pre-registered in `paper/mechanism.md` (committed before its first run). Counts per 1,000 episodes.", ""]
     rows = step1_rows(data_dir)

@@ -24,9 +24,10 @@ from pathlib import Path
 
 import pandas as pd
 
+from replication.dataview import DataView, view_of
 from replication.metrics import BLOCK, blocks, frame_csv_bytes
 from replication.numerics import platform_id
-from replication.runfiles import BLOCKS, CONFIG, FAULTS, LOG, MANIFEST, POLICY
+from replication.runfiles import BLOCKS, FAULTS, LOG, POLICY
 
 __all__ = ["compare", "must_agree", "overlap_sentence", "overlap_table", "training_key"]
 
@@ -42,28 +43,29 @@ def training_key(config: dict) -> str:
     return json.dumps({k: v for k, v in config.items() if k not in ("experiment", "episodes")}, sort_keys=True)
 
 
-def _episode_lines(run: Path) -> list[bytes]:
+def _episode_lines(view: DataView, run: str) -> list[bytes]:
     """The per-episode log's lines, header first."""
-    return gzip.decompress((run / LOG).read_bytes()).splitlines()
+    return gzip.decompress(view.raw(run, LOG)).splitlines()
 
 
-def _block_lines(run: Path) -> list[bytes]:
+def _block_lines(view: DataView, run: str) -> list[bytes]:
     """The log in blocks of ``BLOCK`` episodes as CSV lines, header first."""
-    if (run / BLOCKS).exists():
-        return gzip.decompress((run / BLOCKS).read_bytes()).splitlines()
-    return frame_csv_bytes(blocks(pd.read_csv(run / LOG))).splitlines()
+    if BLOCKS in view.outputs(run):
+        return gzip.decompress(view.raw(run, BLOCKS)).splitlines()
+    return frame_csv_bytes(blocks(view.csv(run, LOG))).splitlines()
 
 
-def compare(data_dir: Path, shorter: str, longer: str) -> dict:
+def compare(data, shorter: str, longer: str) -> dict:
     """One row of ``overlap_table``: run ``shorter``'s training log against the start of run
-    ``longer``'s (run ids, folders under ``data_dir``)."""
-    short, long = data_dir / shorter, data_dir / longer
-    ms, ml = (json.loads((r / MANIFEST).read_text()) for r in (short, long))
+    ``longer``'s (run ids, folders under ``data``: a data folder or a DataView)."""
+    view = view_of(data)
+    ms, ml = view.manifest(shorter), view.manifest(longer)
     n = ms["config"]["episodes"]
-    if (short / LOG).exists() and (long / LOG).exists():
-        level, a, b, rows, unit = "episodes", _episode_lines(short), _episode_lines(long), n, 1
+    if LOG in view.outputs(shorter) and LOG in view.outputs(longer):
+        level, a, b, rows, unit = "episodes", _episode_lines(view, shorter), _episode_lines(view, longer), n, 1
     else:
-        level, a, b, rows, unit = f"{BLOCK}-episode blocks", _block_lines(short), _block_lines(long), n // BLOCK, BLOCK
+        level, a, b, rows, unit = (f"{BLOCK}-episode blocks", _block_lines(view, shorter), _block_lines(view, longer),
+                                   n // BLOCK, BLOCK)
     a, b = a[: rows + 1], b[: rows + 1]  # header and the shorter run's whole rows
     diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
     if diff is None and len(a) != len(b):
@@ -107,18 +109,17 @@ def overlap_table(data_dir: str | Path) -> pd.DataFrame:
     where none does); ``first update``: the episode of the shorter run's first MADDPG update;
     ``CPU model``, ``numeric platform`` and ``commit`` say whether the two
     manifests' CPU model, numeric platform (``numerics.platform_id``) and git commit are the same."""
-    data_dir = Path(data_dir)
-    index = json.loads((data_dir / "index.json").read_text()) if (data_dir / "index.json").exists() else {}
+    view = view_of(data_dir)
     groups: dict[str, list[tuple[int, str]]] = {}
-    for rid in index:
+    for rid in view.index():
         if rid.split("/", 1)[0] == FAULTS:  # trained with a fault on purpose: not the experiment's episodes
             continue
-        cfg = json.loads((data_dir / rid / CONFIG).read_text())
+        cfg = view.config(rid)
         groups.setdefault(training_key(cfg), []).append((cfg["episodes"], rid))
     rows = []
     for runs in groups.values():
         longest = max(runs, key=lambda r: r[0])[1]
-        rows += [compare(data_dir, rid, longest) for _, rid in sorted(runs) if rid != longest]
+        rows += [compare(view, rid, longest) for _, rid in sorted(runs) if rid != longest]
     return pd.DataFrame(rows, columns=COLUMNS).sort_values("shorter", ignore_index=True)
 
 

@@ -11,7 +11,6 @@ reduced-length ``--quick`` runs) use a smaller block, ``block_size_for``; their 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -19,9 +18,7 @@ import numpy as np
 import pandas as pd
 
 from replication.env.render import COLOURS
-from replication.metrics import block_totals
 from replication.paper import PAPER_EPISODES  # noqa: F401  (re-exported: the notebooks' x axes)
-from replication.runfiles import BLOCKS, CONFIG, LOG, TEST_LOG, TEST_STATS
 
 PAPER_BLOCK = 1000
 """Episodes per block in the paper's figures and Table 1."""
@@ -78,30 +75,6 @@ def style() -> None:
 
 # --- data ----------------------------------------------------------------------------------------
 
-def load_run(data_dir: str | Path, exp: str) -> tuple[pd.DataFrame, dict, dict]:
-    """(training log, test statistics, configuration) of ``data_dir/exp``, sorted by episode.
-
-    A run published with its full log gives one row per training episode. A run published with the
-    compact log (blocks.csv.gz) gives one row per 100 episodes, as totals
-    (``replication.metrics.block_totals``: column ``episode`` is the row's first episode, column
-    ``episodes`` its length); sums over rows, ``n_episodes`` and ``episode_count`` read both forms
-    alike."""
-    d = Path(data_dir) / exp
-    if (d / LOG).exists():
-        log = pd.read_csv(d / LOG)
-    elif (d / BLOCKS).exists():
-        log = block_totals(pd.read_csv(d / BLOCKS))
-    else:
-        where = Path(d).resolve()
-        raise FileNotFoundError(f"{where} holds no run (no {LOG} or {BLOCKS})" + (
-            "; a fresh clone has every run: is this the data folder you meant? (REPLICATION_DATA)"
-            if where.parent.exists() else f"; {where.parent} does not exist: set REPLICATION_DATA to the data folder"))
-    log = log.sort_values("episode", ignore_index=True)
-    test = json.loads((d / TEST_STATS).read_text())
-    cfg = json.loads((d / CONFIG).read_text())
-    return log, test, cfg
-
-
 INDEX_COLUMNS = ("episode", "episodes")
 """Columns of a log that place its rows (a compact log's rows also have a length), never summed."""
 
@@ -112,19 +85,14 @@ def data_columns(frame: pd.DataFrame) -> list[str]:
 
 
 def episode_count(log: pd.DataFrame) -> int:
-    """Training episodes in (a slice of) a log of either form (``load_run``)."""
+    """Training episodes in (a slice of) a log of either form (``replication.dataview.load_run``)."""
     return int(log["episodes"].sum()) if "episodes" in log else len(log)
 
 
 def n_episodes(log: pd.DataFrame) -> int:
-    """Episodes of the run: one past the last episode of a log of either form (``load_run``)."""
+    """Episodes of the run: one past the last episode of a log of either form (``replication.dataview.load_run``)."""
     last = log.iloc[log["episode"].to_numpy().argmax()]
     return int(last["episode"] + (last["episodes"] if "episodes" in log else 1))
-
-
-def load_test_log(data_dir: str | Path, exp: str) -> pd.DataFrame:
-    """The per-episode log of the noise-free test episodes of ``data_dir/exp``."""
-    return pd.read_csv(Path(data_dir) / exp / TEST_LOG)
 
 
 def block_size_for(n_episodes: int, block: int = PAPER_BLOCK) -> int:

@@ -9,6 +9,7 @@ import json
 from pathlib import Path
 
 from replication import rundir as R
+from replication.dataview import DataView, view_for, view_of
 from replication.runconfig import RunConfig
 from replication.rundir import RunFileError
 
@@ -19,9 +20,11 @@ def platform_of(manifest: dict) -> str | None:
     return rec["id"] if isinstance(rec, dict) and rec.get("id") else None
 
 
-def verified(folder: Path) -> Path:
-    """``folder`` if every file of it matches its manifest; RunFileError naming the first problem."""
-    problems = R.manifest_problems(folder)
+def verified(folder: Path, view: DataView | None = None) -> Path:
+    """``folder`` if every file of it matches its manifest; RunFileError naming the first problem.
+    ``view``: the DataView to read through (its files are then read from disk once in all)."""
+    v, rel = view_for(folder, view)
+    problems = v.problems(rel)
     if problems:
         raise RunFileError(f"{folder}: a reference run disagrees with its manifest: {problems[0]}"
                            + (f" (and {len(problems) - 1} more)" if len(problems) > 1 else "") + "; it is not used")
@@ -43,25 +46,29 @@ def ensemble_of(cfg: RunConfig) -> str | None:
     return None
 
 
-def ensemble_runs(name: str, data_dir: Path) -> dict[str, list[tuple[int, Path]]]:
+def ensemble_runs(name: str, data) -> dict[str, list[tuple[int, Path]]]:
     """Numeric platform (as each run's manifest records it) -> [(seed, folder)] of the ensemble
-    ``name``'s published runs in ``data_dir``, each verified against its manifest."""
+    ``name``'s published runs in ``data`` (a data folder or a DataView), each verified against its
+    manifest."""
     from replication.experiments import EXPERIMENTS, Run
 
+    view = view_of(data)
     out: dict[str, list[tuple[int, Path]]] = {}
     for seed in EXPERIMENTS[name].seeds:
-        d = Path(data_dir) / Run(name, seed).id
+        d = view.dir / Run(name, seed).id
         if not R.is_finished(d):
             continue
-        verified(d)
-        platform = platform_of(R.read_json(d / R.MANIFEST, "manifest"))
+        verified(d, view)
+        platform = platform_of(view.manifest(Run(name, seed).id))
         out.setdefault(platform or "not recorded", []).append((seed, d))
     return out
 
 
-def curve_of(run: Path, episodes: int) -> dict[str, float]:
+def curve_of(run: Path, episodes: int, view: DataView | None = None) -> dict[str, float]:
     """The curve statistics (replication.ensemble.curve_statistics) of a run folder's first
-    ``episodes`` episodes, from its blocks as published (6 significant digits)."""
+    ``episodes`` episodes, from its blocks as published (6 significant digits). A published run is
+    read through ``view`` where the folder lies below it, its files checked against its manifest; a
+    folder without a manifest (the rerun ``reproduce`` has just trained) is read as it is."""
     import io
 
     import pandas as pd
@@ -70,8 +77,12 @@ def curve_of(run: Path, episodes: int) -> dict[str, float]:
     from replication.metrics import blocks, frame_csv_bytes
 
     d = Path(run)
-    if (d / R.BLOCKS).exists():
-        b = pd.read_csv(d / R.BLOCKS)
+    if not (d / R.MANIFEST).exists():
+        log = pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else pd.read_csv(d / R.LOG)
+        has_blocks = (d / R.BLOCKS).exists()
     else:
-        b = pd.read_csv(io.BytesIO(frame_csv_bytes(blocks(pd.read_csv(d / R.LOG)))))
+        v, rel = view_for(d, view)
+        has_blocks = R.BLOCKS in v.outputs(rel)
+        log = v.csv(rel, R.BLOCKS if has_blocks else R.LOG)
+    b = log if has_blocks else pd.read_csv(io.BytesIO(frame_csv_bytes(blocks(log))))
     return curve_statistics(b[b["first_episode"] < episodes], episodes)

@@ -32,7 +32,6 @@ was read.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 from pathlib import Path
@@ -119,11 +118,16 @@ from replication.analysis.tables import (  # noqa: F401  (re-exported)
     sweep_table,
     sweep_values,
 )
+from replication.bench.mutants import mutation_section
+from replication.bench.power import reproduction_check_section
+from replication.dataview import DataView
+from replication.mechanism_report import section as mechanism_section
 from replication.overlap import overlap_sentence, overlap_table
 from replication.paper import PAPER_DIR
 from replication.paper import statements as paper_statements
 from replication.plotting import as_markdown
-from replication.runfiles import MANIFEST
+from replication.studies import STUDIES
+from replication.summary import summary
 
 
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:
@@ -135,12 +139,11 @@ def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, 
     return md
 
 
-def _provenance(data_dir: Path) -> list[str]:
+def _provenance(view: DataView) -> list[str]:
     lines = []
     for exp in ("main", "control", "long", *[SWEEP[k] for k in (0, 1, 2, 4)]):
-        m = data_dir / exp / MANIFEST
-        if m.exists():
-            man = json.loads(m.read_text())
+        man = view.manifest(exp)
+        if man is not None:
             cfg = man.get("config", {})
             lines.append(f"| {exp} | {cfg.get('episodes', 'n/a'):,} | {cfg.get('seed', 'n/a')} | "
                          f"`{str(man.get('code_version', 'n/a'))[:12]}` |")
@@ -162,8 +165,9 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     results_dir.mkdir(parents=True, exist_ok=True)
     tables = results_dir / "tables"
     statements = paper_statements()
-    loaded = load_families(data_dir)  # every run the claims and tables read, read once
-    seed0 = seed_zero(loaded, data_dir)
+    view = DataView(data_dir)  # every file of data/ below is read through it, each once
+    loaded = load_families(view)
+    seed0 = seed_zero(loaded, view)
     outcomes = judge_claims(seed0)
 
     claims = pd.DataFrame([
@@ -177,7 +181,7 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     if readings.empty:
         readings = pd.DataFrame(columns=["claim_id", "quantity", "paper", "ours"])
     _write_table(readings, tables, "readings", index=False)
-    t1, t2 = (sweep_table(data_dir, split, seed0) for split in ("train", "test"))
+    t1, t2 = (sweep_table(view, split, seed0) for split in ("train", "test"))
     t1 = _write_table(t1, tables, "table1_train_last_block", md=sweep_markdown(t1))
     t2 = _write_table(t2, tables, "table2_test", md=sweep_markdown(t2))
 
@@ -186,16 +190,14 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     out += [f"Built by `python -m replication.report --data {data_dir} --results {results_dir}` from the runs in "
             f"`{data_dir}/` and the paper's numbers in `paper/reported_tables.csv` and `paper/reported_figures.csv`. "
             "Each verdict follows the rule printed beside it; the rules are code in `replication/analysis/claims.py`.", ""]
-    from replication.summary import summary
-
-    brief_lines = summary(data_dir, loaded)
+    brief_lines = summary(view, loaded)
     (results_dir / "SUMMARY.md").write_text("\n".join(brief_lines) + "\n")
     out += brief_lines
     if reduced:
         out += ["> **Reduced-length data.** Some runs are shorter than the paper's. Their rules are applied on a "
                 "rescaled time axis and their verdicts check the pipeline only; they are no evidence for or "
                 "against the paper.", ""]
-    out += ["| run | episodes | seed | code version |", "|---|---|---|---|", *_provenance(data_dir), ""]
+    out += ["| run | episodes | seed | code version |", "|---|---|---|---|", *_provenance(view), ""]
     out += ["## Verdicts at seed 0, the archive's constants", "",
             "One run per setting, as the paper reports; the verdicts across seeds below supersede these.", "",
             "| claim | verdict | data | parts holding |", "|---|---|---|---|"]
@@ -203,8 +205,8 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
             for r in claims.itertuples()]
     counts = claims["verdict"].value_counts()
     out += ["", "Totals: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in VERDICTS) + ".", ""]
-    ablation = sensitivity.ablation_table(data_dir)  # read once, for the brief and the study's section
-    out += sensitivity.brief(data_dir, ablation)
+    ablation = sensitivity.ablation_table(view)  # computed once, for the brief and the study's section
+    out += sensitivity.brief(view, ablation)
     out += ["## Claims", ""]
     for cid, o in outcomes.items():
         out += [f"### {cid}", "", f"**Paper.** {statements.get(cid, '(not in paper/claims.md)')}", "",
@@ -219,30 +221,20 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     if not readings.empty:
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
     for family in FAMILIES:
-        out += across_seeds_section(data_dir, family, loaded[family], outcomes)
-    out += sensitivity.report_section(data_dir, ablation)
-    from replication.mechanism_report import section as mechanism_section
-
-    out += mechanism_section(data_dir)
-    from replication.bench.power import reproduction_check_section
-
-    out += reproduction_check_section(data_dir, results_dir)
-    from replication.bench.mutants import mutation_section
-
-    out += mutation_section(data_dir, results_dir)
-    from replication.dataview import DataView
-    from replication.studies import STUDIES
-
-    view = DataView(data_dir)
+        out += across_seeds_section(view, family, loaded[family], outcomes)
+    out += sensitivity.report_section(view, ablation)
+    out += mechanism_section(view)
+    out += reproduction_check_section(view, results_dir)
+    out += mutation_section(view, results_dir)
     for study in STUDIES:
         out += study.section(view)
-    comp = compute_table(data_dir)
+    comp = compute_table(view)
     comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",
             "Training time of the runs in data/, from their manifests (`train_wall_seconds`: wall-clock time of one "
             "thread, so it includes the slowdown from any run beside it on the machine; test episodes are not "
             "timed); `tables/compute.csv`.", "", comp_md]
-    ov = overlap_table(data_dir)
+    ov = overlap_table(view)
     ov_md = _write_table(ov, tables, "overlap", index=False,
                          md=as_markdown(ov.assign(identical=ov["identical"].map({True: "yes", False: "no"})).set_index("shorter")))
     out += ["## Runs that trained the same episodes", "",

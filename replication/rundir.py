@@ -14,7 +14,7 @@ import shutil
 import stat
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from safetensors import SafetensorError
@@ -170,19 +170,21 @@ def lock_holder(folder: Path) -> str | None:
 
 
 # ----------------------------------------------------------------- config and manifest
-def read_json(path: Path, what: str) -> Any:
+def read_json(path: Path, what: str, read: Callable[[Path], bytes] | None = None) -> Any:
+    """The JSON file at ``path`` (``read``: how to get its bytes; default: from disk); RunFileError
+    naming ``what`` if it is missing or not JSON."""
     try:
-        return json.loads(Path(path).read_text())
+        return json.loads(read(Path(path)) if read else Path(path).read_text())
     except FileNotFoundError:
         raise RunFileError(f"{path}: missing ({what})") from None
     except (OSError, UnicodeDecodeError, ValueError) as err:
         raise RunFileError(f"{path}: corrupt {what} ({type(err).__name__}: {err})") from None
 
 
-def read_config(run_dir: Path) -> RunConfig:
+def read_config(run_dir: Path, read: Callable[[Path], bytes] | None = None) -> RunConfig:
     path = Path(run_dir) / CONFIG
     try:
-        return RunConfig.from_dict(read_json(path, "run configuration"))
+        return RunConfig.from_dict(read_json(path, "run configuration", read))
     except ConfigError as err:
         raise RunFileError(f"{path}: not a valid run configuration ({err})") from None
 
@@ -618,15 +620,17 @@ def replace_folder(new: Path, dest: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def manifest_problems(run: Path) -> list[str]:
+def manifest_problems(run: Path, read: Callable[[Path], bytes] | None = None) -> list[str]:
     """What in one run folder disagrees with its manifest: missing, changed or unlisted files, and
-    a manifest that does not describe its own configuration."""
+    a manifest that does not describe its own configuration. ``read``: how to get a file's bytes
+    (default: from disk, hashed in chunks; replication.dataview passes its cached reader, so a file
+    checked here is not read again when it is used)."""
     run = Path(run)
     mpath = run / MANIFEST
     if not mpath.exists():
         return [f"{run}: no {MANIFEST}"]
     try:
-        manifest = read_json(mpath, "manifest")
+        manifest = read_json(mpath, "manifest", read)
         outputs = manifest["outputs"]
         assert isinstance(outputs, dict)
     except (RunFileError, KeyError, TypeError, AssertionError) as err:
@@ -642,7 +646,7 @@ def manifest_problems(run: Path) -> list[str]:
             problems.append(f"{p}: a symbolic link, not a file (a run's files are its own)")
         elif not p.is_file():
             problems.append(f"{p}: listed in the manifest but missing")
-        elif sha256_file(p) != rec.get("sha256"):
+        elif (hashlib.sha256(read(p)).hexdigest() if read else sha256_file(p)) != rec.get("sha256"):
             problems.append(f"{p}: sha256 does not match the manifest")
     holder = lock_holder(run)
     if holder:
@@ -652,7 +656,7 @@ def manifest_problems(run: Path) -> list[str]:
             problems.append(f"{p}: not listed in the manifest")
     if CONFIG in outputs and (run / CONFIG).exists() and not problems:
         try:
-            cfg = read_config(run)
+            cfg = read_config(run, read)
         except RunFileError as err:
             problems.append(str(err))
         else:

@@ -11,14 +11,13 @@ attackers.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from replication.analysis.stats import fmt
 from replication.paper import reference_counts as paper_reference
-from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, TEST_STATS
+from replication.runfiles import MANIFEST
 from replication.sensitivity_design import (  # noqa: F401  (the design, re-exported)
     ABLATION_ARMS,
     ABLATION_SEEDS,
@@ -163,38 +162,25 @@ def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
     return Path(data_dir) / Run(experiment, seed).folder
 
 
-def run_blocks(data_dir: Path, experiment: str, seed: int):
-    """(compact training log, episodes, folder) of a published run (replication.metrics.blocks: one
-    row per 100 episodes), or None if it is not in data/ at the experiment's full length."""
-    import pandas as pd
-
-    from replication.experiments import EXPERIMENTS
-    from replication.metrics import blocks
-
-    d = _run_folder(data_dir, experiment, seed)
-    if not (d / MANIFEST).exists() or not (d / TEST_STATS).exists():
-        return None
-    episodes = json.loads((d / CONFIG).read_text())["episodes"]
-    if episodes != EXPERIMENTS[experiment].episodes:  # a reduced-length run is not part of the study
-        return None
-    log = pd.read_csv(d / BLOCKS) if (d / BLOCKS).exists() else blocks(pd.read_csv(d / LOG))
-    return log, episodes, d
-
-
-def run_counts(data_dir: Path, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
+def run_counts(data, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
     """(training window, test) counts of a published run, or None if it is not in data/ at the
-    experiment's full length."""
-    got = run_blocks(data_dir, experiment, seed)
+    experiment's full length. ``data``: a data folder or a ``replication.dataview.DataView``."""
+    from replication.dataview import view_of
+
+    view = view_of(data)
+    got = view.full_run(experiment, seed)
     if got is None:
         return None
-    log, episodes, d = got
-    return window_counts(log, window, episodes), test_counts(json.loads((d / TEST_STATS).read_text()))
+    log, episodes, folder = got
+    return window_counts(log, window, episodes), test_counts(view.test_stats(folder))
 
 
 def tr_curve(data_dir: Path, experiment: str, seed: int, block: int = 1000):
     """Tr per 1,000 episodes in consecutive blocks of ``block`` training episodes of a published
     full-length run, indexed by the block's last episode; None if the run is not in data/."""
-    got = run_blocks(data_dir, experiment, seed)
+    from replication.dataview import view_of
+
+    got = view_of(data_dir).full_run(experiment, seed)
     if got is None:
         return None
     from replication.metrics import block_totals
@@ -515,28 +501,13 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _record(name: Path, record: dict, same: tuple[str, ...]) -> int:
-    """Write a decision of the study into the repository once: a second call with the same result
-    (the keys ``same``) leaves the file as it is (its date included); a different result is an
-    error, since a recorded decision is never changed (paper/sensitivity.md)."""
-    import sys
+    """Write a decision of the study into the repository once (``replication.decision.Decision``):
+    a second call with the same result (the keys ``same``) leaves the file as it is, its date
+    included; a different result is refused (exit status 2), since a recorded decision is never
+    changed (paper/sensitivity.md)."""
+    from replication.decision import Decision
 
-    from replication.provenance import atomic_write_json
-
-    path = REPO_DIR / name
-    if path.exists():
-        try:
-            old = json.loads(path.read_text())
-        except ValueError:
-            old = {}
-        if {k: old.get(k) for k in same} == {k: record[k] for k in same}:
-            print(f"{name} already records this result ({old.get('date', 'undated')}); left as it is")
-            return 0
-        print(f"error: {name} records another result than these data give; a recorded decision is not "
-              "changed (paper/sensitivity.md): check data/, or remove the file if it was made by mistake", file=sys.stderr)
-        return 2
-    atomic_write_json(path, record)
-    print(f"written to {name}")
-    return 0
+    return Decision(name, "paper/sensitivity.md", REPO_DIR).record(record, same)
 
 
 def _choose(data: Path) -> int:

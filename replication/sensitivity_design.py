@@ -14,9 +14,10 @@ with deceivers that have no reward, or that only evade, at p12 and at the screen
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from replication.decision import Decision
 
 SCREEN_EPISODES = 25_000
 FULL_EPISODES = 81_000
@@ -91,14 +92,14 @@ CHOSEN_FILE = Path("paper/selected-constants.json")
 """The constants selected at stage 2 for the seeds study (``choose``), relative to the repository."""
 
 
+SELECTION = Decision(SELECTION_FILE, "paper/sensitivity.md, Stage 1 decision")
+CHOSEN = Decision(CHOSEN_FILE, "paper/sensitivity.md, Selection")
+
+
 def read_chosen(repo_dir: Path | None = None) -> dict:
     """The constants the study selected for the seeds study (paper/selected-constants.json,
     written by ``python -m replication.sensitivity choose``), or {} before stage 2 is judged."""
-    path = (repo_dir or REPO_DIR) / CHOSEN_FILE
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
+    return CHOSEN.at(repo_dir).read()
 
 
 def ablation_points() -> list[str]:
@@ -117,11 +118,7 @@ def selected_ablation_point() -> str | None:
 
 def read_selection(repo_dir: Path | None = None) -> dict:
     """The stage-1 selection (written by ``python -m replication.sensitivity select``), or {}."""
-    path = (repo_dir or REPO_DIR) / SELECTION_FILE
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
+    return SELECTION.at(repo_dir).read()
 
 
 ABLATION_ARMS = ("deception", "none", "evade", "no deceivers")

@@ -21,6 +21,7 @@ from replication import paper as PP
 from replication import sensitivity as S
 from replication.analysis.claims import RULES, across_seeds
 from replication.analysis.runs import SeedRuns, load_families, seed_zero, selection_seeds
+from replication.dataview import view_of
 from replication.mechanism import ABLATION_POINT as M_POINT
 from replication.mechanism import MAX_SWEEPS, read_step1, reward_values
 
@@ -252,7 +253,7 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
 
 def summary(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list[str]:
     """The summary's Markdown lines; ``loaded``: the runs of data/ already read (else read here)."""
-    data_dir = Path(data_dir)
+    data_dir = view_of(data_dir)
     loaded = load_families(data_dir) if loaded is None else loaded
     step1 = MR.step1_rows(data_dir)  # read once: the answer and the in-progress line both use it
     return ["## Summary", "", *answer(data_dir, loaded, step1), "", *in_progress(data_dir, step1),

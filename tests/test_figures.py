@@ -21,6 +21,7 @@ import pytest
 
 from replication import plotting as P
 from replication import report as R
+from replication.dataview import load_run
 from replication.rundir import TEST_STATS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -161,6 +162,19 @@ def built(request, tiny_data, tmp_path_factory):
     return results
 
 
+def test_a_report_build_reads_each_file_of_data_once(tiny_data, tmp_path):
+    """One DataView serves the whole build: no file below data/ is opened twice (the count of
+    ``python -m replication.bench reads``)."""
+    from replication.bench.reads import count_reads
+    from replication.paper import PAPER_DIR
+
+    counts, _ = count_reads(tiny_data, PAPER_DIR, lambda: R.generate(tiny_data, tmp_path))
+    root = str(tiny_data.resolve()) + "/"
+    data = {p[len(root):]: n for p, n in counts.items() if p.startswith(root)}
+    assert len(data) > 50 and any(p.endswith("/blocks.csv.gz") or p.endswith("/episodes.csv.gz") for p in data)
+    assert {p: n for p, n in data.items() if n > 1} == {}
+
+
 def test_report_writes_every_table(built):
     for name in TABLES:
         for ext in ("csv", "md"):
@@ -213,7 +227,7 @@ def test_report_tables_hold_the_data_numbers(built, tiny_data):
             assert t2.loc[k, col] == round(stats[col] * 1000 / stats["episodes"])
         assert t2.loc[k, "paper Tr"] == pd.read_csv(REPO / "paper" / "reported_tables.csv").query(
             "split == 'test_1000' and n_deceivers == @k")["Tr"].iloc[0]
-    log, _, _ = P.load_run(tiny_data, "main")
+    log, _, _ = load_run(tiny_data, "main")
     n = len(log)
     block = P.block_size_for(n)
     last = log[log["episode"] >= n - block]

@@ -62,7 +62,7 @@ def test_tr_is_reach_share_times_dwell():
 def test_the_published_decomposition_multiplies_back_to_the_test_statistics():
     for run in ("main", "sweep-nd0", "recon/recon-sweep-nd0-s3"):
         stats = json.loads((DATA / run / R.TEST_STATS).read_text())
-        d = MR.decomposition(DATA / run)["test"]
+        d = MR.decomposition(DATA, run)["test"]
         assert d["episodes"] == stats["episodes"]
         assert d["Tr_per_1000"] == pytest.approx(1000 * stats["Tr"] / stats["episodes"], rel=1e-12)
         reach = pd.read_csv(DATA / run / R.TEST_REACH)

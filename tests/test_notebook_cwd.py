@@ -38,10 +38,10 @@ def test_params_default_below_the_repository_root(tmp_path, monkeypatch):
 
 
 def test_a_missing_run_says_where_it_looked(tmp_path):
-    from replication import plotting as P
+    from replication.dataview import load_run
 
     with pytest.raises(FileNotFoundError, match=f"{tmp_path / 'nowhere'}.*does not exist: set REPLICATION_DATA"):
-        P.load_run(tmp_path / "nowhere", "sweep-nd0")
+        load_run(tmp_path / "nowhere", "sweep-nd0")
     os.makedirs(tmp_path / "data")
     with pytest.raises(FileNotFoundError, match="is this the data folder you meant"):
-        P.load_run(tmp_path / "data", "sweep-nd0")
+        load_run(tmp_path / "data", "sweep-nd0")

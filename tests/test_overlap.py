@@ -1,6 +1,7 @@
 """Runs that trained the same episodes agree byte for byte (replication/overlap.py)."""
 
 import gzip
+import hashlib
 import json
 import shutil
 from pathlib import Path
@@ -8,6 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from replication.dataview import DataError
 from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
 from replication.overlap import must_agree, overlap_sentence, overlap_table, training_key
 from replication.rundir import BLOCKS, LOG
@@ -30,6 +32,16 @@ def _copy(quick_data: Path, dest: Path, runs=("main", "long")) -> Path:
     return dest
 
 
+def _reseal(run: Path, written: str, removed: str | None = None) -> None:
+    """Record a rewritten file's digest in its run's manifest, as a run that logged those bytes would
+    (``removed``: a file the run no longer publishes)."""
+    m = json.loads((run / "manifest.json").read_text())
+    m["outputs"][written] = {**m["outputs"].get(written, {}), "sha256": hashlib.sha256((run / written).read_bytes()).hexdigest()}
+    if removed:
+        del m["outputs"][removed]
+    (run / "manifest.json").write_text(json.dumps(m))
+
+
 def test_the_quick_long_run_begins_as_the_quick_main_run(quick_data, tmp_path):
     t = overlap_table(_copy(quick_data, tmp_path))
     assert t[["shorter", "longer", "level", "compared", "identical"]].values.tolist() == [["main", "long", "episodes", 300, True]]
@@ -41,6 +53,9 @@ def test_a_changed_episode_is_found_at_its_episode(quick_data, tmp_path):
     log = pd.read_csv(data / "long" / LOG)
     log.loc[log["episode"] == 123, "Tr"] += 1
     (data / "long" / LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
+    with pytest.raises(DataError, match="long/episodes.csv.gz: sha256 does not match"):  # an edited copy is not read
+        overlap_table(data)
+    _reseal(data / "long", LOG)
     row = overlap_table(data).iloc[0]
     assert not row["identical"] and row["first difference"] == "episode 123" and row["counts differ from"] == "episode 123"
     assert overlap_sentence(overlap_table(data)).startswith("1 of 1 pairs made on one numeric platform differ: main against long")
@@ -51,11 +66,13 @@ def test_a_run_kept_in_blocks_is_compared_block_by_block(quick_data, tmp_path):
     full = pd.read_csv(data / "main" / LOG)
     (data / "main" / BLOCKS).write_bytes(gzip_bytes(frame_csv_bytes(blocks(full))))
     (data / "main" / LOG).unlink()
+    _reseal(data / "main", BLOCKS, removed=LOG)
     row = overlap_table(data).iloc[0]
     assert row["level"] == "100-episode blocks" and row["compared"] == 300 and row["identical"]
     b = pd.read_csv(data / "main" / BLOCKS)
     b.loc[2, "return/attacker_0"] += 0.5  # the block of episodes 200-299
     (data / "main" / BLOCKS).write_bytes(gzip.compress(frame_csv_bytes(b)))
+    _reseal(data / "main", BLOCKS)
     row = overlap_table(data).iloc[0]
     assert not row["identical"] and row["first difference"] == "episode 200"
 
@@ -65,6 +82,7 @@ def test_a_pair_made_on_two_numeric_platforms_need_not_agree(quick_data, tmp_pat
     log = pd.read_csv(data / "long" / LOG)
     log.loc[log["episode"] == 150, "Tr"] += 1  # as if the other platform's rounding had drifted from episode 150
     (data / "long" / LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
+    _reseal(data / "long", LOG)
     m = json.loads((data / "long" / "manifest.json").read_text())
     m["numeric_platform"] = {**m["numeric_platform"], "arch": "aarch64", "cpu_vendor": "0x41", "torch_cpu_capability": "SVE256"}
     (data / "long" / "manifest.json").write_text(json.dumps(m))

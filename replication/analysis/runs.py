@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from replication.dataview import load_run, load_test_log, view_of
 from replication.experiments import EXPERIMENTS, plan, sweep_runs
 from replication.experiments import Run as RegistryRun
 from replication.plotting import (
@@ -23,12 +24,9 @@ from replication.plotting import (
     block_size_for,
     block_sums,
     data_columns,
-    load_run,
-    load_test_log,
     n_episodes,
     role_returns,
 )
-from replication.runfiles import MANIFEST
 
 SWEEP = sweep_runs()  # N_d -> experiment
 """Experiment holding each N_d of the sweep (N_d = 3 is the main run)."""
@@ -131,7 +129,7 @@ def load_seed(data_dir: Path, seed: int = 0, family: str = "paper", experiments=
     for exp in experiments:
         folder = run_folder(exp, seed, family)
         try:
-            runs[exp] = None if folder is None else LoadedRun.read(Path(data_dir), exp, folder)
+            runs[exp] = None if folder is None else LoadedRun.read(data_dir, exp, folder)
         except FileNotFoundError:
             runs[exp] = None
     return runs
@@ -140,7 +138,8 @@ def load_seed(data_dir: Path, seed: int = 0, family: str = "paper", experiments=
 def seeds_present(data_dir: Path, family: str = "paper", max_seed: int = 20) -> list[int]:
     """Seeds at which data/ holds the family's main run (paper seed 0: data/main)."""
     folders = {s: run_folder("main", s, family) for s in range(max_seed)}
-    return [s for s, f in folders.items() if f and (Path(data_dir) / f / MANIFEST).exists()]
+    view = view_of(data_dir)
+    return [s for s, f in folders.items() if f and view.manifest(f) is not None]
 
 
 def seed_data(data_dir: Path, seeds: list[int], family: str = "paper") -> dict[int, SeedRuns]:

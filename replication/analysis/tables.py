@@ -5,7 +5,6 @@ training compute of data/ (``compute_table``).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -14,9 +13,10 @@ import pandas as pd
 from replication import paper as PP
 from replication.analysis.runs import SWEEP, LoadedRun, SeedRuns, load_seed, seed_data, seeds_present
 from replication.analysis.stats import bootstrap_ci, per_1000, ratio, ratio_stat, stat_of
+from replication.dataview import view_of
 from replication.experiments import EXPERIMENTS, plan
 from replication.plotting import PAPER_BLOCK, as_markdown, episode_count
-from replication.runfiles import FAULTS, MANIFEST
+from replication.runfiles import FAULTS
 
 
 def sweep_table(data_dir: str | Path, split: str, runs: SeedRuns | None = None) -> pd.DataFrame:
@@ -26,7 +26,7 @@ def sweep_table(data_dir: str | Path, split: str, runs: SeedRuns | None = None) 
 
     Counts are per 1,000 episodes (our sums scaled by 1,000 / episodes where a block or the test is
     shorter); the intervals are episode-bootstrap 95% intervals (``bootstrap_ci``)."""
-    d = load_seed(Path(data_dir), experiments=tuple(SWEEP.values())) if runs is None else runs
+    d = load_seed(data_dir, experiments=tuple(SWEEP.values())) if runs is None else runs
     paper = PP.table_frame(split)
     rows = []
     for k, exp in SWEEP.items():
@@ -155,11 +155,10 @@ def compute_table(data_dir: str | Path) -> pd.DataFrame:
     """Training compute of the runs in data/index.json, per group (COMPUTE_GROUPS): runs, episodes
     trained and core-hours (the manifests' train_wall_seconds, one thread per run, summed over
     resumes; test episodes are not timed). A total row last."""
-    data_dir = Path(data_dir)
-    index = json.loads((data_dir / "index.json").read_text()) if (data_dir / "index.json").exists() else {}
+    view = view_of(data_dir)
     rows = []
-    for rid in index:
-        man = json.loads((data_dir / rid / MANIFEST).read_text())
+    for rid in view.index():
+        man = view.manifest(rid)
         rows.append({"group": compute_group(rid, man["experiment"], man["seed"]), "runs": 1,
                      "episodes": man["config"]["episodes"], "core-hours": man.get("train_wall_seconds", 0.0) / 3600})
     df = pd.DataFrame(rows, columns=["group", "runs", "episodes", "core-hours"])

@@ -1,6 +1,7 @@
 """Benchmarks: ``python -m replication.bench env``, ``... train``, ``... checkpoint`` and ``... kernels``;
 ``... power``, the power panel of the reproduction check (replication.bench.power); and
-``... mutants``, the mutation panel of certification (replication.bench.mutants).
+``... mutants``, the mutation panel of certification (replication.bench.mutants); ``... reads``, how
+often one report build reads each file (replication.bench.reads).
 
 The environment's is here; the others are modules of this package: ``update`` (one MADDPG update
 round, batched against a per-agent loop), ``training`` (update round and end-to-end training),
@@ -103,6 +104,10 @@ def main(argv=None) -> int:
         from replication.bench.mutants import main as mutants
 
         return mutants(argv[1:])
+    if argv[:1] == ["reads"]:  # how often one report build reads each file of data/ and paper/
+        from replication.bench.reads import main as reads
+
+        return reads(argv[1:])
     if argv[:1] == ["power"]:  # the reproduction check's power panel has commands of its own
         from replication.bench.power import main as power
 

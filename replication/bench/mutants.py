@@ -294,19 +294,22 @@ def panel_table(panel: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_table(data_dir: Path, results: Path) -> Path | None:
+def write_table(data, results: Path) -> Path | None:
+    """Write results/tables/mutants.md from the sealed panel in ``data`` (a data folder or a
+    replication.dataview.DataView); None where there is no panel."""
+    from replication.dataview import view_of
     from replication.provenance import atomic_write_bytes
 
-    path = Path(data_dir) / Path(PANEL_PATH).name
-    if not path.exists():
+    panel = view_of(data).sealed(Path(PANEL_PATH).name, PANEL_COMMAND)
+    if panel is None:
         return None
     dest = Path(results) / TABLE
     dest.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(dest, panel_table(read_panel(path)).encode())
+    atomic_write_bytes(dest, panel_table(panel).encode())
     return dest
 
 
-def mutation_section(data_dir: Path, results: Path) -> list[str]:
+def mutation_section(data_dir, results: Path) -> list[str]:
     """REPORT.md's section on certification's mutation panel (the table ``write_table`` writes), or
     a line saying that data/ holds no panel yet."""
     out = ["## What certification can see", "",

@@ -94,11 +94,15 @@ def _short(stat: str) -> str:
     return stat.replace("episodes ", "")
 
 
-def reproduction_check_section(data_dir: Path, results: Path) -> list[str]:
+def reproduction_check_section(data, results: Path) -> list[str]:
     """REPORT.md's section on the quick reproduction check: the three tables (written by
-    ``write_tables``), or a line saying what data/ still lacks."""
+    ``write_tables``), or a line saying what data/ still lacks. ``data``: a data folder or a
+    replication.dataview.DataView."""
+    from replication.dataview import view_of
     from replication.experiments import ENSEMBLE_OF
     from replication.references import ensemble_runs
+
+    data_dir = view_of(data)
 
     out = ["## What the quick reproduction check can see", "",
            "`python -m replication reproduce RUN --quick` trains a published run's first 10,000 episodes again and scores "
@@ -113,13 +117,16 @@ def reproduction_check_section(data_dir: Path, results: Path) -> list[str]:
     return out
 
 
-def write_tables(data_dir: Path, results: Path) -> list[Path]:
-    """Write false_alarms.md, platform_equivalence.md and power.md into ``results``/tables."""
+def write_tables(data, results: Path) -> list[Path]:
+    """Write false_alarms.md, platform_equivalence.md and power.md into ``results``/tables, from
+    ``data`` (a data folder or a replication.dataview.DataView)."""
     from replication import ensemble as E
+    from replication.dataview import view_of
     from replication.experiments import ENSEMBLE_OF, ENSEMBLE_P14, EXPERIMENTS
     from replication.provenance import atomic_write_bytes
     from replication.references import ensemble_runs
 
+    view = view_of(data)
     out_dir = Path(results) / "tables"
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -140,7 +147,7 @@ def write_tables(data_dir: Path, results: Path) -> list[Path]:
           "if the interval lies inside (-1, +1) (two one-sided tests at 5%, margin 1.0 s_p, stated before the runs).",
           "", "| ensemble | summary | difference | s_p | 90% interval / s_p | equivalent |", "|---|---|---|---|---|---|"]
     for name in names:
-        groups = {p: curves([d for _, d in runs]) for p, runs in ensemble_runs(name, data_dir).items()}
+        groups = {p: curves([d for _, d in runs], view) for p, runs in ensemble_runs(name, view).items()}
         groups = {p: g for p, g in groups.items() if len(g) >= 3}
         if not groups:
             continue
@@ -157,7 +164,7 @@ def write_tables(data_dir: Path, results: Path) -> list[Path]:
                 eq.append(f"| {name} | {e.summary} | {e.diff:+.4g} | {e.sd:.4g} | [{e.lo:+.2f}, {e.hi:+.2f}] | "
                           f"{'yes' if e.equivalent else 'no'} |")
     if len(eq) > 6:
-        eq += ["", f"Platforms: {', '.join(sorted({p for n in names for p in ensemble_runs(n, data_dir)}))}."]
+        eq += ["", f"Platforms: {', '.join(sorted({p for n in names for p in ensemble_runs(n, view)}))}."]
 
     pw = ["# Power of the quick reproduction check", "",
           f"Each fault injected by monkeypatching (replication/faults.py) into runs of {EPISODES:,} episodes at "
@@ -167,7 +174,7 @@ def write_tables(data_dir: Path, results: Path) -> list[Path]:
           "are the logged rewards, so a fault in a reward term shows in them directly.", "",
           "| fault | experiment | seeds flagged | score / threshold per seed | statistic that gave each score |",
           "|---|---|---|---|---|"]
-    for r in power_rows(data_dir):
+    for r in power_rows(view):
         pw.append(f"| {PANEL[r.fault].description} | {r.experiment} | {sum(r.flagged)}/{len(r.flagged)} | "
                   + ", ".join(f"{s:.1f}" for s in r.scores) + f" / {r.threshold:.2f} | "
                   + "; ".join(_short(b) for b in r.by) + " |")
