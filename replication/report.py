@@ -224,10 +224,10 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
         out += across_seeds_section(view, family, loaded[family], outcomes)
     out += sensitivity.report_section(view, ablation)
     out += mechanism_section(view)
-    out += reproduction_check_section(view, results_dir)
-    out += mutation_section(view, results_dir)
     for study in STUDIES:
         out += study.section(view)
+    out += reproduction_check_section(view, results_dir)
+    out += mutation_section(view, results_dir)
     comp = compute_table(view)
     comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",
