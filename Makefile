@@ -136,9 +136,9 @@ replicate: venv
 # resumes or finds its result already recorded
 sensitivity: venv
 	$(VPY) -m replication replicate --plan sensitivity $(if $(JOBS),--jobs $(JOBS))
-	$(VPY) -m replication.sensitivity select
+	$(VPY) -m replication study sensitivity select
 	$(VPY) -m replication replicate --plan sensitivity $(if $(JOBS),--jobs $(JOBS))
-	$(VPY) -m replication.sensitivity choose
+	$(VPY) -m replication study sensitivity choose
 
 seeds: venv
 	$(VPY) -m replication replicate --plan archive-seeds --plan recon $(if $(JOBS),--jobs $(JOBS))

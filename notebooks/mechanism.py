@@ -15,7 +15,7 @@
 # # What raises Tr: the mechanism and ablation study
 #
 # The pre-registered study of `paper/mechanism.md`, read from `data/` by
-# `replication.mechanism_report`. Counts per 1,000 episodes. Four figures: the deceiver sweeps
+# `replication.studies.mechanism`. Counts per 1,000 episodes. Four figures: the deceiver sweeps
 # beside the paper's Tables 1-2; Tr split into reach share and dwell; step 1's test of the
 # mechanism (c' + c'' <= 0); the ablation at p14 across seeds. Dots are seeds; bars or bands are
 # 95% bootstrap intervals of the mean over seeds (`scipy.stats.bootstrap`, as in the report).
@@ -24,21 +24,24 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
-from replication import mechanism as M
-from replication import mechanism_report as MR
 from replication import plotting as P
-from replication import sensitivity as S
 from replication.aggregate import interval
+from replication.paper import table_tr as paper_sweep_tr
+from replication.studies.mechanism import design as mechanism_design
+from replication.studies.mechanism import read as mechanism_read
+from replication.studies.mechanism import rules as mechanism_rules
+from replication.studies.sensitivity import design as sensitivity_design
+from replication.studies.sensitivity import rules as sensitivity_rules
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
-PAPER = MR.paper_sweep_tr()
-SWEEPS = {pid: MR.sweep_frame(DATA_DIR, pid) for pid in MR.sweep_points()}
+PAPER = paper_sweep_tr()
+SWEEPS = {pid: mechanism_read.sweep_frame(DATA_DIR, pid) for pid in mechanism_read.sweep_points()}
 NAMES = {None: "archive's constants (p12), seed 0"}
 
 
 def name(pid):
-    return NAMES.get(pid) or f"{pid}, seeds {', '.join(map(str, MR.sweep_seeds(pid)))}"
+    return NAMES.get(pid) or f"{pid}, seeds {', '.join(map(str, mechanism_read.sweep_seeds(pid)))}"
 
 
 def mean_ci(values):
@@ -65,7 +68,7 @@ for col, split, what in zip(range(2), ("train", "test"), ("last 1,000 training e
     ax, rel = axes[0, col], axes[1, col]
     paper = [PAPER[split][k] for k in range(5)]
     ax.plot(range(5), paper, "D-", color=P.PAPER_COLOUR, label="paper (reported)")
-    rel.plot(range(5), MR.rise_shares(paper), "D-", color=P.PAPER_COLOUR)
+    rel.plot(range(5), mechanism_rules.rise_shares(paper), "D-", color=P.PAPER_COLOUR)
     for colour, (pid, frame) in zip(colours, SWEEPS.items()):
         if not len(frame) or frame["N_d"].nunique() < 5:
             continue
@@ -75,10 +78,10 @@ for col, split, what in zip(range(2), ("train", "test"), ("last 1,000 training e
                     fmt="o-", color=colour, capsize=3, label=name(pid))
         ax.scatter(frame["N_d"] + 0.12, frame[f"Tr_{split}"], s=9, color=colour, alpha=0.5)
         if m[3] > m[0]:
-            rel.plot(np.arange(5) + 0.04, MR.rise_shares(m), "o-", color=colour)
+            rel.plot(np.arange(5) + 0.04, mechanism_rules.rise_shares(m), "o-", color=colour)
     ax.set_title(what, fontsize=10)
-    rel.axhline(MR.FIRST_SHARE_MAX, ls="--", color="0.4", lw=1)
-    rel.annotate("the criterion's limit at N_d = 1", (0.0, MR.FIRST_SHARE_MAX), xytext=(2, 3),
+    rel.axhline(mechanism_rules.FIRST_SHARE_MAX, ls="--", color="0.4", lw=1)
+    rel.annotate("the criterion's limit at N_d = 1", (0.0, mechanism_rules.FIRST_SHARE_MAX), xytext=(2, 3),
                  textcoords="offset points", fontsize=7, color="0.35")
     rel.axhline(1.0, ls=":", color="0.6", lw=1)
     rel.set_xticks(range(5))
@@ -128,13 +131,13 @@ P.savefig(fig, RESULTS_DIR, "mechanism_decomposition");
 # missing.
 
 # %%
-rows = MR.step1_rows(DATA_DIR)
+rows = mechanism_read.step1_rows(DATA_DIR)
 fig, ax = plt.subplots(figsize=(8, 4.5))
 markers = {-0.05: "s", -0.3: "o", -1.0: "^"}
 offset = {-0.05: -0.45, -0.3: 0.0, -1.0: 0.45}  # points that share c' + c'' side by side, by b
 colour = {True: "tab:red", False: "tab:blue"}
 # test Tr3/Tr0 per point and seed, where both runs of the seed exist (pairs: tr0, te0, tr3, te3)
-RATIO = {r["point"]: {s: S.tr_ratio(p[3].Tr, p[1].Tr) for s, p in r["pairs"].items() if p is not None} for r in rows}
+RATIO = {r["point"]: {s: sensitivity_rules.tr_ratio(p[3].Tr, p[1].Tr) for s, p in r["pairs"].items() if p is not None} for r in rows}
 YLIM = (0.3, max(12.0, 1.6 * max((v for by in RATIO.values() for v in by.values()), default=1.0)))  # room for labels
 YTICKS = [2.0 ** k for k in range(int(np.log2(YLIM[1])) + 1)]
 placed = []  # (x centre, half-width in x, log10 y) of the labels drawn so far
@@ -177,7 +180,7 @@ for r in rows:
         ax.scatter(xs[s], ys[s], marker=markers[r["b"]], facecolors=c if r["criterion"] else "none", edgecolors=c, s=40)
     top = max(ys, key=ys.get)
     label(r["point"] + ("" if r["agrees"] else " (disagrees)"), xs[top], ys[top])
-ax.axhline(S.TR_RATIO_MIN, ls="--", color="0.4", lw=1)
+ax.axhline(sensitivity_design.TR_RATIO_MIN, ls="--", color="0.4", lw=1)
 ax.axvline(0.0, ls=":", color="0.6", lw=1)
 ax.set_yscale("log")
 ax.set_yticks([0.5, *YTICKS])
@@ -189,7 +192,7 @@ handles = [plt.Line2D([], [], marker=m, ls="", color="0.3", label=f"b = {b:g}") 
 handles += [plt.Line2D([], [], marker="o", ls="", color=colour[v], label=f"predicted to {'hold' if v else 'fail'}")
             for v in (True, False)]
 ax.legend(handles=handles, fontsize=8, loc="upper right")
-verdict, k, n = MR.mechanism_verdict(rows)
+verdict, k, n = mechanism_rules.mechanism_verdict(rows)
 ax.set_title(f"Step 1: mechanism {verdict} ({k} of {n} reward-only points agree)", fontsize=10)
 P.savefig(fig, RESULTS_DIR, "mechanism_step1");
 
@@ -201,7 +204,7 @@ P.savefig(fig, RESULTS_DIR, "mechanism_step1");
 # beat the no-reward arm on Tr (by 1.5 x) and on Ta/T (by 0.1 lower).
 
 # %%
-counts = MR.ablation_counts(DATA_DIR)
+counts = mechanism_read.ablation_counts(DATA_DIR)
 fig, axes = plt.subplots(1, 2, figsize=(10, 4))
 for ax, (what, get) in zip(axes, (("Tr per 1,000 test episodes", lambda c: c.Tr), ("Ta/T (test)", lambda c: c.ta_over_t))):
     for i, (arm, by_seed) in enumerate(counts.items()):
@@ -215,7 +218,8 @@ for ax, (what, get) in zip(axes, (("Tr per 1,000 test episodes", lambda c: c.Tr)
     ax.set_xticks(range(len(counts)))
     ax.set_xticklabels([f"{a}\n({len(b)} seeds)" for a, b in counts.items()], fontsize=8)
     ax.set_title(what, fontsize=10)
-verdict, parts, seeds = MR.ablation_verdict(counts)
-fig.suptitle(f"Ablation at {M.ABLATION_POINT}, N_d = 3: " + (verdict if verdict else "waiting for the no-reward arm at seeds 1-4"),
+verdict, parts, seeds = mechanism_rules.ablation_verdict(counts)
+fig.suptitle(f"Ablation at {mechanism_design.ABLATION_POINT}, N_d = 3: "
+             + (verdict if verdict else "waiting for the no-reward arm at seeds 1-4"),
              fontsize=11)
 P.savefig(fig, RESULTS_DIR, "mechanism_ablation");

@@ -24,22 +24,25 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from replication import plotting as P
-from replication import sensitivity as S
+from replication.paper import reference_counts as paper_reference
+from replication.studies.sensitivity import design as sensitivity_design
+from replication.studies.sensitivity import read as sensitivity_read
+from replication.studies.sensitivity import report as sensitivity_report
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
-table = S.screen_table(DATA_DIR)
-paper = S.paper_reference()
-print(f"{table['point'].nunique() if len(table) else 0} of {len(S.POINTS)} points screened at one seed or more")
+table = sensitivity_read.screen_table(DATA_DIR)
+paper = paper_reference()
+print(f"{table['point'].nunique() if len(table) else 0} of {len(sensitivity_design.POINTS)} points screened at one seed or more")
 
 # %% [markdown]
 # ## The factorial: (c', c'') against b, and the one-factor variations of p05
 
 # %%
-FACTORIAL = [p for p in S.POINTS[:18]]
+FACTORIAL = [p for p in sensitivity_design.POINTS[:18]]
 ROWS = sorted({(p.label.split(" b=")[0]) for p in FACTORIAL}, key=lambda r: [p.label.split(" b=")[0] for p in FACTORIAL].index(r))
 COLS = ["b=-0.05", "b=-0.3", "b=-1"]
-OAT = [S.BASE_POINT] + [p.id for p in S.POINTS[18:]]
+OAT = [sensitivity_design.BASE_POINT] + [p.id for p in sensitivity_design.POINTS[18:]]
 PANELS = [("Tr0", "Tr at N_d = 0", paper[("train", 0)]["Tr"], "viridis", 0),
           ("Tr3", "Tr at N_d = 3", paper[("train", 3)]["Tr"], "viridis", 0),
           ("ratio", "Tr(N_d=3) / Tr(N_d=0)", paper[("train", 3)]["Tr"] / paper[("train", 0)]["Tr"], "magma", 2),
@@ -107,9 +110,9 @@ P.savefig(fig, RESULTS_DIR, "sensitivity_screen");
 # the log scale on the left.
 
 # %%
-t2 = S.stage2_table(DATA_DIR)
-sel = S.read_selection()
-stage2_points = [S.ARCHIVE_POINT, *sel.get("stage2", [])]
+t2 = sensitivity_read.stage2_table(DATA_DIR)
+sel = sensitivity_design.read_selection()
+stage2_points = [sensitivity_design.ARCHIVE_POINT, *sel.get("stage2", [])]
 fig, axes = plt.subplots(1, 3, figsize=(14, 4.4))
 x = np.arange(len(stage2_points))
 SPLIT = {"train": ("last 1,000 training episodes", -0.2), "test": ("test", 0.2)}
@@ -135,10 +138,10 @@ axes[0].set_ylabel("Tr at N_d = 0 per 1,000 episodes (log scale)")
 axes[0].set_yscale("log")
 axes[0].set_ylim(bottom=100)
 axes[1].set_ylabel("Ta/T at N_d = 3")
-axes[1].axhline(S.TA_T_MAX, color="black", ls="--", lw=1)
+axes[1].axhline(sensitivity_design.TA_T_MAX, color="black", ls="--", lw=1)
 axes[1].set_ylim(0, 1.05)
 axes[2].set_ylabel("Tr(N_d = 3) / Tr(N_d = 0)")
-axes[2].axhline(S.TR_RATIO_MIN, color="black", ls="--", lw=1)
+axes[2].axhline(sensitivity_design.TR_RATIO_MIN, color="black", ls="--", lw=1)
 axes[2].set_yscale("log")
 for ax in axes:
     ax.set_xticks(x, stage2_points)
@@ -161,15 +164,15 @@ fig, axes = plt.subplots(1, len(stage2_points), figsize=(3.2 * len(stage2_points
 for ax, pid in zip(axes[0], stage2_points):
     curves = 0
     for nd, colour in ND_COLOURS.items():
-        for s, ls in zip(S.FULL_SEEDS, ("-", "--")):
-            c = S.tr_curve(DATA_DIR, S.full_name(pid, nd), s)
+        for s, ls in zip(sensitivity_design.FULL_SEEDS, ("-", "--")):
+            c = sensitivity_read.tr_curve(DATA_DIR, sensitivity_design.full_name(pid, nd), s)
             if c is not None:
                 ax.plot(c.index / 1000, c.to_numpy(), color=colour, ls=ls, lw=1.2, label=f"N_d = {nd}, seed {s}")
                 curves += 1
         ax.plot([81], [paper[("train", nd)]["Tr"]], "_", color="red", ms=14, mew=2)
-    ax.axvline(S.SCREEN_EPISODES / 1000, color="0.4", ls=":", lw=1)
+    ax.axvline(sensitivity_design.SCREEN_EPISODES / 1000, color="0.4", ls=":", lw=1)
     ax.set_xlim(0, 85)
-    ax.set_title(f"{pid}: {S.POINT[pid].label}", fontsize=8.5)
+    ax.set_title(f"{pid}: {sensitivity_design.POINT[pid].label}", fontsize=8.5)
     ax.set_xlabel("episodes (thousands)")
     if not curves:
         ax.text(0.5, 0.5, "not run", ha="center", transform=ax.transAxes)
@@ -188,8 +191,8 @@ P.savefig(fig, RESULTS_DIR, "sensitivity_stage2_curves");
 # (seeds 0-4, with 95% intervals) is figure `mechanism_ablation` of `notebooks/mechanism.py`.
 
 # %%
-abl = S.ablation_table(DATA_DIR)
-points = list(dict.fromkeys(abl["point"])) or [S.ARCHIVE_POINT]
+abl = sensitivity_read.ablation_table(DATA_DIR)
+points = list(dict.fromkeys(abl["point"])) or [sensitivity_design.ARCHIVE_POINT]
 ARM_COLOURS = {"deception": P.ROLE_COLOURS["deceivers"], "none": "0.6", "evade": P.ROLE_COLOURS["attackers"],
                "no deceivers": P.ROLE_COLOURS["defenders"]}
 fig, axes = plt.subplots(len(points), 3, figsize=(12, 3.6 * len(points)), squeeze=False)
@@ -197,14 +200,14 @@ for row, pid in zip(axes, points):
     g = abl[abl["point"] == pid].set_index("arm")
     for ax, col, what in zip(row, ("Tr_test", "TaT_test", "lured_test"), ("Tr per 1,000 test episodes", "Ta/T (test)",
                                                                             "lured share (test)")):
-        x = np.arange(len(S.ABLATION_ARMS))
-        vals = [g.loc[a, col] if a in g.index else np.nan for a in S.ABLATION_ARMS]
-        ax.bar(x, np.nan_to_num(vals), color=[ARM_COLOURS[a] for a in S.ABLATION_ARMS])
+        x = np.arange(len(sensitivity_design.ABLATION_ARMS))
+        vals = [g.loc[a, col] if a in g.index else np.nan for a in sensitivity_design.ABLATION_ARMS]
+        ax.bar(x, np.nan_to_num(vals), color=[ARM_COLOURS[a] for a in sensitivity_design.ABLATION_ARMS])
         for xi, v in zip(x, vals):
             ax.text(xi, 0 if np.isnan(v) else v, "not run" if np.isnan(v) else (f"{v:,.0f}" if col == "Tr_test" else f"{v:.2f}"),
                     ha="center", va="bottom", fontsize=8, rotation=90 if np.isnan(v) else 0)
         ax.set_xticks(x, ["deception\nreward", "no reward", "evade", "N_d = 0"], fontsize=8.5)
-        ax.set_title(f"{pid} ({S.POINT[pid].label}): {what}", fontsize=9)
+        ax.set_title(f"{pid} ({sensitivity_design.POINT[pid].label}): {what}", fontsize=9)
         if col != "Tr_test":
             ax.set_ylim(0, 1.05)
 fig.suptitle("Ablation at N_d = 3, seed 0: the deception reward against deceivers without reward, evading deceivers "
@@ -217,4 +220,4 @@ P.savefig(fig, RESULTS_DIR, "sensitivity_ablation");
 # ## The screen's responses, point by point
 
 # %%
-print("\n".join(S.report_section(DATA_DIR)))
+print("\n".join(sensitivity_report.section(DATA_DIR)))

@@ -189,7 +189,7 @@ def _spans(seeds) -> list[str]:
 
 def cmd_study(args) -> int:
     """``python -m replication study NAME COMMAND [ARGS]``: a command of one study of the wing."""
-    from replication.studies import COMMANDS
+    from replication.studies.catalog import COMMANDS
 
     study = COMMANDS.get(args.study)
     if study is None:
@@ -293,7 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(func=cmd_reproduce)
 
     st = sub.add_parser("study", help="a command of a study of the studies wing (e.g. `study headroom behaviour`)")
-    st.add_argument("study", help="the study (replication.studies.COMMANDS)")
+    st.add_argument("study", help="the study (replication.studies.catalog.COMMANDS)")
     st.add_argument("what", help="its command")
     st.add_argument("args", nargs=argparse.REMAINDER, help="the command's own arguments")
     st.set_defaults(func=cmd_study)

@@ -11,7 +11,7 @@ Families:
 |---|---|---|---|
 | paper | main, control, long, sweep-nd0 ... sweep-nd4 | 0 | Figs 2-15, Tables 1-2 (sweep-nd3 is main) |
 | pilot | main and control at 20,000 episodes | 1000 | none (paper/pilot.md) |
-| sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see replication.sensitivity_design | paper/sensitivity.md |
+| sensitivity | screen-pXX-nd{0,3}, full-pXX-nd{0,3}, ablate-pXX-{none,evade} | see studies/sensitivity/design.py | paper/sensitivity.md |
 | recon | recon-{main,control,long,sweep-nd{0,1,2,4}} at the selected constants | 0-4 (long 0-2) | paper/selected-constants.json |
 | mechanism | sweep-pXX-nd{1,2,4} at the step-1 points (with full-pXX-nd{0,3} and ablate-p14-none) | 0-1 | paper/mechanism.md |
 | ensemble | ensemble-{main,control,sweep-nd0}, ensemble-p14-{main,sweep-nd0} (10,000 ep.) | 100-115, 200-215 | none |
@@ -38,13 +38,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from replication import mechanism as M
-from replication import sensitivity_design as SD
 from replication.env.config import ConfigError, make_config
 from replication.maddpg import MADDPGConfig
 from replication.paper import PAPER_EPISODES
 from replication.runconfig import GROUPS, RunConfig, RunSettings, field_owners, make_maddpg, parse_value
 from replication.studies.headroom import design as H
+from replication.studies.mechanism import design as mechanism
+from replication.studies.sensitivity import design as sensitivity
 
 __all__ = ["EXPERIMENTS", "Experiment", "PLANS", "Run", "RunConfig", "RunSettings", "overrides_of", "plan", "reproduce_line",
            "resolve"]
@@ -153,34 +153,34 @@ def _sensitivity_shared(name: str) -> tuple[tuple[int, str], ...]:
     amendments of 2026-12-15 and 2026-12-16): at p12, the full-length runs are the paper family's
     main and sweep-nd0 at every seed, and the evade ablation is control; at the selected point (if
     the ablation was extended to it), the evade ablation is recon-control."""
-    nd = {SD.full_name(SD.ARCHIVE_POINT, k): k for k in ARCHIVE_RUNS}.get(name)
+    nd = {sensitivity.full_name(sensitivity.ARCHIVE_POINT, k): k for k in ARCHIVE_RUNS}.get(name)
     if nd is not None:
-        return tuple((s, ARCHIVE_RUNS[nd]) for s in SD.FULL_SEEDS)
-    if name == SD.ablation_name(SD.ARCHIVE_POINT, "evade"):
+        return tuple((s, ARCHIVE_RUNS[nd]) for s in sensitivity.FULL_SEEDS)
+    if name == sensitivity.ablation_name(sensitivity.ARCHIVE_POINT, "evade"):
         return ((0, "control"),)
-    extra = SD.selected_ablation_point()
-    if extra and name == SD.ablation_name(extra, "evade"):
+    extra = sensitivity.selected_ablation_point()
+    if extra and name == sensitivity.ablation_name(extra, "evade"):
         return ((0, "recon-control"),)
     return ()
 
 
 def _sensitivity() -> list[Experiment]:
     out = []
-    for p in SD.POINTS:
+    for p in sensitivity.POINTS:
         for nd in (0, 3):
-            out.append(Experiment(SD.screen_name(p.id, nd), f"screen, {p.label}, N_d = {nd}", SD.SCREEN_EPISODES,
+            out.append(Experiment(sensitivity.screen_name(p.id, nd), f"screen, {p.label}, N_d = {nd}", sensitivity.SCREEN_EPISODES,
                                   {**p.scenario, "n_deceivers": nd}, "paper/sensitivity.md, stage 1",
-                                  family="sensitivity", seeds=SD.SCREEN_SEEDS, log="blocks"))
+                                  family="sensitivity", seeds=sensitivity.SCREEN_SEEDS, log="blocks"))
         for nd in (0, 3):
-            out.append(Experiment(SD.full_name(p.id, nd), f"full length, {p.label}, N_d = {nd}", SD.FULL_EPISODES,
+            out.append(Experiment(sensitivity.full_name(p.id, nd), f"full length, {p.label}, N_d = {nd}", sensitivity.FULL_EPISODES,
                                   {**p.scenario, "n_deceivers": nd}, "paper/sensitivity.md, stage 2",
-                                  family="sensitivity", seeds=SD.FULL_SEEDS, log="blocks",
-                                  shared=_sensitivity_shared(SD.full_name(p.id, nd))))
+                                  family="sensitivity", seeds=sensitivity.FULL_SEEDS, log="blocks",
+                                  shared=_sensitivity_shared(sensitivity.full_name(p.id, nd))))
         for reward in ("none", "evade"):
-            out.append(Experiment(SD.ablation_name(p.id, reward), f"ablation, {p.label}, N_d = 3, deceiver reward {reward}",
-                                  SD.FULL_EPISODES, {**p.scenario, "n_deceivers": 3, "deceiver_reward": reward},
-                                  "paper/sensitivity.md, ablation", family="sensitivity", seeds=SD.ABLATION_SEEDS, log="blocks",
-                                  shared=_sensitivity_shared(SD.ablation_name(p.id, reward))))
+            out.append(Experiment(sensitivity.ablation_name(p.id, reward), f"ablation, {p.label}, N_d = 3, deceiver reward {reward}",
+                                  sensitivity.FULL_EPISODES, {**p.scenario, "n_deceivers": 3, "deceiver_reward": reward},
+                                  "paper/sensitivity.md, ablation", family="sensitivity", seeds=sensitivity.ABLATION_SEEDS, log="blocks",
+                                  shared=_sensitivity_shared(sensitivity.ablation_name(p.id, reward))))
     return out
 
 
@@ -193,11 +193,11 @@ def _recon_shared(name: str, point: str | None) -> tuple[tuple[int, str], ...]:
     holds under another name (paper/aggregation.md, amendment of 2026-12-16): at a stage-2 point,
     main and sweep-nd0 at the study's full-length seeds are its full-length runs at N_d = 3 and 0;
     at the archive's constants (p12, or no point), every run the paper family holds."""
-    if point in (None, "", SD.ARCHIVE_POINT):
+    if point in (None, "", sensitivity.ARCHIVE_POINT):
         seeds = (0, 1, 2) if name in ARCHIVE_RUNS.values() else (0,)
         return tuple((s, name) for s in seeds)
     nd = {v: k for k, v in ARCHIVE_RUNS.items()}.get(name)
-    return () if nd is None else tuple((s, SD.full_name(point, nd)) for s in SD.FULL_SEEDS)
+    return () if nd is None else tuple((s, sensitivity.full_name(point, nd)) for s in sensitivity.FULL_SEEDS)
 
 
 def _recon(chosen: dict) -> list[Experiment]:
@@ -223,10 +223,10 @@ def _recon(chosen: dict) -> list[Experiment]:
 def _mechanism() -> list[Experiment]:
     """Step 3 of paper/mechanism.md: the rest of the deceiver sweep at each step-1 point (planned
     only at the points paper/mechanism-step1.json names)."""
-    return [Experiment(M.sweep_name(pid, nd), f"sweep, {SD.POINT[pid].label}, N_d = {nd}", SD.FULL_EPISODES,
-                       {**SD.POINT[pid].scenario, "n_deceivers": nd}, "paper/mechanism.md, step 3",
-                       family="mechanism", seeds=M.SEEDS, log="blocks")
-            for pid in M.sweep_candidates() for nd in M.SWEEP_NDS]
+    return [Experiment(mechanism.sweep_name(pid, nd), f"sweep, {sensitivity.POINT[pid].label}, N_d = {nd}", sensitivity.FULL_EPISODES,
+                       {**sensitivity.POINT[pid].scenario, "n_deceivers": nd}, "paper/mechanism.md, step 3",
+                       family="mechanism", seeds=mechanism.SEEDS, log="blocks")
+            for pid in mechanism.sweep_candidates() for nd in mechanism.SWEEP_NDS]
 
 
 ENSEMBLE_EPISODES = 10_000
@@ -261,12 +261,12 @@ def _ensembles(chosen: dict) -> list[Experiment]:
 
 def _headroom() -> list[Experiment]:
     """paper/headroom.md: the sweep at two points with room for Tr to rise, the arms and hidden roles at p03."""
-    return [Experiment(name, what, SD.FULL_EPISODES, scene, "paper/headroom.md", family="headroom", seeds=H.STUDY_SEEDS,
+    return [Experiment(name, what, sensitivity.FULL_EPISODES, scene, "paper/headroom.md", family="headroom", seeds=H.STUDY_SEEDS,
                        log="blocks", shared=shared) for name, what, scene, shared in H.experiments()]
 
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(SD.read_chosen()), *_mechanism(),
-                                                           *_ensembles(SD.read_chosen()), *_headroom()]}
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(sensitivity.read_chosen()), *_mechanism(),
+                                                           *_ensembles(sensitivity.read_chosen()), *_headroom()]}
 
 
 def _sensitivity_plan() -> list[Run]:
@@ -277,33 +277,33 @@ def _sensitivity_plan() -> list[Run]:
     data/paper/), and its evade ablation is control."""
     # seed by seed, point by point: every finished pair of runs completes a point at one seed; p12's
     # ablation (one long run) after the first seed, so that it runs beside the second seed's screen
-    screen = [[Run(SD.screen_name(p.id, nd), s) for p in SD.POINTS for nd in (3, 0)] for s in SD.SCREEN_SEEDS]
-    runs = [*screen[0], Run(SD.ablation_name(SD.ARCHIVE_POINT, "none"), 0), *[r for seed in screen[1:] for r in seed]]
-    sel = SD.read_selection()
+    screen = [[Run(sensitivity.screen_name(p.id, nd), s) for p in sensitivity.POINTS for nd in (3, 0)] for s in sensitivity.SCREEN_SEEDS]
+    runs = [*screen[0], Run(sensitivity.ablation_name(sensitivity.ARCHIVE_POINT, "none"), 0), *[r for seed in screen[1:] for r in seed]]
+    sel = sensitivity.read_selection()
     if sel.get("stage2"):
         paper = set(_paper_plan())
-        for pid in [SD.ARCHIVE_POINT, *sel["stage2"]]:
+        for pid in [sensitivity.ARCHIVE_POINT, *sel["stage2"]]:
             for nd in (0, 3):
-                for s in SD.FULL_SEEDS:
-                    r = Run(SD.full_name(pid, nd), s)
+                for s in sensitivity.FULL_SEEDS:
+                    r = Run(sensitivity.full_name(pid, nd), s)
                     r = Run(r.published_as, s)  # p12: the paper family's main and sweep-nd0
                     if r not in paper:
                         runs.append(r)
         best = sel["stage2"][0]
-        runs += [Run(SD.ablation_name(best, r), s) for r in ("none", "evade") for s in SD.ABLATION_SEEDS]
-    extra = SD.selected_ablation_point()
+        runs += [Run(sensitivity.ablation_name(best, r), s) for r in ("none", "evade") for s in sensitivity.ABLATION_SEEDS]
+    extra = sensitivity.selected_ablation_point()
     if extra:  # its evade arm is recon-control at seed 0 (the recon plan's run)
-        runs += [Run(SD.ablation_name(extra, "none"), s) for s in SD.ABLATION_SEEDS]
+        runs += [Run(sensitivity.ablation_name(extra, "none"), s) for s in sensitivity.ABLATION_SEEDS]
     return runs
 
 
 def _mechanism_plan() -> list[Run]:
     """paper/mechanism.md: step 4's no-reward ablation at p14, seeds 1-4; step 1, point by point
     (N_d = 3 then 0, seeds 0-1); step 3's sweeps at the points paper/mechanism-step1.json names."""
-    runs = [Run(SD.ablation_name(M.ABLATION_POINT, "none"), s) for s in M.NO_REWARD_SEEDS]
-    runs += [Run(SD.full_name(pid, nd), s) for pid in M.step1_points() for nd in (3, 0) for s in M.SEEDS]
-    runs += [Run(M.sweep_name(pid, nd), s) for pid in M.read_step1().get("sweep_points", [])
-             for nd in M.SWEEP_NDS for s in M.SEEDS]
+    runs = [Run(sensitivity.ablation_name(mechanism.ABLATION_POINT, "none"), s) for s in mechanism.NO_REWARD_SEEDS]
+    runs += [Run(sensitivity.full_name(pid, nd), s) for pid in mechanism.step1_points() for nd in (3, 0) for s in mechanism.SEEDS]
+    runs += [Run(mechanism.sweep_name(pid, nd), s) for pid in mechanism.read_step1().get("sweep_points", [])
+             for nd in mechanism.SWEEP_NDS for s in mechanism.SEEDS]
     return runs
 
 

@@ -38,7 +38,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from replication import sensitivity
 from replication.analysis.claims import (  # noqa: F401  (re-exported)
     IND,
     ROLLING,
@@ -121,12 +120,11 @@ from replication.analysis.tables import (  # noqa: F401  (re-exported)
 from replication.bench.mutants import mutation_section
 from replication.bench.power import reproduction_check_section
 from replication.dataview import DataView
-from replication.mechanism_report import section as mechanism_section
 from replication.overlap import overlap_sentence, overlap_table
 from replication.paper import PAPER_DIR
 from replication.paper import statements as paper_statements
 from replication.plotting import as_markdown
-from replication.studies import STUDIES
+from replication.studies.catalog import STUDIES
 from replication.summary import summary
 
 
@@ -205,8 +203,8 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
             for r in claims.itertuples()]
     counts = claims["verdict"].value_counts()
     out += ["", "Totals: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in VERDICTS) + ".", ""]
-    ablation = sensitivity.ablation_table(view)  # computed once, for the brief and the study's section
-    out += sensitivity.brief(view, ablation)
+    for study in STUDIES:
+        out += study.brief(view)
     out += ["## Claims", ""]
     for cid, o in outcomes.items():
         out += [f"### {cid}", "", f"**Paper.** {statements.get(cid, '(not in paper/claims.md)')}", "",
@@ -222,8 +220,6 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
     for family in FAMILIES:
         out += across_seeds_section(view, family, loaded[family], outcomes)
-    out += sensitivity.report_section(view, ablation)
-    out += mechanism_section(view)
     for study in STUDIES:
         out += study.section(view)
     out += reproduction_check_section(view, results_dir)

@@ -203,7 +203,7 @@ def statistics(run: Path, episodes: int, test: bool, compact=None) -> dict[str, 
     """The reported statistics of a run folder: Tr per 1,000 episodes and Ta/T over the training
     window of the first ``episodes`` episodes (``window_of``), and with ``test`` the same two over
     its test episodes (test_stats.json). ``compact``: its block log, if already read."""
-    from replication.sensitivity import test_counts, window_counts
+    from replication.counts import test_counts, window_counts
 
     compact = log_blocks(run) if compact is None else compact
     a, b = window_of(episodes)

@@ -5,6 +5,8 @@ import json
 import pytest
 
 from replication.decision import EXIT_REFUSED, Decision, DecisionError
+from replication.studies.mechanism import design as mechanism_design
+from replication.studies.sensitivity import design as sensitivity_design
 
 
 def test_nothing_recorded_reads_as_empty(tmp_path):
@@ -47,8 +49,6 @@ def test_a_damaged_decision_is_an_error_not_nothing(tmp_path, text):
 
 
 def test_the_studies_decisions_are_decisions():
-    from replication import mechanism as M
-    from replication import sensitivity_design as SD
 
-    for d in (SD.SELECTION, SD.CHOSEN, M.STEP1):
+    for d in (sensitivity_design.SELECTION, sensitivity_design.CHOSEN, mechanism_design.STEP1):
         assert d.path.exists() and d.read(), d.name

@@ -64,11 +64,11 @@ def test_the_report_judges_each_part_once_its_runs_are_in(monkeypatch):
               D.sweep_experiment("p03", 0): 2_000}
     runs = {name: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.4} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
             for name, v in levels.items()}
-    monkeypatch.setattr(R, "read", lambda data_dir: runs)
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
     text = "\n".join(R.section(None))
     assert "Reading: **learned luring**; no single seed changes it." in text
     assert "p03: not judged yet" in text and "Part 3" in text and "Not judged yet: it needs all five seeds of hidden" in text
-    monkeypatch.setattr(R, "read", lambda data_dir: {k: v for k, v in runs.items() if k != D.arm_name("still")})
+    monkeypatch.setattr(R, "study_runs", lambda view: {k: v for k, v in runs.items() if k != D.arm_name("still")})
     assert "Not judged yet: it needs all five seeds of the full" in "\n".join(R.section(None))
 
 
@@ -78,7 +78,7 @@ def test_a_study_command_is_named_by_study_and_command():
 
     from replication.cli import main
 
-    for argv, message in ((["study", "nosuch", "x"], "unknown study 'nosuch'; known: headroom"),
+    for argv, message in ((["study", "nosuch", "x"], "unknown study 'nosuch'; known: sensitivity, mechanism, headroom"),
                           (["study", "headroom", "nosuch"], "study headroom has no command 'nosuch'; its commands: behaviour")):
         err = io.StringIO()
         with contextlib.redirect_stderr(err):

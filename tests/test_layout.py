@@ -177,8 +177,13 @@ def test_the_checks_find_a_cycle_a_private_import_and_an_oversized_module(tmp_pa
 FILE_READS = {"open", "read_text", "read_bytes", "read_csv", "load", "loads", "load_run", "load_test_log", "load_seed",
               "seed_data", "load_families", "read"}
 """Calls that read a file (or load runs from data/)."""
-PURE = ("replication.analysis.claims", "replication.analysis.stats", "replication.studies.headroom.rules")
-"""Modules that compute on runs already read: the claims' rules, the statistics they use, and each study's rules."""
+STUDY_PARTS = ("design", "rules", "read", "report", "cli")
+"""The modules of every study of the wing (replication/studies/NAME/)."""
+STUDIES = sorted(p.name for p in (PACKAGE / "studies").iterdir() if (p / "__init__.py").exists())
+PURE = ("replication.analysis.claims", "replication.analysis.stats", "replication.counts",
+        *(f"replication.studies.{name}.rules" for name in STUDIES))
+"""Modules that compute on runs already read: the claims' rules, the statistics they use, the
+counts of a run, and each study's rules."""
 
 
 def file_reads(path: Path) -> list[str]:
@@ -202,6 +207,20 @@ def test_the_claim_rules_read_no_file(name):
     assert not file_reads(modules()[name]), file_reads(modules()[name])
 
 
+def test_every_study_has_the_parts_of_the_wing():
+    from replication.studies.catalog import COMMANDS
+    from replication.studies.catalog import STUDIES as CATALOGUED
+
+    assert STUDIES == ["headroom", "mechanism", "sensitivity"]
+    for name in STUDIES:
+        parts = {p: (PACKAGE / "studies" / name / f"{p}.py").exists() for p in STUDY_PARTS}
+        assert parts == dict.fromkeys(STUDY_PARTS, True), name
+    assert sorted(s.NAME for s in CATALOGUED) == STUDIES == sorted(COMMANDS)
+    for study in CATALOGUED:
+        assert callable(study.brief) and callable(study.section), study.NAME
+        assert COMMANDS[study.NAME] and all(callable(f) for f in COMMANDS[study.NAME].values()), study.NAME
+
+
 def test_the_purity_check_finds_a_read(tmp_path):
     src = tmp_path / "m.py"
     src.write_text("from pathlib import Path\nfrom replication.analysis.runs import load_seed\n"
@@ -213,7 +232,10 @@ SHARED_NAMES = {
     "REPO_DIR": "the one checkout path; the design modules name it without importing provenance",
     "fmt": "paper.fmt prints a paper number as the paper does; analysis.stats.fmt prints ours to given digits",
     "load_policy": "the package's entry point (replication.load_policy) is rundir's, imported when called",
-    "section": "a study's lines of REPORT.md: the one name of the studies' protocol (replication.studies)",
+    "section": "a study's lines of REPORT.md: a name of the studies' protocol (replication.studies.catalog)",
+    "brief": "a study's sentences near the top of REPORT.md: a name of the studies' protocol",
+    "NAME": "a study's name: a name of the studies' protocol",
+    "COMMANDS": "a study's commands (its cli module), and the catalogue of every study's",
 }
 """Public names defined at the top level of more than one module, and why each may be."""
 

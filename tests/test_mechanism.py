@@ -8,47 +8,51 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from replication import mechanism as M
-from replication import mechanism_report as MR
 from replication import rundir as R
 from replication.aggregate import PartValue, part_across_seeds
+from replication.counts import Counts
 from replication.experiments import Run, plan, resolve
 from replication.metrics import decompose_tr
-from replication.sensitivity import Counts
+from replication.paper import table_tr as paper_sweep_tr
+from replication.studies.mechanism import cli as mechanism_cli
+from replication.studies.mechanism import design as mechanism_design
+from replication.studies.mechanism import read as mechanism_read
+from replication.studies.mechanism import rules as mechanism_rules
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "data"
 
 
 def test_the_prediction_follows_c_prime_plus_c_dprime_and_b():
-    assert M.predicted("p14") is True and M.predicted("p18") is True   # c' + c'' = 0 and -10
-    assert M.predicted("p12") is False and M.predicted("p10") is False  # c' + c'' = 5 > 0
-    assert M.predicted("p13") is None                                 # b = -0.05: no prediction
+    assert mechanism_design.predicted("p14") is True and mechanism_design.predicted("p18") is True   # c' + c'' = 0 and -10
+    assert mechanism_design.predicted("p12") is False and mechanism_design.predicted("p10") is False  # c' + c'' = 5 > 0
+    assert mechanism_design.predicted("p13") is None                                 # b = -0.05: no prediction
 
 
 def test_step_one_runs_the_points_the_pre_registration_lists():
     text = (REPO / "paper" / "mechanism.md").read_text()
-    assert M.step1_points() == ("p02", "p03", "p05", "p06", "p08", "p09", "p15", "p17", "p19", "p20", "p21")
-    for pid in M.step1_points():
+    assert mechanism_design.step1_points() == ("p02", "p03", "p05", "p06", "p08", "p09", "p15", "p17", "p19", "p20", "p21")
+    for pid in mechanism_design.step1_points():
         assert pid in text
     runs = plan("mechanism")
     assert [r.id for r in runs[:4]] == [f"sensitivity/ablate-p14-none-s{s}" for s in (1, 2, 3, 4)]
     assert runs[4].id == "sensitivity/full-p02-nd3-s0"
-    sweeps = M.read_step1().get("sweep_points", [])  # step 3's runs join the plan once step 1 is recorded
-    assert len(runs) == 4 + 4 * len(M.step1_points()) + 3 * len(M.SEEDS) * len(sweeps)
-    assert [r.id for r in runs[4 + 4 * len(M.step1_points()):]] == [
-        f"mechanism/{M.sweep_name(p, nd)}-s{s}" for p in sweeps for nd in (1, 2, 4) for s in M.SEEDS]
+    sweeps = mechanism_design.read_step1().get("sweep_points", [])  # step 3's runs join the plan once step 1 is recorded
+    assert len(runs) == 4 + 4 * len(mechanism_design.step1_points()) + 3 * len(mechanism_design.SEEDS) * len(sweeps)
+    assert [r.id for r in runs[4 + 4 * len(mechanism_design.step1_points()):]] == [
+        f"mechanism/{mechanism_design.sweep_name(p, nd)}-s{s}" for p in sweeps for nd in (1, 2, 4) for s in mechanism_design.SEEDS]
 
 
 def test_step_three_can_sweep_every_point_predicted_to_hold(monkeypatch):
     """A stage-2 point where the criterion holds (p18) can be swept as well as a step-1 point (p03);
     the selected point cannot (the recon family holds its sweep)."""
-    assert "p18" in M.sweep_candidates() and "p03" in M.sweep_candidates() and "p14" not in M.sweep_candidates()
-    monkeypatch.setattr(M, "read_step1", lambda repo_dir=None: {"sweep_points": ["p03", "p18"]})
-    added = [r.id for r in plan("mechanism")[4 + 4 * len(M.step1_points()):]]
+    candidates = mechanism_design.sweep_candidates()
+    assert "p18" in candidates and "p03" in candidates and "p14" not in candidates
+    monkeypatch.setattr(mechanism_design, "read_step1", lambda repo_dir=None: {"sweep_points": ["p03", "p18"]})
+    added = [r.id for r in plan("mechanism")[4 + 4 * len(mechanism_design.step1_points()):]]
     assert added == [f"mechanism/sweep-{p}-nd{nd}-s{s}" for p in ("p03", "p18") for nd in (1, 2, 4) for s in (0, 1)]
     for pid in ("p03", "p18"):
-        for nd, exp in MR.sweep_experiments(pid).items():
+        for nd, exp in mechanism_read.sweep_experiments(pid).items():
             assert resolve(exp, 1).scenario.n_deceivers == nd  # the registry defines every run of the sweep
 
 
@@ -62,7 +66,7 @@ def test_tr_is_reach_share_times_dwell():
 def test_the_published_decomposition_multiplies_back_to_the_test_statistics():
     for run in ("main", "sweep-nd0", "recon/recon-sweep-nd0-s3"):
         stats = json.loads((DATA / run / R.TEST_STATS).read_text())
-        d = MR.decomposition(DATA, run)["test"]
+        d = mechanism_read.decomposition(DATA, run)["test"]
         assert d["episodes"] == stats["episodes"]
         assert d["Tr_per_1000"] == pytest.approx(1000 * stats["Tr"] / stats["episodes"], rel=1e-12)
         reach = pd.read_csv(DATA / run / R.TEST_REACH)
@@ -71,20 +75,20 @@ def test_the_published_decomposition_multiplies_back_to_the_test_statistics():
 
 
 def test_the_shape_criterion_on_the_papers_tables_and_on_a_step():
-    paper = MR.paper_sweep_tr()
-    assert MR.shape(paper["train"])["holds"] and MR.shape(paper["test"])["holds"]
+    paper = paper_sweep_tr()
+    assert mechanism_rules.shape(paper["train"])["holds"] and mechanism_rules.shape(paper["test"])["holds"]
     step = {0: 9000.0, 1: 22000.0, 2: 22500.0, 3: 24000.0, 4: 23000.0}  # rises, but the first deceiver gives 87%
-    s = MR.shape(step)
+    s = mechanism_rules.shape(step)
     assert s["rises"] and not s["graded"] and s["falls_at_4"] and not s["holds"]
     assert s["first_share"] == pytest.approx(13000 / 15000)
     flat = {0: 20000.0, 1: 19000.0, 2: 21000.0, 3: 20500.0, 4: 20000.0}
-    assert not MR.shape(flat)["rises"]
+    assert not mechanism_rules.shape(flat)["rises"]
 
 
 def test_rise_shares_run_from_zero_at_no_deceivers_to_one_at_three():
-    assert MR.rise_shares([9000.0, 22000.0, 22500.0, 24000.0, 23000.0]) == pytest.approx(
+    assert mechanism_rules.rise_shares([9000.0, 22000.0, 22500.0, 24000.0, 23000.0]) == pytest.approx(
         [0.0, 13 / 15, 13.5 / 15, 1.0, 14 / 15])
-    assert all(math.isnan(v) for v in MR.rise_shares([20500.0, 1.0, 2.0, 20000.0, 3.0]))  # no rise, no share
+    assert all(math.isnan(v) for v in mechanism_rules.rise_shares([20500.0, 1.0, 2.0, 20000.0, 3.0]))  # no rise, no share
 
 
 def test_the_mechanism_verdict_counts_the_reward_only_points():
@@ -92,10 +96,10 @@ def test_the_mechanism_verdict_counts_the_reward_only_points():
         out = [{"agrees": i < agree, "criterion": True, "secondary": False} for i in range(n)]
         return out + [{"agrees": False, "criterion": True, "secondary": True}] * secondary_disagree
 
-    assert MR.mechanism_verdict(rows(13, secondary_disagree=3))[0] == "supported"
-    assert MR.mechanism_verdict(rows(9))[0] == "partly supported"  # 9 of 13 >= two thirds
-    assert MR.mechanism_verdict(rows(8))[0] == "not supported"
-    assert MR.mechanism_verdict([{"agrees": None, "criterion": None, "secondary": False}])[0] == "not yet testable"
+    assert mechanism_rules.mechanism_verdict(rows(13, secondary_disagree=3))[0] == "supported"
+    assert mechanism_rules.mechanism_verdict(rows(9))[0] == "partly supported"  # 9 of 13 >= two thirds
+    assert mechanism_rules.mechanism_verdict(rows(8))[0] == "not supported"
+    assert mechanism_rules.mechanism_verdict([{"agrees": None, "criterion": None, "secondary": False}])[0] == "not yet testable"
 
 
 def test_the_ablation_reading_across_seeds():
@@ -105,13 +109,13 @@ def test_the_ablation_reading_across_seeds():
 
     five = lambda v: [v] * 5  # noqa: E731
     beyond = counts(five(30000.0), [10000.0, 12000.0, 9000.0, 11000.0, 10000.0], five(0.2), [0.5, 0.45, 0.55, 0.5, 0.6])
-    assert MR.ablation_verdict(beyond)[0] == "deception beyond bodies"
+    assert mechanism_rules.ablation_verdict(beyond)[0] == "deception beyond bodies"
     bodies = counts(five(24000.0), [26900.0, 25000.0, 23000.0, 24000.0, 22000.0], [0.3, 0.32, 0.25, 0.28, 0.4], five(0.17))
-    assert MR.ablation_verdict(bodies)[0] == "bodies, not deception"
+    assert mechanism_rules.ablation_verdict(bodies)[0] == "bodies, not deception"
     mixed = counts(five(30000.0), five(10000.0), five(0.3), five(0.3))
-    assert MR.ablation_verdict(mixed)[0] == "mixed"
+    assert mechanism_rules.ablation_verdict(mixed)[0] == "mixed"
     one_seed = {"deception": {0: Counts(1.0, 1.0, 1.0)}, "none": {0: Counts(1.0, 1.0, 1.0)}}
-    assert MR.ablation_verdict(one_seed)[0] is None
+    assert mechanism_rules.ablation_verdict(one_seed)[0] is None
 
 
 def test_margins_and_seeds_to_flip():
@@ -128,15 +132,15 @@ def test_margins_and_seeds_to_flip():
 
 
 def test_step_one_record_waits_for_every_run_and_then_is_what_data_gives(tmp_path):
-    (tmp_path / M.STEP1_FILE).parent.mkdir(parents=True)
-    complete = all(r["criterion"] is not None for r in MR.step1_rows(DATA))
-    assert MR.record_step1(DATA, repo_dir=tmp_path) == (0 if complete else 1)
+    (tmp_path / mechanism_design.STEP1_FILE).parent.mkdir(parents=True)
+    complete = all(r["criterion"] is not None for r in mechanism_read.step1_rows(DATA))
+    assert mechanism_cli.record_step1(DATA, repo_dir=tmp_path) == (0 if complete else 1)
     if not complete:
-        assert not (tmp_path / M.STEP1_FILE).exists()
+        assert not (tmp_path / mechanism_design.STEP1_FILE).exists()
     else:  # the committed record is the one data/ gives, and a second call finds it unchanged
-        new = M.read_step1(tmp_path)
-        assert {k: v for k, v in new.items() if k != "date"} == {k: v for k, v in M.read_step1().items() if k != "date"}
-        assert MR.record_step1(DATA, repo_dir=tmp_path) == 0
+        new = mechanism_design.read_step1(tmp_path)
+        assert {k: v for k, v in new.items() if k != "date"} == {k: v for k, v in mechanism_design.read_step1().items() if k != "date"}
+        assert mechanism_cli.record_step1(DATA, repo_dir=tmp_path) == 0
 
 
 def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed():
@@ -168,22 +172,22 @@ def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_t
     monkeypatch.setattr(SU, "read_step1", lambda: {})  # step 1's outcome not yet recorded
     line = " ".join(SU.in_progress(DATA, rows(["q20", "q21"])))
     assert "secondary points q20, q21 are still to run" in line and "mechanism has" not in line  # the verdict is final
-    assert f"step 3's sweeps follow, at up to {M.MAX_SWEEPS} points" in line
+    assert f"step 3's sweeps follow, at up to {mechanism_design.MAX_SWEEPS} points" in line
     assert "secondary point q21 is still to run" in " ".join(SU.in_progress(DATA, rows(["q21"])))
     line = " ".join(SU.in_progress(DATA, rows([])))  # step 1 complete, its outcome not recorded
-    assert "secondary point" not in line and f"step 3's sweeps are still to run, at up to {M.MAX_SWEEPS}" in line
+    assert "secondary point" not in line and f"step 3's sweeps are still to run, at up to {mechanism_design.MAX_SWEEPS}" in line
     monkeypatch.setattr(SU, "read_step1", lambda: {"sweep_points": ["p03", "p18"]})
-    monkeypatch.setattr(SU.MR, "sweep_tr", lambda data_dir, pid, seeds=None: None)  # neither sweep whole yet
+    monkeypatch.setattr(SU.mechanism_read, "sweep_tr", lambda data_dir, pid, seeds=None: None)  # neither sweep whole yet
     assert "step 3's sweeps (N_d = 0-4) at p03, p18 are still to run" in " ".join(SU.in_progress(DATA, rows([])))
-    monkeypatch.setattr(SU.MR, "sweep_tr", lambda data_dir, pid, seeds=None: None if pid == "p18" else {})  # p03 swept
+    monkeypatch.setattr(SU.mechanism_read, "sweep_tr", lambda data_dir, pid, seeds=None: None if pid == "p18" else {})  # p03 swept
     assert "step 3's sweep (N_d = 0-4) at p18 is still to run" in " ".join(SU.in_progress(DATA, rows([])))
 
 
 def test_the_answer_names_the_parts_of_the_shape_criterion_each_sweep_misses(monkeypatch):
     from replication import summary as SU
 
-    monkeypatch.setattr(SU.S, "read_chosen", lambda: {"point": "q14"})
-    paper = MR.paper_sweep_tr()  # graded as the criterion asks
+    monkeypatch.setattr(SU.sensitivity_design, "read_chosen", lambda: {"point": "q14"})
+    paper = paper_sweep_tr()  # graded as the criterion asks
     step = {0: 9000.0, 1: 22000.0, 2: 21500.0, 3: 24000.0, 4: 23000.0}  # a step, then flat
     late = {0: 1000.0, 1: 2000.0, 2: 3000.0, 3: 4000.0, 4: 5000.0}  # graded, but no fall at N_d = 4
     assert SU.graded_sentence({"q14": {"train": step, "test": step}}) == []  # no step-3 sweep yet
@@ -199,18 +203,18 @@ def test_the_verdicts_still_open_are_those_the_missing_points_can_reach():
         return ([{"agrees": True, "secondary": False}] * agree + [{"agrees": False, "secondary": False}] * disagree
                 + [{"agrees": None, "secondary": False}] * missing + [{"agrees": None, "secondary": True}])
 
-    assert MR.verdicts_still_open(rows(7, 4, 2)) == ["partly supported", "not supported"]  # 9 of 13 if both agree
-    assert MR.verdicts_still_open(rows(7, 5, 1)) == ["not supported"]  # at most 8 of 13
-    assert "will be *not supported*" in MR.still_open_phrase(rows(7, 5, 1))
-    assert MR.verdicts_still_open(rows(12, 0, 1)) == ["supported", "partly supported"]
-    assert MR.still_open_phrase(rows(9, 4, 0)) == ""  # every point judged: the verdict itself is reported
+    assert mechanism_rules.verdicts_still_open(rows(7, 4, 2)) == ["partly supported", "not supported"]  # 9 of 13 if both agree
+    assert mechanism_rules.verdicts_still_open(rows(7, 5, 1)) == ["not supported"]  # at most 8 of 13
+    assert "will be *not supported*" in mechanism_rules.still_open_phrase(rows(7, 5, 1))
+    assert mechanism_rules.verdicts_still_open(rows(12, 0, 1)) == ["supported", "partly supported"]
+    assert mechanism_rules.still_open_phrase(rows(9, 4, 0)) == ""  # every point judged: the verdict itself is reported
 
 
 def test_step_one_points_split_test_tr_into_reach_share_and_dwell():
     """At every judged step-1 point, the decomposition's Tr per 1,000 test episodes (the seed mean of
     1000 x reach share x dwell) is the seed mean of the test Tr the criterion reads."""
-    rows = MR.step1_rows(DATA)
-    table = MR.step1_decomposition(DATA, rows)
+    rows = mechanism_read.step1_rows(DATA)
+    table = mechanism_read.step1_decomposition(DATA, rows)
     judged = [r for r in rows if r["criterion"] is not None]
     assert judged and len(table) >= 2 * len(judged)
     for r in judged:
@@ -234,5 +238,5 @@ def test_a_sweep_names_every_platform_its_runs_were_made_on(tmp_path):
     manifest("sweep-p18-nd1", 0, {"cpu_vendor": "AuthenticAMD", "torch_cpu_capability": "AVX2"})
     manifest("sweep-p18-nd1", 1, None)
     runs = [("full-p18-nd0", 0), ("full-p18-nd0", 1), ("sweep-p18-nd1", 0), ("sweep-p18-nd1", 1), ("sweep-p18-nd2", 0)]
-    assert MR.platforms_of(tmp_path, runs) == ["AMD AVX2", "Intel AVX512"]
-    assert MR.platforms_of(tmp_path, []) == []
+    assert mechanism_read.platforms_of(tmp_path, runs) == ["AMD AVX2", "Intel AVX512"]
+    assert mechanism_read.platforms_of(tmp_path, []) == []

@@ -14,6 +14,8 @@ from replication import report as R
 from replication.analysis import claims as AC
 from replication.analysis import runs as AR
 from replication.analysis import sections as AS
+from replication.counts import Counts
+from replication.studies.sensitivity import read as sensitivity_read
 
 B = 1000
 AGENTS = {"commander": ["commander_0"], "guardians": ["guardian_0", "guardian_1"],
@@ -348,7 +350,7 @@ def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_na
     from replication import experiments as E
 
     def registry(chosen):  # the whole registry as it is built after that selection
-        monkeypatch.setattr(E.SD, "read_chosen", lambda: chosen)
+        monkeypatch.setattr(E.sensitivity, "read_chosen", lambda: chosen)
         return {e.name: e for e in [*E._paper(), *E._sensitivity(), *E._recon(chosen)]}
 
     point = registry({"point": "p14", "scenario": {"c_dprime": -10.0, "b": -0.3}})
@@ -383,13 +385,12 @@ def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_na
 
 def test_the_held_out_seeds_are_read_on_their_own_beside_all_seeds(monkeypatch):
     """paper/aggregation.md, amendment of 2026-12-16 (b): seeds 0-1 selected the constants."""
-    from replication import sensitivity as S
 
-    c = S.Counts
+    c = Counts
     rows = [{"seed": s, "counts": (c(1, 1, 5_000), c(1, 1, 5_000), c(10, 4, tr), c(10, 4, tr)), "holds": tr >= 10_000}
             for s, tr in ((2, 12_000), (3, 8_000), (4, 11_000))]
     monkeypatch.setattr(AS, "selection_seeds", lambda: [0, 1])
-    monkeypatch.setattr(S, "held_out_criterion", lambda d, seeds: [r for r in rows if r["seed"] in seeds])
+    monkeypatch.setattr(sensitivity_read, "held_out_criterion", lambda d, seeds: [r for r in rows if r["seed"] in seeds])
     def verdict(v):
         return {"verdict": v, "within_noise": False, "parts": [("part", None)], "missing": []}
 
@@ -399,7 +400,7 @@ def test_the_held_out_seeds_are_read_on_their_own_beside_all_seeds(monkeypatch):
     assert "seeds 2, 3, 4" in text and "| 2 | 2.4 | 2.4 | 0.40 | 0.40 | holds |" in text and "| 3 | 1.6 |" in text
     assert "holds at 2 of the 3 held-out seeds in data/: the selection is **partly confirmed**." in text
     assert "| M3 | reproduced | partly |" in text and "1 differs on the held-out seeds: M3 (reproduced -> partly)." in text
-    monkeypatch.setattr(S, "held_out_criterion", lambda d, seeds: rows[:1])  # one held-out seed so far
+    monkeypatch.setattr(sensitivity_read, "held_out_criterion", lambda d, seeds: rows[:1])  # one held-out seed so far
     text = "\n".join(R.held_out_section("d", dict.fromkeys([0, 1, 2], {}), everywhere))
     assert "so far (of 3)" in text and "need at least two" in text
     monkeypatch.setattr(AS, "selection_seeds", lambda: [])  # no selection: nothing is held out

@@ -1,20 +1,21 @@
 """REPORT.md's sections on the verdicts across seeds (one per family), with the held-out seeds'
-reading of the recon family (Markdown lines). The other sections: the sensitivity study's
-(``replication.sensitivity.report_section``), the mechanism study's
-(``replication.mechanism_report.section``); ``replication.report.generate`` puts them together.
+reading of the recon family (Markdown lines). The studies' sections are the studies' own
+(``replication.studies.catalog``); ``replication.report.generate`` puts them together.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from replication import sensitivity
 from replication.analysis.claims import RULES, Outcome, across_seeds
 from replication.analysis.runs import FAMILIES, SeedRuns, selection_seeds
 from replication.analysis.stats import fmt, margin_cell, stat_digits
 from replication.analysis.tables import seeds_table, seeds_table_markdown
 from replication.experiments import EXPERIMENTS
 from replication.experiments import Run as RegistryRun
+from replication.studies.sensitivity import design as sensitivity_design
+from replication.studies.sensitivity import read as sensitivity_read
+from replication.studies.sensitivity import rules as sensitivity_rules
 
 
 def _untestable_reason(r: dict) -> str:
@@ -53,7 +54,7 @@ def _verdict_label(r: dict) -> str:
 
 
 def _tr_ratio(three, zero) -> str:
-    """Tr at N_d = 3 over Tr at N_d = 0 (sensitivity.Counts), one decimal."""
+    """Tr at N_d = 3 over Tr at N_d = 0 (replication.counts.Counts), one decimal."""
     return f"{three.Tr / zero.Tr:.1f}" if zero.Tr else "inf"
 
 
@@ -68,9 +69,9 @@ def held_out_section(data_dir: Path, data: dict[int, SeedRuns], res: dict[str, d
     held = [s for s in EXPERIMENTS["recon-main"].seeds if s not in selecting]
     out = [f"**Seeds that took no part in the selection** (seeds {', '.join(map(str, held))}; "
            "paper/aggregation.md, amendment of 2026-12-16 (b)). The stage-2 criterion (Tr at N_d = 3 at least "
-           f"{sensitivity.TR_RATIO_MIN:g} x Tr at N_d = 0, and Ta/T at N_d = 3 at most {sensitivity.TA_T_MAX:g}, in the last "
-           f"{sensitivity.FULL_WINDOW:,} training episodes and in the test episodes) on recon-main and recon-sweep-nd0:", ""]
-    rows = sensitivity.held_out_criterion(data_dir, held)
+           f"{sensitivity_design.TR_RATIO_MIN:g} x Tr at N_d = 0, and Ta/T at N_d = 3 at most {sensitivity_design.TA_T_MAX:g}, in the last "
+           f"{sensitivity_design.FULL_WINDOW:,} training episodes and in the test episodes) on recon-main and recon-sweep-nd0:", ""]
+    rows = sensitivity_read.held_out_criterion(data_dir, held)
     if not rows:
         return out + [f"data/ holds recon-main and recon-sweep-nd0 at none of seeds {', '.join(map(str, held))} yet."]
     out += ["| seed | Tr3/Tr0 train | Tr3/Tr0 test | Ta/T3 train | Ta/T3 test | criterion |", "|---|---|---|---|---|---|"]
@@ -79,7 +80,7 @@ def held_out_section(data_dir: Path, data: dict[int, SeedRuns], res: dict[str, d
         out.append(f"| {r['seed']} | {_tr_ratio(tr3, tr0)} | {_tr_ratio(te3, te0)} | {tr3.ta_over_t:.2f} | {te3.ta_over_t:.2f} | "
                    f"{'holds' if r['holds'] else 'fails'} |")
     k = sum(r["holds"] for r in rows)
-    label = sensitivity.held_out_label(rows, len(held))
+    label = sensitivity_rules.held_out_label(rows, len(held))
     out += ["", f"The criterion holds at {k} of the {len(rows)} held-out seeds in data/"
             + (f": the selection is **{label}**." if label else f" so far (of {len(held)}); the label waits for all of them."), ""]
     present = [s for s in held if s in seeds]
@@ -108,7 +109,7 @@ def across_seeds_section(data_dir: Path, family: str, data: dict[int, SeedRuns],
     seeds = list(data)
     out = [f"## Verdicts across seeds: {FAMILIES[family]}", ""]
     if family == "recon":
-        chosen = sensitivity.read_chosen()
+        chosen = sensitivity_design.read_chosen()
         out += ["The paper's experiments at the constants that the sensitivity study selected "
                 f"(`paper/selected-constants.json`: {chosen.get('point') or 'no point; the archive constants'}), "
                 f"in `data/recon/`{_shared_note()}.", ""] if chosen else [

@@ -1,29 +1,15 @@
 """The studies wing: one folder per pre-registered study, each with the same parts.
 
 - ``design.py``: which runs the study makes and in which order (the registry, replication.experiments,
-  turns them into experiments and a plan); constants only, importing nothing from the registry;
+  turns them into experiments and a plan); constants and the study's recorded decisions
+  (replication.decision), importing nothing from the registry;
 - ``rules.py``: the pre-registered decision rules as pure functions of numbers already read (no file
   I/O: tests/test_layout.py holds them so), each with a synthetic case in the tests;
-- ``report.py``: ``section(view)``, the study's lines of REPORT.md (what data/ holds of it, each test
-  once its runs have landed), reading data/ only through the ``DataView`` it is given
-  (replication.dataview). The report builder makes one view and adds every study of ``STUDIES``.
+- ``read.py``: the study's runs read from data/, through the ``DataView`` it is given;
+- ``report.py``: ``NAME``, ``brief(view)`` and ``section(view)``, the study's lines of REPORT.md;
+- ``cli.py``: ``COMMANDS``, run as ``python -m replication study NAME COMMAND``.
 
-The headroom study (paper/headroom.md) is the first to live here; the sensitivity and mechanism
-studies (``sensitivity_design.py``, ``sensitivity.py``, ``mechanism.py``, ``mechanism_report.py``)
-still live at the package's top level.
+``catalog`` lists them (``STUDIES``, ``COMMANDS``); the report builder makes one view and hands it
+to every study. The studies: ``sensitivity`` (paper/sensitivity.md), ``mechanism``
+(paper/mechanism.md) and ``headroom`` (paper/headroom.md).
 """
-
-from replication.studies.headroom import report as headroom
-
-STUDIES = (headroom,)
-"""The studies whose sections REPORT.md carries, in order."""
-
-
-def _headroom_behaviour(argv: list[str]) -> int:
-    from replication.studies.headroom.behaviour import main
-
-    return main(argv)
-
-
-COMMANDS = {"headroom": {"behaviour": _headroom_behaviour}}
-"""study -> command -> function(argv) -> exit status: ``python -m replication study NAME COMMAND``."""

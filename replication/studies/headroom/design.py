@@ -11,8 +11,8 @@ episodes, compact log).
 
 from __future__ import annotations
 
-from replication import mechanism as M
-from replication import sensitivity_design as SD
+from replication.studies.mechanism import design as mechanism
+from replication.studies.sensitivity import design as sensitivity
 
 STUDY_SEEDS = (0, 1, 2, 3, 4)
 CONTROL_POINT = "p03"
@@ -46,9 +46,9 @@ def hidden_name(nd: int) -> str:
 def existing_run(pid: str, nd: int) -> str | None:
     """The experiment whose runs at seeds 0-1 data/ holds for this point and N_d, if any."""
     if nd in (0, 3):
-        return SD.full_name(pid, nd)
-    if nd in M.SWEEP_NDS and pid in M.read_step1().get("sweep_points", []):  # swept by the mechanism plan
-        return M.sweep_name(pid, nd)
+        return sensitivity.full_name(pid, nd)
+    if nd in mechanism.SWEEP_NDS and pid in mechanism.read_step1().get("sweep_points", []):  # swept by the mechanism plan
+        return mechanism.sweep_name(pid, nd)
     return None
 
 
@@ -58,15 +58,15 @@ def experiments() -> list[tuple[str, str, dict, tuple[tuple[int, str], ...]]]:
     for pid, nds in SWEEPS.items():
         for nd in (*nds, *[k for p, k in LAST if p == pid]):
             other = existing_run(pid, nd)
-            shared = tuple((s, other) for s in SD.FULL_SEEDS) if other else ()
-            out.append((sweep_experiment(pid, nd), f"headroom sweep, {SD.POINT[pid].label}, N_d = {nd}",
-                        {**SD.POINT[pid].scenario, "n_deceivers": nd}, shared))
-    scene = SD.POINT[CONTROL_POINT].scenario
+            shared = tuple((s, other) for s in sensitivity.FULL_SEEDS) if other else ()
+            out.append((sweep_experiment(pid, nd), f"headroom sweep, {sensitivity.POINT[pid].label}, N_d = {nd}",
+                        {**sensitivity.POINT[pid].scenario, "n_deceivers": nd}, shared))
+    scene = sensitivity.POINT[CONTROL_POINT].scenario
     for arm, extra in CONTROL_ARMS.items():
-        out.append((arm_name(arm), f"headroom control, {SD.POINT[CONTROL_POINT].label}, N_d = 3, {arm}",
+        out.append((arm_name(arm), f"headroom control, {sensitivity.POINT[CONTROL_POINT].label}, N_d = 3, {arm}",
                     {**scene, "n_deceivers": 3, **extra}, ()))
     for nd in HIDDEN_NDS:
-        out.append((hidden_name(nd), f"headroom extension, {SD.POINT[CONTROL_POINT].label}, N_d = {nd}, hidden roles",
+        out.append((hidden_name(nd), f"headroom extension, {sensitivity.POINT[CONTROL_POINT].label}, N_d = {nd}, hidden roles",
                     {**scene, "n_deceivers": nd, **HIDDEN}, ()))
     return out
 

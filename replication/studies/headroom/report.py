@@ -1,48 +1,34 @@
 """The headroom study's section of REPORT.md: what data/ holds of it, and each pre-registered test
 once all of its runs have landed (paper/headroom.md; rules in ``rules``).
 
-``read`` gathers, per experiment of the study and seed, test Tr and Ta/T (per 1,000 test episodes)
-and Tr in the last 1,000 training episodes, from the runs' test statistics and compact logs, through
-one DataView (each file read once, checked against its manifest).
+Its runs are read by ``read.study_runs``, through the one DataView the report builder gives.
 """
 
 from __future__ import annotations
 
 from replication.dataview import DataView
-from replication.studies.headroom import design as D
-from replication.studies.headroom import rules as H
+from replication.studies.headroom import design, rules
+from replication.studies.headroom.read import study_runs
+
+NAME = "headroom"
 
 
-def read(view: DataView) -> dict[str, dict[int, dict]]:
-    """experiment -> seed -> {"test_Tr", "test_Ta_over_T", "train_Tr"} for the full-length runs data/ holds."""
-    from replication.experiments import EXPERIMENTS
-    from replication.sensitivity import FULL_WINDOW, test_counts, window_counts
-
-    out: dict[str, dict[int, dict]] = {}
-    for name, *_ in D.experiments():
-        for seed in D.STUDY_SEEDS:
-            folder = view.folder(name, seed)
-            if not view.has(folder):
-                continue
-            episodes = view.config(folder)["episodes"]
-            if episodes != EXPERIMENTS[name].episodes:  # a reduced-length run is not part of the study
-                continue
-            train = window_counts(view.compact_log(folder), FULL_WINDOW, episodes)
-            test = test_counts(view.test_stats(folder))
-            out.setdefault(name, {})[seed] = {"test_Tr": test.Tr, "test_Ta_over_T": test.ta_over_t, "train_Tr": train.Tr}
-    return out
+def brief(view: DataView) -> list[str]:
+    """The study's sentences for the top of REPORT.md: none until its answer is in (part 1 needs
+    every run)."""
+    return []
 
 
 def _values(runs: dict, name: str, key: str = "test_Tr") -> list[float] | None:
     """An arm's per-seed values, or None until all of its seeds are in data/."""
     got = runs.get(name, {})
-    if set(got) != set(D.STUDY_SEEDS):
+    if set(got) != set(design.STUDY_SEEDS):
         return None
-    return [got[s][key] for s in D.STUDY_SEEDS]
+    return [got[s][key] for s in design.STUDY_SEEDS]
 
 
 def _reused() -> list[tuple[str, int]]:
-    return [(name, seed) for name, _, _, shared in D.experiments() for seed, _ in shared]
+    return [(name, seed) for name, _, _, shared in design.experiments() for seed, _ in shared]
 
 
 def _fmt(x: float) -> str:
@@ -50,61 +36,62 @@ def _fmt(x: float) -> str:
 
 
 def section(view: DataView) -> list[str]:
-    runs = read(view)
-    planned = sum(len(D.STUDY_SEEDS) for _ in D.experiments())
+    runs = study_runs(view)
+    planned = sum(len(design.STUDY_SEEDS) for _ in design.experiments())
     have = sum(len(v) for v in runs.values())
     out = ["## The headroom study: deception where Tr has room to rise", "",
            "Pre-registered in `paper/headroom.md` before any of its runs: the deceiver sweep at p03 and p17 at seeds 0-4, "
            "the controls at p03 with N_d = 3 (deceivers without reward, still deceivers, evading deceivers), and hidden "
            "roles as an extension. An arm is *above* another if the ratio of their mean test Tr is at least "
-           f"{H.RATIO} and a one-sided Welch test on log(1 + Tr) gives p < {H.TEST_LEVEL} (`replication/studies/headroom/rules.py`).",
+           f"{rules.RATIO} and a one-sided Welch test on log(1 + Tr) gives p < {rules.TEST_LEVEL} "
+           "(`replication/studies/headroom/rules.py`).",
            "", f"data/ holds {have} of the study's {planned} runs ({planned - len(_reused())} to make; the rest, seeds 0-1 "
            "at p03 and p17, are the sensitivity and mechanism studies' runs).", "",
            "| experiment | seeds in data/ | test Tr per 1,000 episodes, by seed |", "|---|---|---|"]
-    for name, *_ in D.experiments():
+    for name, *_ in design.experiments():
         got = runs.get(name, {})
-        out.append(f"| {name} | {len(got)} of {len(D.STUDY_SEEDS)} | "
+        out.append(f"| {name} | {len(got)} of {len(design.STUDY_SEEDS)} | "
                    + ", ".join(f"s{s} {_fmt(v['test_Tr'])}" for s, v in sorted(got.items())) + " |")
     out.append("")
     out += ["### Part 1: the sweep where Tr has room (shape criterion of paper/mechanism.md, step 3)", ""]
-    for pid, nds in D.SWEEPS.items():
-        nds = sorted({*nds, *[k for p, k in D.LAST if p == pid]})
+    for pid, nds in design.SWEEPS.items():
+        nds = sorted({*nds, *[k for p, k in design.LAST if p == pid]})
         means = {}
         for key in ("train_Tr", "test_Tr"):
-            vals = {nd: _values(runs, D.sweep_experiment(pid, nd), key) for nd in nds}
+            vals = {nd: _values(runs, design.sweep_experiment(pid, nd), key) for nd in nds}
             means[key] = {nd: sum(v) / len(v) for nd, v in vals.items() if v is not None}
         if not all(nd in means["test_Tr"] for nd in range(4)):
             out.append(f"- {pid}: not judged yet (N_d = 0-3 need all five seeds).")
             continue
         for key, label in (("train_Tr", "training"), ("test_Tr", "test")):
             m = means[key]
-            share = H.first_deceiver_share(m)
+            share = rules.first_deceiver_share(m)
             falls = f"Tr4 {'<' if m[4] < m[3] else '>='} Tr3" if 4 in m else "N_d = 4 not in data/"
             out.append(f"- {pid}, {label}: Tr by N_d " + ", ".join(_fmt(m[k]) for k in sorted(m))
                        + f"; rises at each step: {'yes' if m[0] < m[1] < m[2] < m[3] else 'no'}; first deceiver's share "
                        f"of the rise {share:.2f} (graded if < 0.5); {falls}.")
     out.append("")
-    arms = {"full": _values(runs, D.sweep_experiment(D.CONTROL_POINT, 3)), "no_reward": _values(runs, D.arm_name("none")),
-            "still": _values(runs, D.arm_name("still")), "none": _values(runs, D.sweep_experiment(D.CONTROL_POINT, 0))}
+    arms = {"full": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3)), "no_reward": _values(runs, design.arm_name("none")),
+            "still": _values(runs, design.arm_name("still")), "none": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 0))}
     out += ["### Part 2: the controls at p03, N_d = 3", ""]
     if any(v is None for v in arms.values()):
         out += ["Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms.", ""]
     else:
-        got = H.control_readings(**arms)
-        flips = H.seeds_that_flip(arms, lambda **a: H.control_readings(**a)["readings"])
+        got = rules.control_readings(**arms)
+        flips = rules.seeds_that_flip(arms, lambda **a: rules.control_readings(**a)["readings"])
         out += ["| comparison | ratio of means | one-sided Welch p | above |", "|---|---|---|---|"]
         out += [f"| {k.replace('>', ' over ')} | {c['ratio']:.2f} | {c['p']:.3g} | {'yes' if c['above'] else 'no'} |"
                 for k, c in got["comparisons"].items()]
         out += ["", f"Reading: **{', '.join(got['readings']) or 'no reading'}**; "
                 + (f"one seed changes it: {', '.join(f'{a} seed {i}' for a, i in flips)}." if flips
                    else "no single seed changes it."), ""]
-    hidden = {nd: _values(runs, D.hidden_name(nd)) for nd in D.HIDDEN_NDS}
+    hidden = {nd: _values(runs, design.hidden_name(nd)) for nd in design.HIDDEN_NDS}
     out += ["### Part 3: hidden roles at p03 (an extension)", ""]
     if hidden[3] is None or arms["full"] is None:
         out += ["Not judged yet: it needs all five seeds of hidden roles at N_d = 3 and of the full arm.", ""]
     else:
-        share = H.share_below_no_preference(_values(runs, D.hidden_name(3), "test_Ta_over_T"), 3)
-        vs = H.above(hidden[3], arms["full"])
+        share = rules.share_below_no_preference(_values(runs, design.hidden_name(3), "test_Ta_over_T"), 3)
+        vs = rules.above(hidden[3], arms["full"])
         out += [f"- Ta/T with hidden roles at N_d = 3: {share['mean']:.3f} [{share['ci'][0]:.3f}, {share['ci'][1]:.3f}] "
                 f"against {share['no_preference']:.1f} with no preference (one-sided p {share['p']:.3g}): "
                 f"{'below' if share['below'] else 'not below'}.",
@@ -133,8 +120,8 @@ def behaviour_lines(view: DataView) -> list[str]:
             "contacts per 1,000 episodes; distances in world units; reach share and dwell as in the mechanism study's "
             "step 2.", "", "| experiment | seeds | " + " | ".join(m[1] for m in MEASURES) + " |",
             "|---" * (len(MEASURES) + 2) + "|"]
-    for name, *_ in D.experiments():
-        got = [record["runs"][f] for f in (view.folder(name, s) for s in D.STUDY_SEEDS) if f in record["runs"]]
+    for name, *_ in design.experiments():
+        got = [record["runs"][f] for f in (view.folder(name, s) for s in design.STUDY_SEEDS) if f in record["runs"]]
         if not got:
             continue
         cells = []

@@ -2,8 +2,9 @@
 run names, lengths, seeds, windows and thresholds, and the decisions recorded in paper/ (the
 stage-1 selection and the selected constants). Design only: nothing here reads a run, and nothing
 imports the registry, so the registry (``replication.experiments``) and the mechanism study's
-design (``replication.mechanism``) build on it. ``replication.sensitivity`` reads the study's runs
-and re-exports every name here.
+design (``replication.studies.mechanism.design``) build on it. The study's ``read`` module reads
+its runs, ``rules`` judges them, ``report`` writes its lines of REPORT.md and ``cli`` records its
+decisions.
 
 Design points (``POINTS``): a full factorial over (c', c'') x b, plus three factors varied one at a
 time from the base point p05 (c' = 2, c'' = -5, b = -0.3). p12 holds the archive's constants.
@@ -98,7 +99,7 @@ CHOSEN = Decision(CHOSEN_FILE, "paper/sensitivity.md, Selection")
 
 def read_chosen(repo_dir: Path | None = None) -> dict:
     """The constants the study selected for the seeds study (paper/selected-constants.json,
-    written by ``python -m replication.sensitivity choose``), or {} before stage 2 is judged."""
+    written by ``python -m replication study sensitivity choose``), or {} before stage 2 is judged."""
     return CHOSEN.at(repo_dir).read()
 
 
@@ -117,7 +118,7 @@ def selected_ablation_point() -> str | None:
 
 
 def read_selection(repo_dir: Path | None = None) -> dict:
-    """The stage-1 selection (written by ``python -m replication.sensitivity select``), or {}."""
+    """The stage-1 selection (written by ``python -m replication study sensitivity select``), or {}."""
     return SELECTION.at(repo_dir).read()
 
 

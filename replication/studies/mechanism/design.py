@@ -13,13 +13,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from replication import sensitivity_design as SD
 from replication.decision import Decision
+from replication.studies.sensitivity import design as sensitivity_design
 
-REPO_DIR = SD.REPO_DIR
+REPO_DIR = sensitivity_design.REPO_DIR
 STEP1_FILE = Path("paper/mechanism-step1.json")
 STEP1 = Decision(STEP1_FILE, "paper/mechanism.md, steps 1 and 3")
-"""Step 1's outcome, recorded once (``python -m replication.mechanism_report record-step1``)."""
+"""Step 1's outcome, recorded once (``python -m replication study mechanism record-step1``)."""
 SEEDS = (0, 1)
 ABLATION_POINT = "p14"
 NO_REWARD_SEEDS = (1, 2, 3, 4)
@@ -33,7 +33,7 @@ reported apart from the reward-only points."""
 
 def reward_values(pid: str) -> tuple[float, float, float]:
     """(c', c'', b) of a design point (the archive's constants where the point does not set them)."""
-    scen = SD.POINT[pid].scenario
+    scen = sensitivity_design.POINT[pid].scenario
     return scen.get("c_prime", 10.0), scen.get("c_dprime", -5.0), scen.get("b", -1.0)
 
 
@@ -48,14 +48,14 @@ def predicted(pid: str) -> bool | None:
 
 def stage2_points() -> tuple[str, ...]:
     """The points stage 2 of the sensitivity study ran at full length (p12 and the selection)."""
-    return (SD.ARCHIVE_POINT, *SD.read_selection().get("stage2", []))
+    return (sensitivity_design.ARCHIVE_POINT, *sensitivity_design.read_selection().get("stage2", []))
 
 
 def step1_points() -> tuple[str, ...]:
     """Points step 1 runs: predicted to hold and not yet at full length; reward-only points first
     (by id), then the SECONDARY variants."""
     done = set(stage2_points())
-    todo = [p.id for p in SD.POINTS if predicted(p.id) is True and p.id not in done]
+    todo = [p.id for p in sensitivity_design.POINTS if predicted(p.id) is True and p.id not in done]
     return tuple(sorted(todo, key=lambda pid: (pid in SECONDARY, pid)))
 
 
@@ -68,7 +68,7 @@ def judged_points() -> tuple[str, ...]:
 def sweep_candidates() -> tuple[str, ...]:
     """Points step 3 may sweep: those predicted to hold (step 1's and stage 2's), but the selected
     point, whose sweep the recon family holds."""
-    chosen = SD.read_chosen().get("point")
+    chosen = sensitivity_design.read_chosen().get("point")
     return tuple(p for p in judged_points() if predicted(p) and p != chosen)
 
 

@@ -1,0 +1,1 @@
+"""The sensitivity study (paper/sensitivity.md): design, rules, read, report, cli."""
