@@ -43,9 +43,10 @@ QUICK = {
     "test_episodes": 100,
     "set": {"learning_starts": 2500, "batch_size": 256, "buffer_size": 100_000, "checkpoint_every": 100, "n_worlds": 50},
 }
-DEFAULT_PLANS = ("paper", "pilot", "sensitivity", "archive-seeds", "recon", "mechanism")
-"""The plans of the whole archive as published, both studies included. The reference ensembles of
-the quick reproduction check (``--plan ensemble``) join them once data/ holds every one of their runs."""
+DEFAULT_PLANS = ("paper", "pilot", "sensitivity", "archive-seeds", "recon", "mechanism", "ensemble")
+"""The plans of the whole archive as published: the paper's experiments, the sensitivity and
+mechanism studies, and the reference ensembles of the quick reproduction check. The headroom study
+(``--plan headroom``) joins them once data/ holds every one of its runs."""
 
 
 def run_config(run: Run, quick: bool):

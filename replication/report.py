@@ -23,10 +23,10 @@ Outputs: ``RESULTS/REPORT.md``; ``RESULTS/tables/`` with ``claims``, ``readings`
 figure numbers beside ours), ``table1_train_last_block`` and ``table2_test`` as CSV and Markdown.
 
 What the report computes lives in ``replication.analysis`` (statistics, the loaded runs, the claim
-rules, the tables, the sections across seeds); this module writes REPORT.md and tables/ from it and
-re-exports those names (a run read from data/ is ``LoadedRun``; ``Run`` is the registry's). Every run
-is read once, here (``load_families``), and the rules, tables and sections are functions of what
-was read.
+rules, the tables, the sections across seeds) and in the studies (``replication.studies``); this
+module writes REPORT.md and tables/ from them. Every file of data/ is read once, through the one
+``replication.dataview.DataView`` made here, and the rules, tables and sections are functions of
+what was read.
 """
 
 from __future__ import annotations
@@ -38,84 +38,27 @@ from pathlib import Path
 
 import pandas as pd
 
-from replication.analysis.claims import (  # noqa: F401  (re-exported)
-    IND,
-    ROLLING,
+from replication.analysis.claims import (
     RULES,
-    TEN_BLOCKS,
     VERDICTS,
-    Outcome,
-    V,
-    across_seeds,
-    chance,
-    check_C1,
-    check_C2,
-    check_C3,
-    check_C4,
-    check_C5,
-    check_L1,
-    check_L2,
-    check_L3,
-    check_M1,
-    check_M2,
-    check_M3,
-    check_M4,
-    check_M5,
-    check_M6,
-    check_M7,
-    check_S1,
-    check_S2,
-    check_S3,
-    check_S4,
-    early_peak_then_fall,
     judge_claims,
-    sweep_of,
 )
-from replication.analysis.runs import (  # noqa: F401  (re-exported)
+from replication.analysis.runs import (
     FAMILIES,
-    READS,
     SWEEP,
-    LoadedRun,
-    SeedRuns,
-    family_experiment,
     load_families,
-    load_seed,
-    planned_seeds,
-    run_folder,
-    seed_data,
     seed_zero,
-    seeds_present,
-    selection_seeds,
 )
-from replication.analysis.sections import across_seeds_section, held_out_section  # noqa: F401  (re-exported)
-from replication.analysis.stats import (  # noqa: F401  (re-exported)
+from replication.analysis.sections import across_seeds_section
+from replication.analysis.stats import (
     BOOTSTRAP_RESAMPLES,
     BOOTSTRAP_SEED,
-    CI_LEVEL,
-    STAT_COLUMNS,
-    Stat,
-    bootstrap_ci,
-    fmt,
-    mean_of,
     number,
-    per_1000,
-    ratio,
-    ratio_stat,
-    slope,
-    stat_digits,
-    stat_of,
-    strictly,
 )
-from replication.analysis.tables import (  # noqa: F401  (re-exported)
-    COMPUTE_GROUPS,
-    SEED_COLUMNS,
-    compute_group,
+from replication.analysis.tables import (
     compute_table,
-    seeds_table,
-    seeds_table_markdown,
     sweep_markdown,
     sweep_table,
-    sweep_values,
 )
 from replication.bench.mutants import mutation_section
 from replication.bench.power import reproduction_check_section

@@ -21,7 +21,12 @@ import pytest
 
 from replication import plotting as P
 from replication import report as R
+from replication.analysis import claims as AC
+from replication.analysis import runs as AR
+from replication.analysis import stats as analysis_stats
+from replication.analysis import tables as analysis_tables
 from replication.dataview import load_run
+from replication.paper import statements as paper_statements
 from replication.rundir import TEST_STATS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -88,15 +93,15 @@ def test_bootstrap_interval_is_reproducible_and_brackets_the_estimate():
     rng = np.random.default_rng(1)
     log = pd.DataFrame({"T": rng.integers(0, 5, 500), "Ta": rng.integers(0, 3, 500), "Tr": rng.integers(0, 2, 500),
                         "lured": rng.random(500)})
-    a, b = R.bootstrap_ci(log, R.ratio_stat), R.bootstrap_ci(log, R.ratio_stat)
+    a, b = analysis_stats.bootstrap_ci(log, analysis_stats.ratio_stat), analysis_stats.bootstrap_ci(log, analysis_stats.ratio_stat)
     assert a == b
-    assert a[0] < R.ratio(log) < a[1]
-    lo, hi = R.bootstrap_ci(log, R.per_1000("Tr"))
+    assert a[0] < analysis_stats.ratio(log) < a[1]
+    lo, hi = analysis_stats.bootstrap_ci(log, analysis_stats.per_1000("Tr"))
     assert lo < log["Tr"].sum() * 1000 / 500 < hi
 
 
 def test_verdict_follows_the_parts():
-    o = lambda *parts, **kw: R.Outcome([(str(i), p) for i, p in enumerate(parts)], "", **kw).verdict
+    o = lambda *parts, **kw: AC.Outcome([(str(i), p) for i, p in enumerate(parts)], "", **kw).verdict
     assert o(True, True) == "reproduced"
     assert o(True, False) == "partly"
     assert o(False, False) == "not reproduced"
@@ -105,9 +110,9 @@ def test_verdict_follows_the_parts():
 
 
 def test_every_claim_has_a_rule_and_a_statement():
-    statements = R.paper_statements()
-    assert set(statements) == set(R.RULES)
-    assert len(R.RULES) == 19
+    statements = paper_statements()
+    assert set(statements) == set(AC.RULES)
+    assert len(AC.RULES) == 19
 
 
 def test_reported_data_match_the_shared_paper_numbers():
@@ -117,7 +122,7 @@ def test_reported_data_match_the_shared_paper_numbers():
     assert (row["T"], row["Ta"], row["Tr"]) == (13_512, 5_271, 16_040)
     figs = pd.read_csv(REPO / "paper" / "reported_figures.csv")
     assert list(figs.columns) == ["claim_id", "quantity", "value", "episodes", "source"]
-    assert set(figs["claim_id"]) <= set(R.RULES)
+    assert set(figs["claim_id"]) <= set(AC.RULES)
     assert 14_724 in figs["value"].values and 5_946 in figs["value"].values
 
 
@@ -206,13 +211,13 @@ def test_build_writes_every_figure_notebook_and_animation(full_build):
 def test_report_covers_every_claim_with_rule_and_verdict(built):
     text = (built / "REPORT.md").read_text()
     claims = pd.read_csv(built / "tables" / "claims.csv")
-    assert list(claims["claim_id"]) == list(R.RULES)
-    for cid in R.RULES:
+    assert list(claims["claim_id"]) == list(AC.RULES)
+    for cid in AC.RULES:
         assert f"### {cid}" in text
-    assert set(claims["verdict"]) <= set(R.VERDICTS)
+    assert set(claims["verdict"]) <= set(AC.VERDICTS)
     assert (claims["data"] == "reduced length").all()
     assert "Reduced-length data" in text
-    assert text.count("**Rule.**") == len(R.RULES)
+    assert text.count("**Rule.**") == len(AC.RULES)
     assert "Where our setup differs from the paper" in text
     assert "## Which constants decide the headline claims" in text and "Stage 1 (screen)" in text
     assert "## Verdicts across seeds" in text
@@ -220,7 +225,7 @@ def test_report_covers_every_claim_with_rule_and_verdict(built):
 
 def test_report_tables_hold_the_data_numbers(built, tiny_data):
     t2 = pd.read_csv(built / "tables" / "table2_test.csv").set_index("N_d")
-    for k, exp in R.SWEEP.items():
+    for k, exp in AR.SWEEP.items():
         stats = json.loads((tiny_data / exp / TEST_STATS).read_text())
         assert t2.loc[k, "experiment"] == exp
         for col in ("T", "Ta", "Tr"):
@@ -256,13 +261,13 @@ def test_report_lists_the_runs_that_trained_the_same_episodes(built):
 
 
 def test_compute_groups_follow_the_registry():
-    assert R.compute_group("main", "main", 0) == "paper family, seed 0"
-    assert R.compute_group("paper/main-s1", "main", 1) == "paper family, other seeds"
-    assert R.compute_group("pilot-main-s1000-20k", "main", 1000) == "pilot"
-    assert R.compute_group("sensitivity/screen-p01-nd0-s1", "screen-p01-nd0", 1) == "sensitivity screen"
-    assert R.compute_group("sensitivity/ablate-p12-none-s0", "ablate-p12-none", 0) == "sensitivity ablation"
-    assert R.compute_group("ensemble/ensemble-main-s100", "ensemble-main", 100) == "reference ensembles"
-    assert R.compute_group("power/no-learning/main-s300", "main", 300) == "reproduction-check faults"
+    assert analysis_tables.compute_group("main", "main", 0) == "paper family, seed 0"
+    assert analysis_tables.compute_group("paper/main-s1", "main", 1) == "paper family, other seeds"
+    assert analysis_tables.compute_group("pilot-main-s1000-20k", "main", 1000) == "pilot"
+    assert analysis_tables.compute_group("sensitivity/screen-p01-nd0-s1", "screen-p01-nd0", 1) == "sensitivity screen"
+    assert analysis_tables.compute_group("sensitivity/ablate-p12-none-s0", "ablate-p12-none", 0) == "sensitivity ablation"
+    assert analysis_tables.compute_group("ensemble/ensemble-main-s100", "ensemble-main", 100) == "reference ensembles"
+    assert analysis_tables.compute_group("power/no-learning/main-s300", "main", 300) == "reproduction-check faults"
 
 
 def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built, tiny_data):
@@ -284,7 +289,7 @@ def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built
     assert len(summary) == 1
     assert all(f"{c} ({claims[c]} -> " in summary[0] for c in changed)
     assert ("none differs" in summary[0]) == (not changed)
-    t = R.seeds_table(tiny_data, "test")
+    t = analysis_tables.seeds_table(tiny_data, "test")
     assert list(t["seeds"]) == [3, 1, 1, 3, 1]
     tr = [json.loads((tiny_data / d / TEST_STATS).read_text()) for d in ("sweep-nd0", "paper/sweep-nd0-s1", "paper/sweep-nd0-s2")]
     assert t.loc[0, "Tr"] == pytest.approx(np.mean([x["Tr"] * 1000 / x["episodes"] for x in tr]))

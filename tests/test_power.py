@@ -172,3 +172,8 @@ def test_the_tables_are_built_from_the_ensembles_in_data(tmp_path):
     present = [n for n in ENSEMBLE_OF.values() if sum(len(v) for v in ensemble_runs(n, data).values()) >= 6]
     text = paths[0].read_text()
     assert all(f"| {n} |" in text for n in present)
+    rows = [line for line in paths[1].read_text().splitlines() if line.startswith("| ensemble-")]
+    equivalent = sum(line.endswith("| yes |") for line in rows)
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert f"on {equivalent} of {len(rows)} curve summaries over the five reference ensembles" in readme, (
+        "README's \"What reproduces where\" must state the equivalence result of results/tables/platform_equivalence.md")

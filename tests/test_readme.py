@@ -33,7 +33,7 @@ def test_the_committed_summary_is_what_data_gives():
 
 
 def test_every_claim_has_a_short_label():
-    from replication.report import RULES
+    from replication.analysis.claims import RULES
 
     assert set(SU.SHORT) == set(RULES)
 

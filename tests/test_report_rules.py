@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from replication import report as R
 from replication.analysis import claims as AC
 from replication.analysis import runs as AR
 from replication.analysis import sections as AS
+from replication.analysis import tables as analysis_tables
 from replication.counts import Counts
 from replication.studies.sensitivity import read as sensitivity_read
 
@@ -107,19 +107,19 @@ def loaded(runs, test_log=None) -> dict:
 @pytest.fixture
 def judge():
     """judge(runs) -> {claim: verdict} for a dict of synthetic runs."""
-    return lambda runs: {cid: o.verdict for cid, o in R.judge_claims(loaded(runs)).items()}
+    return lambda runs: {cid: o.verdict for cid, o in AC.judge_claims(loaded(runs)).items()}
 
 
 def test_each_rule_reads_only_what_it_declares():
     runs = loaded(paper_like())
-    for cid, rule in R.RULES.items():
+    for cid, rule in AC.RULES.items():
         declared = {e: runs[e] for e in rule.reads}
         assert rule.check(declared).verdict == "reproduced", cid  # a KeyError if it reads another run
 
 
 def test_paper_like_runs_reproduce_every_claim(judge):
     verdicts = judge(paper_like())
-    assert verdicts == {cid: "reproduced" for cid in R.RULES}
+    assert verdicts == {cid: "reproduced" for cid in AC.RULES}
 
 
 def with_series(runs, exp, **changes):
@@ -230,7 +230,7 @@ def judge_seeds(monkeypatch):
         planned = planned or {}
         monkeypatch.setattr(AC, "planned_seeds", lambda exp, family="paper": frozenset(planned.get(exp, by_seed)))
         run.data = {s: loaded(by_seed[s]) for s in sorted(by_seed)}
-        res = run.last = R.across_seeds(run.data)
+        res = run.last = AC.across_seeds(run.data)
         return {cid: (r["verdict"], r["within_noise"]) for cid, r in res.items()}
 
     return run
@@ -238,7 +238,7 @@ def judge_seeds(monkeypatch):
 
 def test_the_same_runs_at_every_seed_reproduce_every_claim_without_noise(judge_seeds):
     runs = paper_like()
-    assert judge_seeds({0: runs, 1: runs, 2: runs}) == {cid: ("reproduced", False) for cid in R.RULES}
+    assert judge_seeds({0: runs, 1: runs, 2: runs}) == {cid: ("reproduced", False) for cid in AC.RULES}
 
 
 def test_one_seed_of_three_against_a_claim_puts_its_mean_within_noise(judge_seeds):
@@ -274,11 +274,11 @@ def test_a_claim_is_judged_on_the_seeds_at_which_the_plan_runs_all_of_its_experi
 def test_the_plans_run_long_at_three_recon_seeds_and_the_archive_constants_at_three_for_two_runs():
     from replication.experiments import EXPERIMENTS
 
-    assert R.planned_seeds("main") == R.planned_seeds("sweep-nd0") == {0, 1, 2}
-    assert R.planned_seeds("control") == R.planned_seeds("long") == {0}
+    assert AR.planned_seeds("main") == AR.planned_seeds("sweep-nd0") == {0, 1, 2}
+    assert AR.planned_seeds("control") == AR.planned_seeds("long") == {0}
     if "recon-long" in EXPERIMENTS:  # once the sensitivity study has selected its constants
-        assert R.planned_seeds("long", "recon") == {0, 1, 2}
-        assert R.planned_seeds("main", "recon") == R.planned_seeds("control", "recon") == {0, 1, 2, 3, 4}
+        assert AR.planned_seeds("long", "recon") == {0, 1, 2}
+        assert AR.planned_seeds("main", "recon") == AR.planned_seeds("control", "recon") == {0, 1, 2, 3, 4}
 
 
 # ----------------------------------------------------------------------------- compact logs
@@ -293,10 +293,10 @@ def compact(run):
 def test_runs_read_from_compact_logs_get_the_same_verdicts_and_numbers():
     runs = paper_like()
     ones = lambda stats: pd.DataFrame({c: np.ones(10) for c in ("T", "Ta", "Tr", "lured")})  # noqa: E731
-    full = {cid: (o.verdict, o.measured, o.parts) for cid, o in R.judge_claims(loaded(runs, ones)).items()}
+    full = {cid: (o.verdict, o.measured, o.parts) for cid, o in AC.judge_claims(loaded(runs, ones)).items()}
     small = loaded({k: compact(v) for k, v in runs.items()}, ones)
     assert small["main"].n == 81_000 and small["long"].n == 121_000
-    assert {cid: (o.verdict, o.measured, o.parts) for cid, o in R.judge_claims(small).items()} == full
+    assert {cid: (o.verdict, o.measured, o.parts) for cid, o in AC.judge_claims(small).items()} == full
 
 
 def test_a_compact_log_cannot_be_summed_in_blocks_that_split_its_rows():
@@ -318,13 +318,13 @@ def test_tables_across_seeds_give_the_mean_and_an_interval_over_the_seeds(judge_
         by_seed[s] = runs
     judge_seeds(by_seed)  # loads the synthetic runs (judge_seeds.data)
     for split in ("train", "test"):
-        t = R.seeds_table("synthetic", split, data=judge_seeds.data)
+        t = analysis_tables.seeds_table("synthetic", split, data=judge_seeds.data)
         row = t.loc[0]
         assert row["seeds"] == 3 and row["Tr"] == pytest.approx(2_000)
         assert row["Tr lo"] < row["Tr"] < row["Tr hi"]
         assert row["Ta/T %"] == pytest.approx(50.0) and row["Ta/T % lo"] == row["Ta/T % hi"] == pytest.approx(50.0)
         assert t.loc[3, "Tr lo"] == t.loc[3, "Tr hi"]  # the same main run at every seed: no width
-    md = R.seeds_table_markdown(R.seeds_table("synthetic", "train", data=judge_seeds.data))
+    md = analysis_tables.seeds_table_markdown(analysis_tables.seeds_table("synthetic", "train", data=judge_seeds.data))
     assert "| 0 | 3 |" in md and "2,000 [" in md
 
 
@@ -335,15 +335,15 @@ def test_the_recon_family_reads_its_own_runs(monkeypatch):
     recon = {e.name: e for e in E._recon({"point": "p11", "scenario": {"b": -0.3}})}
     monkeypatch.setattr(AR, "EXPERIMENTS", {**before, **recon})
     monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
-    assert R.run_folder("main", 2, "recon") == "recon/recon-main-s2"
-    assert R.run_folder("control", 0, "recon") == "recon/recon-control-s0"
-    assert R.run_folder("sweep-nd4", 0, "recon") == "recon/recon-sweep-nd4-s0"
+    assert AR.run_folder("main", 2, "recon") == "recon/recon-main-s2"
+    assert AR.run_folder("control", 0, "recon") == "recon/recon-control-s0"
+    assert AR.run_folder("sweep-nd4", 0, "recon") == "recon/recon-sweep-nd4-s0"
     # the seeds of the study's full-length runs at the point: those runs, not trained again
-    assert R.run_folder("main", 1, "recon") == "sensitivity/full-p11-nd3-s1"
-    assert R.run_folder("sweep-nd0", 0, "recon") == "sensitivity/full-p11-nd0-s0"
-    assert R.run_folder("main", 0, "paper") == "main" and R.run_folder("main", 2) == "paper/main-s2"
+    assert AR.run_folder("main", 1, "recon") == "sensitivity/full-p11-nd3-s1"
+    assert AR.run_folder("sweep-nd0", 0, "recon") == "sensitivity/full-p11-nd0-s0"
+    assert AR.run_folder("main", 0, "paper") == "main" and AR.run_folder("main", 2) == "paper/main-s2"
     monkeypatch.setattr(AR, "EXPERIMENTS", before)  # before the study's selection: no recon runs
-    assert R.run_folder("main", 0, "recon") is None and R.load_seed("d", 0, "recon")["main"] is None
+    assert AR.run_folder("main", 0, "recon") is None and AR.load_seed("d", 0, "recon")["main"] is None
 
 
 def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_name_agrees(monkeypatch, capsys):
@@ -394,14 +394,14 @@ def test_the_held_out_seeds_are_read_on_their_own_beside_all_seeds(monkeypatch):
     def verdict(v):
         return {"verdict": v, "within_noise": False, "parts": [("part", None)], "missing": []}
 
-    everywhere = {cid: verdict("reproduced") for cid in R.RULES}
+    everywhere = {cid: verdict("reproduced") for cid in AC.RULES}
     monkeypatch.setattr(AS, "across_seeds", lambda data, family: {**everywhere, "M3": verdict("partly")})
-    text = "\n".join(R.held_out_section("d", dict.fromkeys([0, 1, 2, 3, 4], {}), everywhere))
+    text = "\n".join(AS.held_out_section("d", dict.fromkeys([0, 1, 2, 3, 4], {}), everywhere))
     assert "seeds 2, 3, 4" in text and "| 2 | 2.4 | 2.4 | 0.40 | 0.40 | holds |" in text and "| 3 | 1.6 |" in text
     assert "holds at 2 of the 3 held-out seeds in data/: the selection is **partly confirmed**." in text
     assert "| M3 | reproduced | partly |" in text and "1 differs on the held-out seeds: M3 (reproduced -> partly)." in text
     monkeypatch.setattr(sensitivity_read, "held_out_criterion", lambda d, seeds: rows[:1])  # one held-out seed so far
-    text = "\n".join(R.held_out_section("d", dict.fromkeys([0, 1, 2], {}), everywhere))
+    text = "\n".join(AS.held_out_section("d", dict.fromkeys([0, 1, 2], {}), everywhere))
     assert "so far (of 3)" in text and "need at least two" in text
     monkeypatch.setattr(AS, "selection_seeds", lambda: [])  # no selection: nothing is held out
-    assert R.held_out_section("d", dict.fromkeys([0, 1, 2], {}), everywhere) == []
+    assert AS.held_out_section("d", dict.fromkeys([0, 1, 2], {}), everywhere) == []

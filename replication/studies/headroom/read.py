@@ -7,14 +7,13 @@ from __future__ import annotations
 
 from replication.counts import test_counts, window_counts
 from replication.dataview import DataView
+from replication.experiments import EXPERIMENTS
 from replication.studies.headroom import design
 from replication.studies.sensitivity.design import FULL_WINDOW
 
 
 def study_runs(view: DataView) -> dict[str, dict[int, dict]]:
     """experiment -> seed -> {"test_Tr", "test_Ta_over_T", "train_Tr"} for the full-length runs data/ holds."""
-    from replication.experiments import EXPERIMENTS
-
     out: dict[str, dict[int, dict]] = {}
     for name, *_ in design.experiments():
         for seed in design.STUDY_SEEDS:

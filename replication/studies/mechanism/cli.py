@@ -3,6 +3,7 @@ paper/mechanism-step1.json once its step-1 runs are in data/ (replication.decisi
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from replication.studies.mechanism import design as mechanism_design
@@ -28,8 +29,6 @@ def record_step1(data_dir: Path = Path("data"), repo_dir: Path | None = None) ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
-
     p = argparse.ArgumentParser(prog="python -m replication study mechanism",
                                 description="The mechanism study (paper/mechanism.md): print its report section, "
                                             "or record step 1's outcome once its runs are in data/.")

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from replication.dataview import view_of
-from replication.experiments import Run
+from replication.experiments import RECON_SEEDS, Run
 from replication.metrics import decompose_tr
 from replication.numerics import short_label
 from replication.paper import reference_counts as paper_reference
@@ -107,8 +107,6 @@ def sweep_seeds(pid: str | None) -> tuple[int, ...]:
     if pid is None:
         return (0,)
     if pid == sensitivity_design.read_chosen().get("point"):
-        from replication.experiments import RECON_SEEDS
-
         return RECON_SEEDS
     return mechanism_design.SEEDS
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from replication.aggregate import interval
 from replication.analysis.stats import fmt, margin_cell
 from replication.dataview import DataView, view_of
 from replication.paper import table_tr as paper_sweep_tr
@@ -41,8 +42,6 @@ def brief(view: DataView) -> list[str]:
 
 # ----------------------------------------------------------------- report
 def _seed_mean_ci(values) -> str:
-    from replication.aggregate import interval
-
     if not values:
         return "n/a"
     lo, hi = interval(values)

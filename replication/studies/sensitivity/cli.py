@@ -4,8 +4,11 @@ selected constants. Each decision is recorded once (replication.decision)."""
 
 from __future__ import annotations
 
+import argparse
+import sys
 from pathlib import Path
 
+from replication.decision import Decision
 from replication.paper import reference_counts as paper_reference
 from replication.studies.sensitivity.design import (
     ARCHIVE_POINT,
@@ -21,8 +24,6 @@ from replication.studies.sensitivity.rules import choose, screen_results, select
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
-    import sys
     from datetime import date
 
     ap = argparse.ArgumentParser(prog="python -m replication study sensitivity",
@@ -59,13 +60,10 @@ def _record(name: Path, record: dict, same: tuple[str, ...]) -> int:
     a second call with the same result (the keys ``same``) leaves the file as it is, its date
     included; a different result is refused (exit status 2), since a recorded decision is never
     changed (paper/sensitivity.md)."""
-    from replication.decision import Decision
-
     return Decision(name, "paper/sensitivity.md", REPO_DIR).record(record, same)
 
 
 def _choose(data: Path) -> int:
-    import sys
     from datetime import date
 
     sel = read_selection()

@@ -4,9 +4,16 @@ the ablation's table."""
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
+import pandas as pd
+
 from replication.counts import Counts, test_counts, window_counts
+from replication.dataview import view_of
+from replication.experiments import Run
+from replication.metrics import block_totals
+from replication.plotting import block_sums
 from replication.runfiles import MANIFEST
 from replication.studies.sensitivity.design import (
     ABLATION_ARMS,
@@ -30,16 +37,12 @@ from replication.studies.sensitivity.rules import meets_criterion, screen_score,
 def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
     """The folder under data/ that holds the study's run (``Run.folder``: some of its runs are
     published under another experiment's name, replication.experiments._sensitivity_shared)."""
-    from replication.experiments import Run
-
     return Path(data_dir) / Run(experiment, seed).folder
 
 
 def run_counts(data, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
     """(training window, test) counts of a published run, or None if it is not in data/ at the
     experiment's full length. ``data``: a data folder or a ``replication.dataview.DataView``."""
-    from replication.dataview import view_of
-
     view = view_of(data)
     got = view.full_run(experiment, seed)
     if got is None:
@@ -51,22 +54,15 @@ def run_counts(data, experiment: str, seed: int, window: int) -> tuple[Counts, C
 def tr_curve(data_dir: Path, experiment: str, seed: int, block: int = 1000):
     """Tr per 1,000 episodes in consecutive blocks of ``block`` training episodes of a published
     full-length run, indexed by the block's last episode; None if the run is not in data/."""
-    from replication.dataview import view_of
-
     got = view_of(data_dir).full_run(experiment, seed)
     if got is None:
         return None
-    from replication.metrics import block_totals
-    from replication.plotting import block_sums
-
     tr = block_sums(block_totals(got[0]), ["Tr"], block)["Tr"] * (1000.0 / block)
     return tr.set_axis(tr.index * 1000).rename_axis("episode")
 
 
 def screen_table(data_dir: Path = Path("data")):
     """One row per point and seed with both screen runs published: the responses of the screen."""
-    import pandas as pd
-
     rows = []
     for p in POINTS:
         for s in SCREEN_SEEDS:
@@ -92,8 +88,6 @@ def paired_counts(data_dir: Path, zero: str, three: str, seed: int) -> tuple[Cou
 
 def stage2_table(data_dir: Path = Path("data"), points=None):
     """One row per stage-2 point and seed with all four of its runs published (train window and test)."""
-    import pandas as pd
-
     rows = []
     for pid in points or [ARCHIVE_POINT, *read_selection().get("stage2", [])]:
         for s in FULL_SEEDS:
@@ -123,8 +117,6 @@ def held_out_criterion(data_dir: Path, seeds) -> list[dict]:
 def ablation_table(data_dir: Path = Path("data"), points=None):
     """One row per ablation point and arm published at full length (seed 0): training window and
     test counts (T, Ta, Tr, Ta/T; the lured share in the test)."""
-    import pandas as pd
-
     rows = []
     for pid in points or ablation_points():
         for arm in ABLATION_ARMS:
@@ -141,8 +133,6 @@ def ablation_table(data_dir: Path = Path("data"), points=None):
 def screen_manifests_sha256(data_dir: Path) -> dict[str, str]:
     """Run folder (relative to ``data_dir``) -> the sha256 of its manifest, for every screen run:
     what the stage-1 selection records it was made from."""
-    import hashlib
-
     used = {}
     for p in POINTS:
         for nd in (0, 3):
