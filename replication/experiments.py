@@ -42,7 +42,7 @@ from replication.env.config import ConfigError, make_config
 from replication.maddpg import MADDPGConfig
 from replication.paper import PAPER_EPISODES
 from replication.runconfig import GROUPS, RunConfig, RunSettings, field_owners, make_maddpg, parse_value
-from replication.studies.headroom import design as H
+from replication.studies.headroom import design as headroom
 from replication.studies.mechanism import design as mechanism
 from replication.studies.sensitivity import design as sensitivity
 
@@ -261,8 +261,8 @@ def _ensembles(chosen: dict) -> list[Experiment]:
 
 def _headroom() -> list[Experiment]:
     """paper/headroom.md: the sweep at two points with room for Tr to rise, the arms and hidden roles at p03."""
-    return [Experiment(name, what, sensitivity.FULL_EPISODES, scene, "paper/headroom.md", family="headroom", seeds=H.STUDY_SEEDS,
-                       log="blocks", shared=shared) for name, what, scene, shared in H.experiments()]
+    return [Experiment(name, what, sensitivity.FULL_EPISODES, scene, "paper/headroom.md", family="headroom", seeds=headroom.STUDY_SEEDS,
+                       log="blocks", shared=shared) for name, what, scene, shared in headroom.experiments()]
 
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [*_paper(), *_sensitivity(), *_recon(sensitivity.read_chosen()), *_mechanism(),
@@ -345,7 +345,7 @@ PLANS = {
     "ensemble": _ensemble_plan,
     "ensemble-native": lambda: _ensemble_plan("native"),
     "ensemble-avx2": lambda: _ensemble_plan("avx2"),
-    "headroom": lambda: [r for r in (Run(n, s) for n, s in H.plan_order() if n in EXPERIMENTS) if r.folder == r.id],
+    "headroom": lambda: [r for r in (Run(n, s) for n, s in headroom.plan_order() if n in EXPERIMENTS) if r.folder == r.id],
 }
 
 

@@ -80,13 +80,27 @@ def result_modules(package_dir: Path = PACKAGE_DIR) -> tuple[str, ...]:
     return tuple(sorted(str(_module_file(package_dir, m).relative_to(package_dir)) for m in seen))
 
 
+_CODE_VERSIONS: dict[tuple, str] = {}
+"""code_version's results, by the package folder and the size and modification time of each of its
+source files (computing one parses every result module: about 0.2 s)."""
+
+
+def _sources_stamp(package_dir: Path) -> tuple:
+    return (str(package_dir), tuple(sorted((str(p), st.st_size, st.st_mtime_ns)
+                                           for p in package_dir.rglob("*.py") for st in (p.stat(),))))
+
+
 def code_version(package_dir: Path = PACKAGE_DIR) -> str:
-    """sha256 over the code (docstrings and comments excluded) of ``result_modules``."""
-    h = hashlib.sha256()
-    for rel in result_modules(package_dir):
-        h.update(rel.encode())
-        h.update(_code_of((package_dir / rel).read_text()).encode())
-    return h.hexdigest()
+    """sha256 over the code (docstrings and comments excluded) of ``result_modules``; computed once
+    per process for as long as no source file of the package changes size or modification time."""
+    stamp = _sources_stamp(Path(package_dir))
+    if stamp not in _CODE_VERSIONS:
+        h = hashlib.sha256()
+        for rel in result_modules(package_dir):
+            h.update(rel.encode())
+            h.update(_code_of((package_dir / rel).read_text()).encode())
+        _CODE_VERSIONS[stamp] = h.hexdigest()
+    return _CODE_VERSIONS[stamp]
 
 
 def certificates(repo_dir: Path = REPO_DIR) -> dict[str, Any]:

@@ -114,14 +114,14 @@ def update(data_dir: Path, progress: bool = True) -> dict:
 
     from replication.numerics import platform_id
     from replication.provenance import code_version, write_sealed
-    from replication.studies.headroom import design as D
+    from replication.studies.headroom import design
 
     data_dir = Path(data_dir)
     path = data_dir / BEHAVIOUR
     record = read_file(path) if path.exists() else {"runs": {}}
     folders = []
-    for name, *_ in D.experiments():
-        for seed in D.STUDY_SEEDS:
+    for name, *_ in design.experiments():
+        for seed in design.STUDY_SEEDS:
             from replication.experiments import Run
 
             folder = Run(name, seed).folder
