@@ -177,3 +177,10 @@ def test_the_tables_are_built_from_the_ensembles_in_data(tmp_path):
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert f"on {equivalent} of {len(rows)} curve summaries over the five reference ensembles" in readme, (
         "README's \"What reproduces where\" must state the equivalence result of results/tables/platform_equivalence.md")
+    by_fault: dict[str, list[str]] = {}
+    for line in paths[2].read_text().splitlines():
+        if line.startswith("| ") and "/4 |" in line:
+            by_fault.setdefault(line.split(" | ")[0], []).append(line)
+    caught = sum(all("| 4/4 |" in line for line in rows) for rows in by_fault.values())
+    assert f"of the fault panel's {len(by_fault)} faults, injected into quick runs at 4 seeds each, {caught} are caught at 4 of 4" \
+        in readme, "README must state the power table's result"

@@ -174,10 +174,19 @@ def write_tables(data, results: Path) -> list[Path]:
           "are the logged rewards, so a fault in a reward term shows in them directly.", "",
           "| fault | experiment | seeds flagged | score / threshold per seed | statistic that gave each score |",
           "|---|---|---|---|---|"]
-    for r in power_rows(view):
+    rows = power_rows(view)
+    for r in rows:
         pw.append(f"| {PANEL[r.fault].description} | {r.experiment} | {sum(r.flagged)}/{len(r.flagged)} | "
                   + ", ".join(f"{s:.1f}" for s in r.scores) + f" / {r.threshold:.2f} | "
                   + "; ".join(_short(b) for b in r.by) + " |")
+    unseen = [r for r in rows if 4 * sum(r.flagged) < 3 * len(r.flagged)]
+    if unseen:
+        pw += ["", "Not caught at this length (flagged at fewer than 3 of 4 seeds): " + "; ".join(
+            f"{PANEL[r.fault].description} on {r.experiment}, {sum(r.flagged)} of {len(r.flagged)} seeds, the scores "
+            f"{min(r.scores) / r.threshold:.0%}-{max(r.scores) / r.threshold:.0%} of the threshold" for r in unseen)
+            + f". Whether a longer check sees it is not measured: the quick check reads only the first {EPISODES:,} "
+            "episodes, and the full-length check compares with the full-length seeds' spread (its smallest detectable "
+            "shift is printed by `reproduce`)."]
     for fname, lines in (("false_alarms.md", fa), ("platform_equivalence.md", eq), ("power.md", pw)):
         path = out_dir / fname
         atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
