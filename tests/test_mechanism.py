@@ -11,6 +11,7 @@ import pytest
 from replication import rundir as R
 from replication.aggregate import PartValue, part_across_seeds
 from replication.counts import Counts
+from replication.decision import EXIT_REFUSED
 from replication.experiments import Run, plan, resolve
 from replication.metrics import decompose_tr
 from replication.paper import table_tr as paper_sweep_tr
@@ -141,6 +142,10 @@ def test_step_one_record_waits_for_every_run_and_then_is_what_data_gives(tmp_pat
         new = mechanism_design.read_step1(tmp_path)
         assert {k: v for k, v in new.items() if k != "date"} == {k: v for k, v in mechanism_design.read_step1().items() if k != "date"}
         assert mechanism_cli.record_step1(DATA, repo_dir=tmp_path) == 0
+        other = {**new, "sweep_points": list(reversed(new["sweep_points"]))}  # a record the runs do not give
+        (tmp_path / mechanism_design.STEP1_FILE).write_text(json.dumps(other))
+        assert mechanism_cli.record_step1(DATA, repo_dir=tmp_path) == EXIT_REFUSED  # refused, file unchanged
+        assert json.loads((tmp_path / mechanism_design.STEP1_FILE).read_text()) == other
 
 
 def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed():
