@@ -6,7 +6,8 @@ against the sha256 its manifest records (``DataError`` otherwise: a damaged or e
 used); later reads of the same file come from memory. ``reads`` counts the reads from disk per
 path, so a caller can show that no file was read twice.
 
-Frames and objects handed out are the view's own: treat them as read-only.
+Frames are handed out as copies; dicts (manifests, configurations, test statistics) are the view's
+own: treat them as read-only.
 """
 
 from __future__ import annotations
