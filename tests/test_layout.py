@@ -229,7 +229,6 @@ def test_the_purity_check_finds_a_read(tmp_path):
 
 
 SHARED_NAMES = {
-    "REPO_DIR": "the one checkout path; the design modules name it without importing provenance",
     "fmt": "paper.fmt prints a paper number as the paper does; analysis.stats.fmt prints ours to given digits",
     "load_policy": "the package's entry point (replication.load_policy) is rundir's, imported when called",
     "section": "a study's lines of REPORT.md: a name of the studies' protocol (replication.studies.catalog)",

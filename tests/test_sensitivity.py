@@ -201,17 +201,22 @@ def test_tr_curve_is_tr_per_1000_episodes_block_by_block():
     assert sensitivity_read.tr_curve(data, sensitivity_design.full_name("p12", 0), 7) is None  # a seed not run
 
 
+def test_the_decisions_are_recorded_in_the_checkout():
+    assert (sensitivity_cli.REPO_DIR / "paper" / "sensitivity.md").is_file()
+    assert sensitivity_design.SELECTION.path == sensitivity_cli.REPO_DIR / sensitivity_design.SELECTION_FILE
+
+
 def test_a_recorded_decision_is_written_once_and_never_changed(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(sensitivity_cli, "REPO_DIR", tmp_path)
     (tmp_path / "paper").mkdir()
     first = {"stage2": ["p11", "p06"], "best": "p11", "date": "2026-12-15", "screen_manifests_sha256": {"a": "1"}}
-    assert sensitivity_cli._record(sensitivity_design.SELECTION_FILE, first, ("stage2", "best", "screen_manifests_sha256")) == 0
+    assert sensitivity_cli._record(sensitivity_design.SELECTION, first, ("stage2", "best", "screen_manifests_sha256")) == 0
     written = (tmp_path / sensitivity_design.SELECTION_FILE).read_bytes()
     again = {**first, "date": "2027-01-02"}  # the same result on another day: left as it is
-    assert sensitivity_cli._record(sensitivity_design.SELECTION_FILE, again, ("stage2", "best", "screen_manifests_sha256")) == 0
+    assert sensitivity_cli._record(sensitivity_design.SELECTION, again, ("stage2", "best", "screen_manifests_sha256")) == 0
     assert (tmp_path / sensitivity_design.SELECTION_FILE).read_bytes() == written and "already records" in capsys.readouterr().out
     other = {**first, "best": "p06"}
-    assert sensitivity_cli._record(sensitivity_design.SELECTION_FILE, other, ("stage2", "best", "screen_manifests_sha256")) == 2
+    assert sensitivity_cli._record(sensitivity_design.SELECTION, other, ("stage2", "best", "screen_manifests_sha256")) == 2
     assert (tmp_path / sensitivity_design.SELECTION_FILE).read_bytes() == written and "not changed" in capsys.readouterr().err
     assert sensitivity_design.read_selection(tmp_path)["best"] == "p11"
 

@@ -16,7 +16,6 @@ from pathlib import Path
 from replication.decision import Decision
 from replication.studies.sensitivity import design as sensitivity_design
 
-REPO_DIR = sensitivity_design.REPO_DIR
 STEP1_FILE = Path("paper/mechanism-step1.json")
 STEP1 = Decision(STEP1_FILE, "paper/mechanism.md, steps 1 and 3")
 """Step 1's outcome, recorded once (``python -m replication study mechanism record-step1``)."""

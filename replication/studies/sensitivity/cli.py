@@ -10,13 +10,13 @@ from pathlib import Path
 
 from replication.decision import Decision
 from replication.paper import reference_counts as paper_reference
+from replication.provenance import REPO_DIR
 from replication.studies.sensitivity.design import (
     ARCHIVE_POINT,
-    CHOSEN_FILE,
+    CHOSEN,
     POINT,
     POINTS,
-    REPO_DIR,
-    SELECTION_FILE,
+    SELECTION,
     read_selection,
 )
 from replication.studies.sensitivity.read import screen_manifests_sha256, screen_table, stage2_table
@@ -52,15 +52,15 @@ def main(argv: list[str] | None = None) -> int:
     record = {"stage2": chosen, "best": chosen[0], "date": date.today().isoformat(),
               "rule": "paper/sensitivity.md, Stage 1 decision", "screen_manifests_sha256": used}
     print(f"stage 2: {', '.join(chosen)} (and {ARCHIVE_POINT}); best point {chosen[0]}")
-    return _record(SELECTION_FILE, record, ("stage2", "best", "screen_manifests_sha256"))
+    return _record(SELECTION, record, ("stage2", "best", "screen_manifests_sha256"))
 
 
-def _record(name: Path, record: dict, same: tuple[str, ...]) -> int:
-    """Write a decision of the study into the repository once (``replication.decision.Decision``):
-    a second call with the same result (the keys ``same``) leaves the file as it is, its date
-    included; a different result is refused (exit status 2), since a recorded decision is never
-    changed (paper/sensitivity.md)."""
-    return Decision(name, "paper/sensitivity.md", REPO_DIR).record(record, same)
+def _record(decision: Decision, record: dict, same: tuple[str, ...]) -> int:
+    """Write one of the study's decisions (design.SELECTION, design.CHOSEN) into the checkout at
+    ``REPO_DIR`` once: a second call with the same result (the keys ``same``) leaves the file as it
+    is, its date included; a different result is refused (exit status 2), since a recorded decision
+    is never changed (paper/sensitivity.md)."""
+    return decision.at(REPO_DIR).record(record, same)
 
 
 def _choose(data: Path) -> int:
@@ -83,7 +83,7 @@ def _choose(data: Path) -> int:
               "rule": "paper/sensitivity.md, Selection", "stage2": verdicts}
     print(f"selected: {best} ({POINT[best].label})" if best else
           "the paper's pattern holds at no stage-2 point: the seeds study uses the archive's constants")
-    return _record(CHOSEN_FILE, record, ("point", "scenario", "stage2"))
+    return _record(CHOSEN, record, ("point", "scenario", "stage2"))
 
 
 COMMANDS = {name: (lambda argv, name=name: main([name, *argv])) for name in ("screen", "select", "choose")}

@@ -86,7 +86,6 @@ def ablation_name(pid: str, reward: str) -> str:
     return f"ablate-{pid}-{reward}"
 
 
-REPO_DIR = Path(__file__).resolve().parent.parent
 SELECTION_FILE = Path("paper/sensitivity-selection.json")
 """The stage-1 selection (``select``), relative to the repository."""
 CHOSEN_FILE = Path("paper/selected-constants.json")
