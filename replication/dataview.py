@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from replication.counts import Counts, test_counts, window_counts
 from replication.metrics import block_totals, blocks
 from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, TEST_LOG, TEST_STATS
 
@@ -180,6 +181,15 @@ class DataView:
         if episodes != EXPERIMENTS[experiment].episodes:
             return None
         return self.compact_log(folder), episodes, folder
+
+    def counts(self, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
+        """(last ``window`` training episodes, test) counts per 1,000 episodes of the registry's
+        ``experiment`` at ``seed`` (replication.counts), or None unless ``full_run`` finds it."""
+        got = self.full_run(experiment, seed)
+        if got is None:
+            return None
+        log, episodes, folder = got
+        return window_counts(log, window, episodes), test_counts(self.test_stats(folder))
 
 
 def view_for(folder: str | Path, view: "DataView | None" = None) -> tuple[DataView, str]:

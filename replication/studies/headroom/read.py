@@ -5,9 +5,7 @@ manifest)."""
 
 from __future__ import annotations
 
-from replication.counts import test_counts, window_counts
 from replication.dataview import DataView
-from replication.experiments import EXPERIMENTS
 from replication.studies.headroom import design
 from replication.studies.sensitivity.design import FULL_WINDOW
 
@@ -17,13 +15,9 @@ def study_runs(view: DataView) -> dict[str, dict[int, dict]]:
     out: dict[str, dict[int, dict]] = {}
     for name, *_ in design.experiments():
         for seed in design.STUDY_SEEDS:
-            folder = view.folder(name, seed)
-            if not view.has(folder):
+            got = view.counts(name, seed, FULL_WINDOW)  # None unless published at full length
+            if got is None:
                 continue
-            episodes = view.config(folder)["episodes"]
-            if episodes != EXPERIMENTS[name].episodes:  # a reduced-length run is not part of the study
-                continue
-            train = window_counts(view.compact_log(folder), FULL_WINDOW, episodes)
-            test = test_counts(view.test_stats(folder))
+            train, test = got
             out.setdefault(name, {})[seed] = {"test_Tr": test.Tr, "test_Ta_over_T": test.ta_over_t, "train_Tr": train.Tr}
     return out

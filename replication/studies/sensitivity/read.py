@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from replication.counts import Counts, test_counts, window_counts
+from replication.counts import Counts
 from replication.dataview import view_of
 from replication.experiments import Run
 from replication.metrics import block_totals
@@ -43,12 +43,7 @@ def _run_folder(data_dir: Path, experiment: str, seed: int) -> Path:
 def run_counts(data, experiment: str, seed: int, window: int) -> tuple[Counts, Counts] | None:
     """(training window, test) counts of a published run, or None if it is not in data/ at the
     experiment's full length. ``data``: a data folder or a ``replication.dataview.DataView``."""
-    view = view_of(data)
-    got = view.full_run(experiment, seed)
-    if got is None:
-        return None
-    log, episodes, folder = got
-    return window_counts(log, window, episodes), test_counts(view.test_stats(folder))
+    return view_of(data).counts(experiment, seed, window)
 
 
 def tr_curve(data_dir: Path, experiment: str, seed: int, block: int = 1000):
