@@ -126,7 +126,8 @@ def answer(data_dir: Path, loaded: Loaded, step1: list[dict] | None = None) -> l
                    f"{none[0].Tr:,.0f}, against {dec[0].Tr:,.0f} with the deception reward, so by the pre-registered "
                    f"reading deception {'is' if beyond else 'is not'} more than extra bodies there; the reading across "
                    f"seeds waits for the no-reward arm at seeds {', '.join(str(s) for s in (1, 2, 3, 4) if s not in none)}.")
-    out += mechanism_sentence(mechanism_read.step1_rows(data_dir) if step1 is None else step1)
+    step1 = mechanism_read.step1_rows(data_dir) if step1 is None else step1
+    out += mechanism_sentence(step1, mechanism_read.step1_margins(data_dir, step1))
     out += graded_sentence(swept(data_dir))
     return out or ["data/ holds none of the runs the summary reads yet."]
 
@@ -200,9 +201,24 @@ def _against(rows: list[dict]) -> str:
     return "; ".join(parts)
 
 
-def mechanism_sentence(rows: list[dict]) -> list[str]:
-    """The answer's sentence on step 1 of paper/mechanism.md (``rows``: ``mechanism_read.step1_rows``),
-    once every reward-only point is judged."""
+def _fragility_phrase(margins: dict) -> str:
+    """How little would change step 1's verdict (mechanism_read.step1_margins), in words: "" unless
+    it is fragile."""
+    f = margins["verdict"]
+    if not f["fragile"]:
+        return ""
+    if f["needed"] == 1:
+        side = [p for p in margins["points"] if not p["secondary"] and p["agrees"] == (f["direction"] == "down")]
+        names = [p["point"] for p in side if p["flip"] == f["seeds_to_flip"]]
+        where = f" at {' or '.join(names)}" if names else ""
+        seeds = "one seed" if f["seeds_to_flip"] == 1 else f"{f['seeds_to_flip']} seeds"
+        return f" (fragile: {seeds}{where} would make it *{f['toward']}*)"
+    return f" (fragile: {f['seeds_to_flip']} seeds would make it *{f['toward']}*)"
+
+
+def mechanism_sentence(rows: list[dict], margins: dict | None = None) -> list[str]:
+    """The answer's sentence on step 1 of paper/mechanism.md (``rows``: ``mechanism_read.step1_rows``;
+    ``margins``: ``mechanism_read.step1_margins``), once every reward-only point is judged."""
     verdict, k, n = mechanism_rules.mechanism_verdict(rows)
     if verdict == "not yet testable":
         return []
@@ -214,8 +230,10 @@ def mechanism_sentence(rows: list[dict]) -> list[str]:
         tail = (f" At the secondary points ({', '.join(r['point'] for r in second)}, which change the geometry or the "
                 f"defenders) {sum(r['agrees'] for r in second)} of {len(second)} agree.")
     return [f"4. **The proposed mechanism** (the stage-2 criterion holds wherever c' + c'' <= 0 and b is -0.3 or "
-            f"-1, and fails wherever c' + c'' > 0) is **{verdict}** by the pre-registered count (step 1 of "
-            f"paper/mechanism.md): the outcome agrees with the prediction at {k} of {n} points"
+            f"-1, and fails wherever c' + c'' > 0) is **{verdict}**{_fragility_phrase(margins) if margins else ''} by the "
+            f"pre-registered count (step 1 of paper/mechanism.md): the outcome agrees with the prediction at {k} of {n} points"
+            + (f" ({split['shaped'][0]} of the {split['shaped'][1]} that shaped the prediction, {split['tests'][0]} of the "
+               f"{split['tests'][1]} run to test it)" if (split := (margins or {}).get("split")) else "")
             + (f"; {against}." if against else ".") + tail]
 
 

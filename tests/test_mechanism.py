@@ -5,6 +5,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -245,3 +246,74 @@ def test_a_sweep_names_every_platform_its_runs_were_made_on(tmp_path):
     runs = [("full-p18-nd0", 0), ("full-p18-nd0", 1), ("sweep-p18-nd1", 0), ("sweep-p18-nd1", 1), ("sweep-p18-nd2", 0)]
     assert mechanism_read.platforms_of(tmp_path, runs) == ["AMD AVX2", "Intel AVX512"]
     assert mechanism_read.platforms_of(tmp_path, []) == []
+
+
+# ----------------------------------------------------------------- step 5 for steps 1 and 3
+def _units(tr, ta=None, t=None):
+    """Per-episode units of a run: Tr per episode, and T, Ta (default: no interceptions)."""
+    n = len(tr)
+    return {"episodes": np.ones(n), "T": np.asarray(t if t is not None else [0] * n, float),
+            "Ta": np.asarray(ta if ta is not None else [0] * n, float), "Tr": np.asarray(tr, float)}
+
+
+def test_a_criterion_part_margin_is_signed_by_the_side_on_which_it_holds():
+    rng = np.random.default_rng(1)
+    zero = _units(rng.poisson(5, 1000))
+    three = _units(rng.poisson(15, 1000), ta=rng.poisson(1, 1000), t=rng.poisson(5, 1000) + 1)
+    ratio, ta_t = mechanism_rules.criterion_parts(zero, three, 0, "test")
+    assert ratio.holds and ratio.value == pytest.approx(3, rel=0.05) and ratio.lo < ratio.value < ratio.hi
+    assert ratio.margin > 1                      # three times Tr0 with a tight interval: far above 2
+    assert ta_t.holds and ta_t.margin > 1        # Ta/T about 1/6, far below 0.6
+    near = mechanism_rules.criterion_parts(zero, _units(rng.poisson(9.8, 1000)), 0, "test")[0]
+    assert not near.holds and -1 < near.margin < 0   # just under 2: fails within one half-width
+
+
+def test_a_holding_point_flips_with_one_seed_and_a_failing_one_needs_each_failing_seed():
+    hold = mechanism_rules.Part("Tr3/Tr0", 3.0, 2.0, True, 2.5, 3.5, 0, "test")
+    fail0 = mechanism_rules.Part("Tr3/Tr0", 1.5, 2.0, True, 1.0, 2.0, 0, "train")
+    fail1 = mechanism_rules.Part("Tr3/Tr0", 1.0, 2.0, True, 0.9, 1.1, 1, "test")
+    assert hold.margin == pytest.approx(2.0) and fail0.margin == pytest.approx(-1.0)
+    assert mechanism_rules.point_seeds_to_flip([hold, hold]) == 1
+    assert mechanism_rules.point_seeds_to_flip([hold, fail0]) == 1
+    assert mechanism_rules.point_seeds_to_flip([fail0, fail1]) == 2
+    assert mechanism_rules.point_margin([hold, fail0, fail1]) is fail1   # the failing part farthest from holding
+
+
+def test_the_step_one_verdict_is_fragile_where_one_seed_moves_the_count_across_a_boundary():
+    def points(agree, flips, margins):
+        return [{"agrees": a, "flip": f, "margin": m} for a, f, m in zip(agree, flips, margins)]
+    # 8 of 13 agree: one disagreeing point that one seed would flip makes it "partly supported"
+    eight = points([True] * 8 + [False] * 5, [1] * 8 + [1, 2, 2, 2, 2], [5] * 8 + [-0.6, -30, -30, -30, -30])
+    f = mechanism_rules.verdict_fragility(eight)
+    assert (f["seeds_to_flip"], f["direction"], f["toward"], f["fragile"]) == (1, "up", "partly supported", True)
+    # the same count where every disagreeing point needs both seeds and lies far away: not fragile
+    firm = points([True] * 8 + [False] * 5, [1] * 8 + [2] * 5, [5] * 8 + [-30] * 5)
+    assert mechanism_rules.verdict_fragility(firm) == {"seeds_to_flip": 2, "direction": "up", "near": 0, "needed": 1,
+                                                       "toward": "partly supported", "fragile": False}
+    # 6 of 13: three points must change; two seeds each
+    six = points([True] * 6 + [False] * 7, [1] * 6 + [2] * 7, [5] * 6 + [-30] * 7)
+    assert mechanism_rules.verdict_fragility(six)["seeds_to_flip"] == 6
+    # supported: any one agreeing point's seed breaks it
+    assert mechanism_rules.verdict_fragility(points([True] * 13, [1] * 13, [5] * 13))["toward"] == "partly supported"
+
+
+def test_the_shape_parts_on_seed_means_with_their_seeds_holding():
+    graded = {0: [1000, 1100], 1: [3000, 3100], 2: [6000, 6100], 3: [9000, 9100], 4: [5000, 5100]}
+    a, b, c = mechanism_rules.shape_parts(graded)
+    assert a.holds and b.holds and c.holds
+    assert b.value == pytest.approx(2000 / 8000) and b.margin > 0
+    assert mechanism_rules.shape_seeds_holding(graded) == [2, 2, 2]
+    step = {0: [1000, 1000], 1: [8000, 9000], 2: [8500, 9500], 3: [9000, 9800], 4: [9500, 9900]}
+    a, b, c = mechanism_rules.shape_parts(step)
+    assert a.holds and not b.holds and not c.holds and b.margin < 0
+    assert mechanism_rules.shape_seeds_holding(step) == [2, 0, 0]
+
+
+def test_step_one_margins_agree_with_the_criterion_on_the_published_runs():
+    rows = mechanism_read.step1_rows(DATA)
+    margins = mechanism_read.step1_margins(DATA, rows)
+    parts = mechanism_read.step1_parts(DATA, rows)
+    for r in rows:
+        assert all(p.holds for p in parts[r["point"]]) == r["criterion"], r["point"]
+    assert margins["split"] == {"shaped": (5, 5), "tests": (3, 8)}
+    assert margins["verdict"]["fragile"] and margins["verdict"]["seeds_to_flip"] == 1

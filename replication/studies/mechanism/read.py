@@ -4,19 +4,20 @@ counts at p14 (step 4), and the platforms that made the runs."""
 
 from __future__ import annotations
 
+import weakref
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from replication.dataview import view_of
+from replication.dataview import DataView, view_of
 from replication.experiments import RECON_SEEDS, Run
 from replication.metrics import decompose_tr
 from replication.numerics import short_label
 from replication.paper import reference_counts as paper_reference
 from replication.runfiles import LOG, TEST_REACH
 from replication.studies.mechanism import design as mechanism_design
-from replication.studies.mechanism.rules import mechanism_verdict
+from replication.studies.mechanism import rules as mechanism_rules
 from replication.studies.sensitivity import design as sensitivity_design
 from replication.studies.sensitivity import read as sensitivity_read
 from replication.studies.sensitivity import rules as sensitivity_rules
@@ -39,6 +40,65 @@ def step1_rows(data_dir: Path) -> list[dict]:
                      "criterion": outcome, "agrees": None if outcome is None else outcome == pred,
                      "secondary": pid in mechanism_design.SECONDARY})
     return rows
+
+
+UNIT_COLUMNS = ("episodes", "T", "Ta", "Tr")
+
+
+def window_units(data_dir, experiment: str, seed: int) -> dict[str, dict[str, np.ndarray]] | None:
+    """A full-length run's units for step 5's bootstrap: "train", one per 100-episode block of the
+    last FULL_WINDOW training episodes; "test", one per test episode; each a dict of arrays
+    (UNIT_COLUMNS: episodes in the unit, and its T, Ta, Tr). None unless the run is in data/ at
+    full length."""
+    view = view_of(data_dir)
+    got = view.full_run(experiment, seed)
+    if got is None:
+        return None
+    log, episodes, folder = got
+    last = log[log["first_episode"] >= episodes - sensitivity_design.FULL_WINDOW]
+    test = view.test_log(folder).assign(episodes=1)
+    return {w: {k: frame[k].to_numpy(float) for k in UNIT_COLUMNS} for w, frame in (("train", last), ("test", test))}
+
+
+_STEP1_PARTS: "weakref.WeakKeyDictionary[DataView, dict[str, list]]" = weakref.WeakKeyDictionary()
+"""step1_parts' results per view and point (the report and the summary both ask; each bootstrap is
+computed once per view)."""
+
+
+def step1_parts(data_dir, rows: list[dict]) -> dict[str, list]:
+    """Per step-1 point with every run in data/: the criterion's parts (mechanism rules.Part) per
+    seed and window, with their bootstrap intervals (paper/mechanism.md, amendment of 2026-12-21 (b))."""
+    view = view_of(data_dir)
+    memo = _STEP1_PARTS.setdefault(view, {})
+    for r in rows:
+        if r["criterion"] is None or r["point"] in memo:
+            continue
+        parts = []
+        for s in sensitivity_design.FULL_SEEDS:
+            zero = window_units(view, sensitivity_design.full_name(r["point"], 0), s)
+            three = window_units(view, sensitivity_design.full_name(r["point"], 3), s)
+            for w in ("train", "test"):
+                parts += mechanism_rules.criterion_parts(zero[w], three[w], s, w)
+        memo[r["point"]] = parts
+    return {r["point"]: memo[r["point"]] for r in rows if r["point"] in memo}
+
+
+def step1_margins(data_dir, rows: list[dict]) -> dict | None:
+    """Step 5 for step 1, once every point is judged (None before): "points", per point its
+    "nearest" deciding part (rules.point_margin) and "flip" (rules.point_seeds_to_flip) beside the
+    row's own keys; "verdict", rules.verdict_fragility over the reward-only points; "split", per
+    sample ("shaped", "tests") the (points agreeing, points) of the reward-only points."""
+    if any(r["criterion"] is None for r in rows):
+        return None
+    parts = step1_parts(data_dir, rows)
+    points = [{**r, "nearest": mechanism_rules.point_margin(parts[r["point"]]),
+               "flip": mechanism_rules.point_seeds_to_flip(parts[r["point"]])} for r in rows]
+    judged = [{"agrees": p["agrees"], "flip": p["flip"], "margin": p["nearest"].margin} for p in points if not p["secondary"]]
+    split = {}
+    for name, inside in (("shaped", True), ("tests", False)):
+        g = [p for p in points if not p["secondary"] and (p["point"] in mechanism_rules.IN_SAMPLE) == inside]
+        split[name] = (sum(p["agrees"] for p in g), len(g))
+    return {"points": points, "verdict": mechanism_rules.verdict_fragility(judged), "split": split}
 
 
 def made_on(data_dir: Path, pid: str) -> list[str]:
@@ -69,7 +129,7 @@ def step1_record(data_dir: Path) -> dict:
     holding = [r["point"] for r in rows if r["criterion"]]
     verdicts = sensitivity_rules.stage2_verdicts(sensitivity_read.stage2_table(data_dir, holding), paper_reference()) if holding else {}
     order = sorted((verdicts[p]["distance"], p) for p in holding if p in mechanism_design.sweep_candidates())
-    verdict, k, n = mechanism_verdict(rows)
+    verdict, k, n = mechanism_rules.mechanism_verdict(rows)
     return {"rule": "paper/mechanism.md, steps 1 and 3", "verdict": verdict, "agreeing": k, "judged": n,
             "criterion": {r["point"]: r["criterion"] for r in rows},
             "distance": {p: verdicts[p]["distance"] for p in holding},
@@ -173,17 +233,26 @@ def sweep_frame(data_dir: Path, pid: str | None) -> pd.DataFrame:
                                        "first_step", "dwell"])
 
 
-def sweep_tr(data_dir: Path, pid: str | None, seeds=None) -> dict[str, dict[int, float]] | None:
-    """Seed means of Tr by N_d in the last 1,000 training episodes ("train") and in test ("test"),
-    or None while a run of the sweep is missing."""
+def sweep_per_seed(data_dir: Path, pid: str | None, seeds=None) -> dict[str, dict[int, list[float]]] | None:
+    """Per-seed Tr by N_d in the last 1,000 training episodes ("train") and in test ("test"), seeds
+    in the order of ``seeds`` (default: the sweep's), or None while a run of the sweep is missing."""
     out = {"train": {}, "test": {}}
     for nd, exp in sweep_experiments(pid).items():
         got = [sensitivity_read.run_counts(data_dir, exp, s, sensitivity_design.FULL_WINDOW) for s in seeds or sweep_seeds(pid)]
         if any(g is None for g in got):
             return None
-        out["train"][nd] = float(np.mean([g[0].Tr for g in got]))
-        out["test"][nd] = float(np.mean([g[1].Tr for g in got]))
+        out["train"][nd] = [g[0].Tr for g in got]
+        out["test"][nd] = [g[1].Tr for g in got]
     return out
+
+
+def sweep_tr(data_dir: Path, pid: str | None, seeds=None) -> dict[str, dict[int, float]] | None:
+    """Seed means of Tr by N_d in the last 1,000 training episodes ("train") and in test ("test"),
+    or None while a run of the sweep is missing."""
+    per_seed = sweep_per_seed(data_dir, pid, seeds)
+    if per_seed is None:
+        return None
+    return {split: {nd: float(np.mean(v)) for nd, v in by_nd.items()} for split, by_nd in per_seed.items()}
 
 
 def sweep_points() -> list[str | None]:

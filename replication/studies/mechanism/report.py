@@ -19,13 +19,25 @@ from replication.studies.mechanism.read import (
     made_on,
     platforms_of,
     step1_decomposition,
+    step1_margins,
     step1_rows,
     sweep_experiments,
+    sweep_per_seed,
     sweep_points,
     sweep_seeds,
     sweep_tr,
 )
-from replication.studies.mechanism.rules import ablation_verdict, criterion_word, mechanism_verdict, shape, still_open_phrase, tally
+from replication.studies.mechanism.rules import (
+    IN_SAMPLE,
+    ablation_verdict,
+    criterion_word,
+    mechanism_verdict,
+    shape,
+    shape_parts,
+    shape_seeds_holding,
+    still_open_phrase,
+    tally,
+)
 from replication.studies.sensitivity import design as sensitivity_design
 from replication.studies.sensitivity import rules as sensitivity_rules
 from replication.studies.sensitivity.design import ABLATION_TA_T_DROP, ABLATION_TR_FACTOR
@@ -86,11 +98,47 @@ def _step1_lines(data_dir: Path, rows: list[dict]) -> list[str]:
                    f"{', '.join(made_on(data_dir, r['point'])) or 'n/a'} |")
     sec = [r for r in rows if r["secondary"] and r["agrees"] is not None]
     missing = tally(rows)[1]
-    out += ["", f"**Mechanism: {verdict}** ({k} of {n} reward-only points agree with the prediction"
+    margins = _step1_margin_lines(data_dir, rows) if not missing else ([], "")
+    out += ["", f"**Mechanism: {verdict}**{margins[1]} ({k} of {n} reward-only points agree with the prediction"
             + (f"; {missing} still {'lacks' if missing == 1 else 'lack'} runs: {still_open_phrase(rows)}" if missing else "")
             + "). Secondary points agreeing: "
             + (f"{sum(r['agrees'] for r in sec)} of {len(sec)} judged." if sec else "none judged yet."), ""]
-    return out
+    return out + margins[0]
+
+
+def _part_text(p) -> str:
+    where = f", seed {p.seed}, {'training window' if p.window == 'train' else 'test'}" if p.seed is not None else ""
+    op = ">=" if p.higher_holds else "<="
+    return f"{p.name} {op} {p.threshold:g}{where}: {fmt(p.value, 2)} [{fmt(p.lo, 2)}, {fmt(p.hi, 2)}]"
+
+
+def _step1_margin_lines(data_dir, rows: list[dict]) -> tuple[list[str], str]:
+    """Step 5 for step 1 (paper/mechanism.md, amendment of 2026-12-21 (b)): per point its deciding
+    part nearest to changing, the margin and the seeds to flip; the verdict's fragility; the count
+    split into the points that shaped the prediction and those run to test it. Returns (lines, a
+    "fragile" mark for the verdict line)."""
+    got = step1_margins(data_dir, rows)
+    out = ["*Step 1's margins* (paper/mechanism.md, step 5, as its amendment of 2026-12-21 (b) applies it): per point, "
+           "the deciding part nearest to changing, with its 95% bootstrap interval (test: over episodes; training "
+           "window: over its ten 100-episode blocks), its margin in half-widths of that interval (positive where it "
+           "holds), and the seeds whose outcome would have to change to change the point's outcome.", "",
+           "| point | sample | criterion | agrees | nearest deciding part [95% CI] | margin | seeds to flip |",
+           "|---|---|---|---|---|---|---|"]
+    for p in got["points"]:
+        m = p["nearest"]
+        sample = "secondary" if p["secondary"] else ("shaped the prediction" if p["point"] in IN_SAMPLE else "tests it")
+        out.append(f"| {p['point']} | {sample} | {criterion_word(p['criterion'])} | {'yes' if p['agrees'] else '**no**'} | "
+                   f"{_part_text(m)} | {m.margin:+.1f} | {p['flip']} |")
+    f, split = got["verdict"], got["split"]
+    out += ["", f"The verdict's seeds to flip: {f['seeds_to_flip']} (toward *{f['toward']}*: {f['needed']} more point"
+            f"{'s' if f['needed'] != 1 else ''} would have to {'agree' if f['direction'] == 'up' else 'disagree'}; "
+            f"of the {'disagreeing' if f['direction'] == 'up' else 'agreeing'} points, {f['near']} "
+            f"{'lies' if f['near'] == 1 else 'lie'} within one half-width of changing). "
+            + ("**Fragile.** " if f["fragile"] else "Not fragile. ")
+            + "By sample (the pre-registered verdict counts all 13 together): "
+            f"the {split['shaped'][1]} points that shaped the prediction agree at {split['shaped'][0]}; "
+            f"the {split['tests'][1]} points run to test it agree at {split['tests'][0]}.", ""]
+    return out, (" (fragile)" if f["fragile"] else "")
 
 
 def _step2_lines(data_dir: Path, step1: list[dict]) -> list[str]:
@@ -163,10 +211,34 @@ def _step3_lines(data_dir: Path) -> list[str]:
             tr01 = sweep_tr(data_dir, pid, mechanism_design.SEEDS)
             if tr01:
                 rows(f"{pid}, seeds 0-1", tr01, made(pid, mechanism_design.SEEDS))
+    out += _step3_margin_lines(data_dir)
     step1 = mechanism_design.read_step1()
     out += ["", ("Step 3's points (where step 1's criterion holds, by the distance D): "
                  + ", ".join(step1.get("sweep_points", [])) + ".") if step1 else
             "Step 3's points are chosen once every step-1 run is in data/ (paper/mechanism-step1.json).", ""]
+    return out
+
+
+def _step3_margin_lines(data_dir) -> list[str]:
+    """Step 5 for step 3 (paper/mechanism.md, amendment of 2026-12-21 (b)): each shape part on seed
+    means with its bootstrap interval over seeds, its margin, and the seeds whose own sweep meets it."""
+    out = ["", "*Step 3's margins* (paper/mechanism.md, step 5, as its amendment of 2026-12-21 (b) applies it): each "
+           "part on seed means, with its 95% bootstrap interval over seeds (each N_d resampled on its own) and its "
+           "margin in half-widths of that interval (positive where it holds); seeds holding: the seeds whose own "
+           "sweep meets the part. With two seeds the interval rests on two values per N_d and says little.", "",
+           "| sweep | split | part | value [95% CI] | margin | seeds holding |", "|---|---|---|---|---|---|"]
+    for pid in sweep_points():
+        per_seed = sweep_per_seed(data_dir, pid) if pid is not None else None
+        if per_seed is None:
+            continue
+        label = f"{pid}, seeds {', '.join(map(str, sweep_seeds(pid)))}"
+        for split in ("train", "test"):
+            held = shape_seeds_holding(per_seed[split])
+            for p, k in zip(shape_parts(per_seed[split]), held):
+                d = 2 if abs(p.value) < 10 else 0
+                op = ">" if p.higher_holds else "<"
+                out.append(f"| {label} | {split} | {p.name} {op} {p.threshold:g} | {fmt(p.value, d)} [{fmt(p.lo, d)}, "
+                           f"{fmt(p.hi, d)}] | {p.margin:+.1f} | {k}/{len(per_seed[split][0])} |")
     return out
 
 
