@@ -39,6 +39,11 @@ REQS := requirements.in
 # PIP_CERT from the environment. The lock itself names the index of the torch CPU build.
 PIP_FLAGS ?=
 
+# The fast tier runs on TEST_WORKERS processes (pytest-xdist; "auto": one per core). The tests that
+# read the quick plan's runs share one worker (tests/conftest.py), so that the plan trains once.
+TEST_WORKERS ?= auto
+XDIST := -n $(TEST_WORKERS) --dist loadgroup
+
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
@@ -112,11 +117,11 @@ $(VENV)/.installed: $(VENV)/.deps-installed pyproject.toml
 
 # --- tests and runs ----------------------------------------------------------
 test: venv $(CFFCONVERT) lint
-	$(VPY) -m pytest -q -m "not slow" tests
+	$(VPY) -m pytest -q -m "not slow" $(XDIST) tests
 
 # On an AVX-512 machine, AVX2 kernels in ATen and MKL stand in for a reader's CPU without AVX-512.
 test-foreign: venv $(CFFCONVERT)
-	ATEN_CPU_CAPABILITY=avx2 MKL_CBWR=AVX2 $(VPY) -m pytest -q -m "not slow" tests
+	ATEN_CPU_CAPABILITY=avx2 MKL_CBWR=AVX2 $(VPY) -m pytest -q -m "not slow" $(XDIST) tests
 
 test-slow: venv $(CFFCONVERT)
 	$(VPY) -m pytest -q -m slow tests

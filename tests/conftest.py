@@ -44,3 +44,14 @@ def quick_seeds_data(quick_data, tmp_path_factory):
     proc = replicate_quick(cwd, "--plan", "archive-seeds", "--jobs", "2")
     assert proc.returncode == 0, proc.stderr[-3000:]
     return data
+
+
+QUICK_FIXTURES = {"quick_plan", "quick_data", "quick_seeds_data", "tiny_data"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``make test`` runs two workers, ``--dist loadgroup``), every test that
+    reads the quick plan's runs goes to one worker, so that the plan is trained once per test run."""
+    for item in items:
+        if QUICK_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.xdist_group("quick-data"))
