@@ -36,7 +36,8 @@ from matplotlib.patches import Patch
 
 from replication import plotting as P
 from replication.env.render import COLOURS, FRAME_SECONDS, save_animation, trajectory_frames
-from replication.rundir import TRAJECTORIES, read_config, read_json
+from replication.rundir import read_config, read_json
+from replication.runfiles import TRAJECTORIES
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()

@@ -35,15 +35,15 @@ def cmd_train(args) -> int:
 
     if args.test_episodes < 0:
         raise ConfigError(f"--test-episodes must be >= 0, got {args.test_episodes}")
-    from replication import rundir as R
+    from replication import rundir
 
     cfg = resolve(args.experiment, args.seed, args.episodes, _parse_sets(args.set))
     out = Path(args.out) if args.out else Path("runs") / f"{args.experiment}-seed{args.seed}"
-    if (data := R.data_folder_of(out)) is not None:  # symbolic links resolved (CL09)
+    if (data := rundir.data_folder_of(out)) is not None:  # symbolic links resolved (CL09)
         raise ConfigError(f"--out {out} lies in the data folder {data}: runs train in a work folder and reach data/ "
                           "only by `replicate` publishing them; choose another --out")
-    if args.resume and R.is_finished(out) and not R.is_tested(out) and args.test_episodes \
-            and R.read_config(out).to_dict() == cfg.to_dict():
+    if args.resume and rundir.is_finished(out) and not rundir.is_tested(out) and args.test_episodes \
+            and rundir.read_config(out).to_dict() == cfg.to_dict():
         from replication.evaluate import test_run  # stopped after training, before its test episodes
 
         print(f"the training in {out} is finished; playing its {args.test_episodes:,} test episodes", file=sys.stderr)
@@ -62,7 +62,8 @@ def cmd_train(args) -> int:
     try:
         trainer.train(progress=not args.no_progress)
     except OSError as err:
-        from replication.rundir import CONFIG, RunError, has_checkpoint
+        from replication.rundir import RunError, has_checkpoint
+        from replication.runfiles import CONFIG
 
         if has_checkpoint(out):
             kept = f"{out} keeps its last checkpoint: once fixed, continue with the same command and --resume"

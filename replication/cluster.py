@@ -24,13 +24,15 @@ import tempfile
 import time
 from pathlib import Path
 
+from replication import runfiles
 from replication.env.config import ConfigError
+from replication.provenance import equivalent_versions
 
 
 def run_task(run_id: str, cfg_dict: dict, test_episodes: int, log: str, command: list[str],
              work_root: str | None = None) -> dict:
     """On a worker: train (or resume, or only test) one run; return its published files."""
-    from replication import rundir as R
+    from replication import rundir
     from replication.evaluate import test_run
     from replication.runconfig import RunConfig
     from replication.store import discard, work_state
@@ -53,7 +55,7 @@ def run_task(run_id: str, cfg_dict: dict, test_episodes: int, log: str, command:
             test_run(work, test_episodes)
         stage = work.with_name(work.name + ".publish")
         shutil.rmtree(stage, ignore_errors=True)
-        R.publish(work, stage, log)
+        rundir.publish(work, stage, log)
         files = {p.name: p.read_bytes() for p in sorted(stage.iterdir())}
         shutil.rmtree(stage)
         return {"run": run_id, "files": files, "sha256": {n: hashlib.sha256(b).hexdigest() for n, b in files.items()}}
@@ -68,15 +70,14 @@ def receive(result: dict, data_dir: Path, config_digest: str | None = None) -> N
     into data_dir/<run id>/ (built beside it, then renamed)."""
     import json
 
-    from replication import rundir as R
-    from replication.provenance import equivalent_versions
+    from replication import rundir
     from replication.store import update_index
 
     files, digests = result["files"], result["sha256"]
     for name, data in files.items():
         if hashlib.sha256(data).hexdigest() != digests[name]:
             raise ConfigError(f"{result['run']}/{name}: damaged in transfer (sha256 differs)")
-    manifest = json.loads(files[R.MANIFEST])
+    manifest = json.loads(files[runfiles.MANIFEST])
     if config_digest is not None and manifest.get("config_digest") != config_digest:
         raise ConfigError(f"{result['run']}: the worker ran another configuration")
     if manifest.get("code_version") not in equivalent_versions():
@@ -91,7 +92,7 @@ def receive(result: dict, data_dir: Path, config_digest: str | None = None) -> N
     tmp.mkdir(parents=True)
     for name, data in files.items():
         (tmp / name).write_bytes(data)
-    R.replace_folder(tmp, dest)
+    rundir.replace_folder(tmp, dest)
     update_index(data_dir, result["run"])
 
 

@@ -22,6 +22,7 @@ import pandas as pd
 
 from replication.counts import Counts, test_counts, window_counts
 from replication.metrics import block_totals, blocks
+from replication.provenance import read_sealed
 from replication.runfiles import BLOCKS, CONFIG, LOG, MANIFEST, TEST_LOG, TEST_STATS
 
 
@@ -105,7 +106,6 @@ class DataView:
     def sealed(self, name: str, remake: str) -> dict | None:
         """A sealed JSON file at the data folder's top (replication.provenance.read_sealed), or None
         if there is none; DataError if its sha256 does not match."""
-        from replication.provenance import read_sealed
 
         path = self.dir / name
         key = (path, "sealed")

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from replication import rundir as R
+from replication import rundir, runfiles
 from replication.env.render import render_frame, save_animation
 from replication.experiments import reproduce_line
-from replication.provenance import atomic_write_bytes, atomic_write_json
+from replication.provenance import atomic_write_bytes, atomic_write_json, code_version, sha256_file
 from replication.rollout import TestOutputs, play, test_outputs
 from replication.rundir import RunError, open_run
 
@@ -42,22 +42,22 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
     in_place = dest.resolve() == run_dir.resolve()
     if dest.exists() and not dest.is_dir():
         raise RunError(f"--out {dest} is a file, not a folder")
-    if not in_place and (why := R.foreign_folder(dest)):
+    if not in_place and (why := rundir.foreign_folder(dest)):
         raise RunError(f"--out {why}; give a folder outside every run and data folder")
-    if in_place and (data := R.data_folder_of(run_dir)) is not None:
+    if in_place and (data := rundir.data_folder_of(run_dir)) is not None:
         raise RunError(f"{run_dir} is in the data folder {data} (published runs are read-only); "
                        "give --out FOLDER (another folder) to play its test episodes elsewhere")
     cfg, policy = open_run(run_dir)
-    with R.lock(dest, "folder") as held:
-        if in_place and R.is_tested(run_dir):  # under the lock: one of two `test` commands on a run plays them
+    with rundir.lock(dest, "folder") as held:
+        if in_place and rundir.is_tested(run_dir):  # under the lock: one of two `test` commands on a run plays them
             raise RunError(f"{run_dir} already holds its test episodes (a published run is read-only); "
                            "give --out FOLDER (another folder) to play them elsewhere")
         out = test_outputs(cfg, policy, episodes)
-        atomic_write_bytes(dest / R.TEST_LOG, out.log)
-        atomic_write_bytes(dest / R.TEST_STATS, out.stats)
+        atomic_write_bytes(dest / runfiles.TEST_LOG, out.log)
+        atomic_write_bytes(dest / runfiles.TEST_STATS, out.stats)
         _write_extras(dest, out)
         if in_place:
-            R.write_manifest(run_dir, cfg, {"test": {"episodes": episodes,
+            rundir.write_manifest(run_dir, cfg, {"test": {"episodes": episodes,
                                                      "command": f"python -m replication test {run_dir} --episodes {episodes}"}},
                              reproduce=reproduce_line(cfg))
         if not in_place:  # a folder given by --out is someone else's: a .lock found there stays as it was (CK03)
@@ -66,8 +66,8 @@ def test_run(run_dir: Path, episodes: int = 1000, out: Path | None = None) -> di
 
 
 def _write_extras(dest: Path, out: TestOutputs) -> None:
-    atomic_write_bytes(dest / R.TEST_REACH, out.reach)
-    atomic_write_bytes(dest / R.TRAJECTORIES, out.trajectories)
+    atomic_write_bytes(dest / runfiles.TEST_REACH, out.reach)
+    atomic_write_bytes(dest / runfiles.TRAJECTORIES, out.trajectories)
 
 
 def add_test_outputs(run_dir: Path) -> str:
@@ -77,33 +77,32 @@ def add_test_outputs(run_dir: Path) -> str:
     the replayed test log equals test_episodes.csv.gz byte for byte (the same code and numeric
     platform as the run's), and the manifest then lists them, with how they were made. Returns
     "added" or "present"; RunError if the replay differs (nothing is written)."""
-    from replication.provenance import code_version, sha256_file
 
     run_dir = Path(run_dir)
-    if not R.is_tested(run_dir):
+    if not rundir.is_tested(run_dir):
         raise RunError(f"{run_dir}: holds no tested run")
-    if all((run_dir / f).exists() for f in R.TEST_EXTRAS):
-        bad = [p for p in R.manifest_problems(run_dir) if any(p.startswith(f"{run_dir / f}:") for f in R.TEST_EXTRAS)]
+    if all((run_dir / f).exists() for f in runfiles.TEST_EXTRAS):
+        bad = [p for p in rundir.manifest_problems(run_dir) if any(p.startswith(f"{run_dir / f}:") for f in runfiles.TEST_EXTRAS)]
         if bad:  # TT02: present but not the run's
             raise RunError(f"{bad[0]}; restore it (e.g. from git), or remove it to have it made again")
         return "present"
     cfg, policy = open_run(run_dir)
-    with R.lock(run_dir):
-        manifest = R.read_json(run_dir / R.MANIFEST, "manifest")
+    with rundir.lock(run_dir):
+        manifest = rundir.read_json(run_dir / runfiles.MANIFEST, "manifest")
         episodes = manifest["test"]["episodes"]
         out = test_outputs(cfg, policy, episodes)
-        if out.log != (run_dir / R.TEST_LOG).read_bytes():
-            raise RunError(f"{run_dir}: the replayed test episodes differ from {R.TEST_LOG}; its test-phase outputs "
+        if out.log != (run_dir / runfiles.TEST_LOG).read_bytes():
+            raise RunError(f"{run_dir}: the replayed test episodes differ from {runfiles.TEST_LOG}; its test-phase outputs "
                            "can be added only with code and a numeric platform that reproduce the run")
         _write_extras(run_dir, out)
-        for name in R.TEST_EXTRAS:
+        for name in runfiles.TEST_EXTRAS:
             manifest["outputs"][name] = {"sha256": sha256_file(run_dir / name), "bytes": (run_dir / name).stat().st_size}
         manifest["outputs"] = dict(sorted(manifest["outputs"].items()))
         manifest["test_outputs_added"] = {
-            "files": list(R.TEST_EXTRAS), "code_version": code_version(),
+            "files": list(runfiles.TEST_EXTRAS), "code_version": code_version(),
             "command": f"python -m replication add-test-outputs {run_dir}",
-            "check": f"the replayed {episodes} test episodes equal {R.TEST_LOG} byte for byte"}
-        atomic_write_json(run_dir / R.MANIFEST, manifest)
+            "check": f"the replayed {episodes} test episodes equal {runfiles.TEST_LOG} byte for byte"}
+        atomic_write_json(run_dir / runfiles.MANIFEST, manifest)
     return "added"
 
 
@@ -134,7 +133,7 @@ def render_run(run_dir: Path, out: Path | None = None, worlds: int = 1, episode_
         raise RunError(f"--out {out} is a file, not a folder")
     if out.resolve() == run_dir.resolve():
         raise RunError(f"--out {out} is the run folder; animations go elsewhere")
-    if why := R.foreign_folder(out):
+    if why := rundir.foreign_folder(out):
         raise RunError(f"--out {why}; animations go elsewhere")
     cfg, _, frames = record_episodes(run_dir, worlds, episode_seed)
     paths = []

@@ -205,7 +205,7 @@ class PowerRow:
 def power_rows(data) -> list[PowerRow]:
     """Each fault and experiment with fault runs in ``data`` (a data folder or a DataView), judged
     against that experiment's ensemble as replication.reproduce would."""
-    from replication import rundir as R
+    from replication import rundir
     from replication.dataview import view_of
     from replication.ensemble import judge_ensembles
 
@@ -214,7 +214,7 @@ def power_rows(data) -> list[PowerRow]:
     for f in PANEL.values():
         for e in f.experiments:
             done = [(s, view.dir / run_id(f.name, e, s)) for s in FAULT_SEEDS]
-            done = [(s, d) for s, d in done if R.is_finished(d)]
+            done = [(s, d) for s, d in done if rundir.is_finished(d)]
             if not done:
                 continue
             if e not in refs:

@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 
 from replication.experiments import plan
+from replication.html_pages import render
+from replication.report import generate
 from replication.runfiles import LOG
 
 REPO = Path(__file__).resolve().parents[1]
@@ -162,13 +164,11 @@ def build(data_dir: str | Path = "data", results_dir: str | Path = "results", on
             log(f"{source.name:<22} {seconds:6.1f} s -> {path}")
             done.append(path)
     if report:
-        from replication.report import generate
 
         t0 = time.perf_counter()
         path = generate(data_dir, results_dir)
         log(f"{'report':<22} {time.perf_counter() - t0:6.1f} s -> {path}")
         done.append(path)
-    from replication.html_pages import render
 
     t0 = time.perf_counter()  # every page, also after --only: a notebook rebuilt alone must not leave its page stale
     pages = render(results_dir)

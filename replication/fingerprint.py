@@ -33,7 +33,9 @@ from contextlib import contextmanager
 from datetime import date
 from pathlib import Path
 
-from replication import rundir as R
+from replication import rundir, runfiles
+from replication.evaluate import test_run
+from replication.experiments import resolve
 from replication.numerics import describe, platform_id
 from replication.procs import die_with_parent
 from replication.provenance import (
@@ -49,6 +51,8 @@ from replication.provenance import (
     git_state,
     sha256_file,
 )
+from replication.store import run_folders, update_index
+from replication.train import Interrupted, prepare_run_dir
 
 RECIPE_EPISODES = 60
 RECIPE_TEST_EPISODES = 20
@@ -70,13 +74,13 @@ RECIPES = {
 TEST_EPISODES_OF = {"test-in-batches": 120}
 """Recipes that play other than RECIPE_TEST_EPISODES test episodes: 120 are played in two batches
 (rollout.play's 100, then 20), as a published run's 1,000 are in ten."""
-FILES = (R.CONFIG, R.LOG, R.POLICY, R.TEST_LOG, R.TEST_STATS)
+FILES = (runfiles.CONFIG, runfiles.LOG, runfiles.POLICY, runfiles.TEST_LOG, runfiles.TEST_STATS)
 RESUMED_KEY = "main-resumed"
 """Fingerprint of the main recipe stopped at its checkpoint and resumed by a new trainer: it must
 equal ``main`` (a resumed run equals an uninterrupted one), so it needs no reference of its own; and
 its manifest's training counters (updates, transitions) must equal the uninterrupted run's."""
 EXTRAS_KEY = "main-test-extras"
-"""Fingerprint of the main recipe's test-phase extras (R.TEST_EXTRAS), kept apart from ``main`` so
+"""Fingerprint of the main recipe's test-phase extras (runfiles.TEST_EXTRAS), kept apart from ``main`` so
 that code which adds them leaves the older fingerprints, and the runs they certify, as they were."""
 
 
@@ -95,18 +99,15 @@ def digest_of(run_dir: Path, files=FILES) -> str:
 
 def extras_digest(run_dir: Path) -> str | None:
     """Digest of a recipe's test-phase extras, or None where the code that ran it wrote none."""
-    if not all((Path(run_dir) / f).exists() for f in R.TEST_EXTRAS):
+    if not all((Path(run_dir) / f).exists() for f in runfiles.TEST_EXTRAS):
         return None
-    return digest_of(run_dir, R.TEST_EXTRAS)
+    return digest_of(run_dir, runfiles.TEST_EXTRAS)
 
 
 def run_recipe(family: str, out: Path, resumed: bool = False) -> str:
     """Train the family's recipe in-process into ``out``; its fingerprint. With ``resumed`` the
     training is stopped at its checkpoint (episode ``checkpoint_every``) and finished by a new
     trainer that resumes from it."""
-    from replication.evaluate import test_run
-    from replication.experiments import resolve
-    from replication.train import Interrupted, prepare_run_dir
 
     exp, extra = RECIPES[family]
     cfg = resolve(exp, 0, RECIPE_EPISODES, {**RECIPE_SET, **extra})
@@ -131,7 +132,7 @@ def run_recipe(family: str, out: Path, resumed: bool = False) -> str:
     trainer.train(progress=False)
     test_run(out, TEST_EPISODES_OF.get(family, RECIPE_TEST_EPISODES))
     if family == "main":  # the compact log of published runs (replication.rundir.publish)
-        R.publish(out, out.with_name(out.name + "-published"), "blocks")
+        rundir.publish(out, out.with_name(out.name + "-published"), "blocks")
     return digest_of(out)
 
 
@@ -142,10 +143,10 @@ def fingerprints(families=None) -> dict[str, str]:
         for fam in families or RECIPES:
             out[fam] = run_recipe(fam, Path(tmp) / fam)
             if fam == "main":
-                out["main-blocks"] = sha256_file(Path(tmp) / "main-published" / R.BLOCKS)
+                out["main-blocks"] = sha256_file(Path(tmp) / "main-published" / runfiles.BLOCKS)
                 out[EXTRAS_KEY] = extras_digest(Path(tmp) / fam)
                 out[RESUMED_KEY] = run_recipe(fam, Path(tmp) / RESUMED_KEY, resumed=True)
-                counters = [{k: json.loads((Path(tmp) / d / R.MANIFEST).read_text()).get(k) for k in ("updates", "transitions")}
+                counters = [{k: json.loads((Path(tmp) / d / runfiles.MANIFEST).read_text()).get(k) for k in ("updates", "transitions")}
                             for d in (fam, RESUMED_KEY)]
                 if counters[0] != counters[1]:  # the manifest's training counters, which no file digest covers
                     out[RESUMED_KEY] = hashlib.sha256(f"counters differ: {counters}".encode()).hexdigest()
@@ -205,7 +206,7 @@ def _baseline(commit: str, families, skipped: list[str] | None = None) -> tuple[
                                       "publish(Path(sys.argv[1]), Path(sys.argv[2]), 'blocks')", str(out), str(pub)],
                                      cwd=tree, capture_output=True, text=True)
                 if res.returncode == 0:
-                    fps["main-blocks"] = sha256_file(pub / R.BLOCKS)
+                    fps["main-blocks"] = sha256_file(pub / runfiles.BLOCKS)
     return cv, fps
 
 
@@ -455,14 +456,13 @@ def certify(reset: bool = False, baseline_commit: str | None = None, data_dir: P
 def stamp_manifests(data_dir: Path, cv: str, entry: dict) -> None:
     """Record in each published manifest made by code version ``cv`` which fingerprint certified it
     and on which commit; then refresh data/index.json."""
-    from replication.store import run_folders, update_index
 
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         return
     for run in run_folders(data_dir)[0]:
-        m = json.loads((run / R.MANIFEST).read_text())
+        m = json.loads((run / runfiles.MANIFEST).read_text())
         if m.get("code_version") == cv and "certified" not in m:
             m["certified"] = {k: entry[k] for k in ("fingerprint", "on_commit", "date", "how")}
-            atomic_write_json(run / R.MANIFEST, m)
+            atomic_write_json(run / runfiles.MANIFEST, m)
         update_index(data_dir, str(run.relative_to(data_dir)))

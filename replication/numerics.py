@@ -17,6 +17,8 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
+from replication.provenance import cpu_model
+
 OVERRIDES = ("MKL_CBWR", "ATEN_CPU_CAPABILITY")
 """Environment variables that change which kernels run (MKL's code path, ATen's instruction set)."""
 
@@ -53,7 +55,6 @@ def describe(threads: int | None = None) -> dict:
     import numpy
     import torch
 
-    from replication.provenance import cpu_model
 
     if threads is None:
         from replication.learner import THREADS as threads

@@ -17,8 +17,10 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
+from replication.aggregate import interval
 from replication.env.render import COLOURS
 from replication.paper import PAPER_EPISODES  # noqa: F401  (re-exported: the notebooks' x axes)
+from replication.provenance import REPO_DIR
 
 PAPER_BLOCK = 1000
 """Episodes per block in the paper's figures and Table 1."""
@@ -252,7 +254,6 @@ def seed_band(curves: dict[int, pd.Series]) -> pd.DataFrame:
     """Per block, the mean over seeds and its 95% bootstrap interval (replication.aggregate.interval,
     scipy.stats.bootstrap over the seeds); columns mean, lo, hi, indexed like the curves (blocks
     that some seed lacks are left out)."""
-    from replication.aggregate import interval
 
     frame = pd.concat(curves, axis=1).dropna()
     rows = [(frame.loc[i].mean(), *interval(frame.loc[i].to_numpy())) for i in frame.index]
@@ -330,7 +331,6 @@ def params(default_data: str = "data", default_results: str = "results") -> tupl
     (relative to the working folder), else the defaults below the repository's root."""
     import os
 
-    from replication.provenance import REPO_DIR  # whatever folder the kernel started in (JupyterLab: notebooks/)
 
     data = Path(os.environ["REPLICATION_DATA"]) if os.environ.get("REPLICATION_DATA") else REPO_DIR / default_data
     results = Path(os.environ["REPLICATION_RESULTS"]) if os.environ.get("REPLICATION_RESULTS") else REPO_DIR / default_results

@@ -8,8 +8,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from replication import rundir as R
+from replication import rundir, runfiles
 from replication.dataview import DataView, view_for, view_of
+from replication.ensemble import curve_statistics
+from replication.experiments import EXPERIMENTS, Run, resolve
+from replication.metrics import blocks, frame_csv_bytes
 from replication.runconfig import RunConfig
 from replication.rundir import RunFileError
 
@@ -34,7 +37,6 @@ def verified(folder: Path, view: DataView | None = None) -> Path:
 def ensemble_of(cfg: RunConfig) -> str | None:
     """The reference ensemble (replication.experiments, family "ensemble") whose runs have every
     setting of ``cfg`` but the experiment's name, the seed and the length; None if there is none."""
-    from replication.experiments import EXPERIMENTS, resolve
 
     def key(d: dict) -> str:
         return json.dumps({k: v for k, v in d.items() if k not in ("experiment", "seed", "episodes")}, sort_keys=True)
@@ -50,13 +52,12 @@ def ensemble_runs(name: str, data) -> dict[str, list[tuple[int, Path]]]:
     """Numeric platform (as each run's manifest records it) -> [(seed, folder)] of the ensemble
     ``name``'s published runs in ``data`` (a data folder or a DataView), each verified against its
     manifest."""
-    from replication.experiments import EXPERIMENTS, Run
 
     view = view_of(data)
     out: dict[str, list[tuple[int, Path]]] = {}
     for seed in EXPERIMENTS[name].seeds:
         d = view.dir / Run(name, seed).id
-        if not R.is_finished(d):
+        if not rundir.is_finished(d):
             continue
         verified(d, view)
         platform = platform_of(view.manifest(Run(name, seed).id))
@@ -73,16 +74,14 @@ def curve_of(run: Path, episodes: int, view: DataView | None = None) -> dict[str
 
     import pandas as pd
 
-    from replication.ensemble import curve_statistics
-    from replication.metrics import blocks, frame_csv_bytes
 
     d = Path(run)
-    if not (d / R.MANIFEST).exists():
-        log = pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else pd.read_csv(d / R.LOG)
-        has_blocks = (d / R.BLOCKS).exists()
+    if not (d / runfiles.MANIFEST).exists():
+        log = pd.read_csv(d / runfiles.BLOCKS) if (d / runfiles.BLOCKS).exists() else pd.read_csv(d / runfiles.LOG)
+        has_blocks = (d / runfiles.BLOCKS).exists()
     else:
         v, rel = view_for(d, view)
-        has_blocks = R.BLOCKS in v.outputs(rel)
-        log = v.csv(rel, R.BLOCKS if has_blocks else R.LOG)
+        has_blocks = runfiles.BLOCKS in v.outputs(rel)
+        log = v.csv(rel, runfiles.BLOCKS if has_blocks else runfiles.LOG)
     b = log if has_blocks else pd.read_csv(io.BytesIO(frame_csv_bytes(blocks(log))))
     return curve_statistics(b[b["first_episode"] < episodes], episodes)

@@ -27,14 +27,16 @@ import sys
 import time
 from pathlib import Path
 
-from replication import rundir as R
+from replication import rundir, runfiles
+from replication.cluster import check_scheduler, main_command, run_on_cluster
 from replication.env.config import ConfigError
+from replication.evaluate import add_test_outputs
 from replication.experiments import EXPERIMENTS, Run
 from replication.experiments import plan as plan_runs
 from replication.procs import die_with_parent
 from replication.provenance import CERTIFICATES, REPO_DIR, certificate_problems
 from replication.rundir import RunError
-from replication.store import INDEX, TOP_FILES, discard, fmt_eta, run_folders, run_status, update_index, verify, work_state  # noqa: F401
+from replication.store import discard, fmt_eta, run_status, update_index, verify, work_state
 
 QUICK_DIR = Path("scratch/quick")
 QUICK = {
@@ -81,14 +83,14 @@ def _command(run: Run, work: Path, cfg, quick: bool, state: str) -> list[str]:
 
 def _episodes_done(work: Path) -> int:
     try:
-        return int(json.loads((work / R.PROGRESS).read_text())["episode"])
+        return int(json.loads((work / runfiles.PROGRESS).read_text())["episode"])
     except (OSError, ValueError, KeyError):
         return 0
 
 
 def publish_into(run: Run, work: Path, data_dir: Path) -> None:
     """Publish the finished, tested run in ``work`` as ``data_dir/<run id>`` and record it in index.json."""
-    manifest = R.publish(work, Path(data_dir) / run.id, run.exp.log)
+    manifest = rundir.publish(work, Path(data_dir) / run.id, run.exp.log)
     update_index(data_dir, run.id, manifest)
 
 
@@ -116,7 +118,6 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
     if scheduler:
-        from replication.cluster import check_scheduler
 
         check_scheduler(scheduler)
     if quick:
@@ -136,7 +137,6 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
     for run in runs:
         st = status(run, data_dir, quick)
         if st.startswith("incomplete") and not dry_run:  # a replay adds them (replication.evaluate)
-            from replication.evaluate import add_test_outputs
 
             add_test_outputs(Path(data_dir) / run.id)
             update_index(data_dir, run.id)
@@ -161,10 +161,9 @@ def replicate(jobs: int = 1, quick: bool = False, data_dir: Path = Path("data"),
     if dry_run:
         return 0
     runs_dir.mkdir(parents=True, exist_ok=True)
-    plan_lock = R.lock(runs_dir, "set of work folders (another `replicate` is running)")
+    plan_lock = rundir.lock(runs_dir, "set of work folders (another `replicate` is running)")
     try:
         if scheduler:
-            from replication.cluster import main_command, run_on_cluster
 
             cfgs = {r.id: run_config(r, quick) for r in todo}
             tests = {r.id: n_test_episodes(r, quick) for r in todo}

@@ -41,13 +41,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, TextIO
 
-from replication import rundir as R
-from replication.ensemble import ROUNDING
+from replication import ensemble as E
+from replication import rundir, runfiles
+from replication.counts import test_counts, window_counts
+from replication.ensemble import ROUNDING, family_of, summaries
 from replication.env.config import ConfigError
+from replication.evaluate import test_run
+from replication.experiments import EXPERIMENTS
+from replication.faults import caught_line
+from replication.learner import THREADS
+from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
+from replication.numerics import describe, platform_id
+from replication.provenance import code_version, equivalent_versions, sha256_file
 from replication.references import curve_of, ensemble_of, ensemble_runs, verified
 from replication.runconfig import RunConfig
 from replication.rundir import RunError, RunFileError
 from replication.runfiles import FAULTS
+from replication.train import Interrupted, prepare_run_dir
 
 QUICK_EPISODES = 10_000
 """Training episodes of ``--quick``."""
@@ -116,26 +126,25 @@ def judge(y: float, seeds: dict[int, float]) -> tuple[Interval | None, bool]:
 def published_run(run: Path) -> tuple[RunConfig, dict]:
     """(configuration, manifest) of the published run in ``run``, after checking that it is one:
     a finished, tested run whose files all match its manifest (RunError / RunFileError otherwise)."""
-    from replication.experiments import EXPERIMENTS
 
     d = Path(run)
     if not d.is_dir():
         raise RunFileError(f"{d}: no such run folder")
-    if not R.is_finished(d):
-        raise RunFileError(f"{d}: not a published run (no {R.MANIFEST}, or training unfinished)")
-    missing = [n for n in (R.CONFIG, R.POLICY, R.TEST_LOG, R.TEST_STATS) if not (d / n).exists()]
-    if not (d / R.LOG).exists() and not (d / R.BLOCKS).exists():
-        missing.append(f"{R.LOG} or {R.BLOCKS}")
+    if not rundir.is_finished(d):
+        raise RunFileError(f"{d}: not a published run (no {runfiles.MANIFEST}, or training unfinished)")
+    missing = [n for n in (runfiles.CONFIG, runfiles.POLICY, runfiles.TEST_LOG, runfiles.TEST_STATS) if not (d / n).exists()]
+    if not (d / runfiles.LOG).exists() and not (d / runfiles.BLOCKS).exists():
+        missing.append(f"{runfiles.LOG} or {runfiles.BLOCKS}")
     if missing:
         raise RunFileError(f"{d}: not a published run (no {', '.join(missing)})")
-    problems = R.manifest_problems(d)
+    problems = rundir.manifest_problems(d)
     if problems:
         raise RunFileError(f"{d}: disagrees with its manifest: " + "; ".join(problems[:3])
                            + (f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""))
-    cfg = R.read_config(d)
+    cfg = rundir.read_config(d)
     if cfg.experiment not in EXPERIMENTS:
         raise ConfigError(f"{d}: its experiment {cfg.experiment!r} is not in the registry; this code cannot train it")
-    return cfg, R.read_json(d / R.MANIFEST, "manifest")
+    return cfg, rundir.read_json(d / runfiles.MANIFEST, "manifest")
 
 
 def _setting_key(cfg: dict) -> str:
@@ -159,21 +168,21 @@ def seeds_of(run: Path, data_dir: Path = Path("data")) -> dict[int, Path]:
     these are the registry's ``Run.folder`` of its seeds, and any other seed data/ holds (the
     paper family's sweep-nd0 at seeds 1-2, from the archive-seeds plan)."""
     run = Path(run)
-    own = _normal_config(run / R.CONFIG)
+    own = _normal_config(run / runfiles.CONFIG)
     if own is None:
-        raise RunFileError(f"{run / R.CONFIG}: missing or not a valid run configuration")
+        raise RunFileError(f"{run / runfiles.CONFIG}: missing or not a valid run configuration")
     key = _setting_key(own)
     found = {own["seed"]: run}
     mine = run.resolve()
     data_dir = Path(data_dir)
     if data_dir.is_dir():
-        for cfg_path in sorted(data_dir.rglob(R.CONFIG)):
+        for cfg_path in sorted(data_dir.rglob(runfiles.CONFIG)):
             d = cfg_path.parent
             if d.relative_to(data_dir).parts[:1] == (FAULTS,):  # trained with a fault on purpose
                 continue
-            if d.resolve() == mine or not (d / R.MANIFEST).exists() or not (d / R.TEST_STATS).exists():
+            if d.resolve() == mine or not (d / runfiles.MANIFEST).exists() or not (d / runfiles.TEST_STATS).exists():
                 continue
-            if not ((d / R.BLOCKS).exists() or (d / R.LOG).exists()):
+            if not ((d / runfiles.BLOCKS).exists() or (d / runfiles.LOG).exists()):
                 continue
             cfg = _normal_config(cfg_path)
             if cfg is not None and _setting_key(cfg) == key:
@@ -193,24 +202,22 @@ def log_blocks(run: Path):
     """The training log of a run folder in 100-episode blocks (replication.metrics.blocks)."""
     import pandas as pd
 
-    from replication.metrics import blocks
 
     d = Path(run)
-    return pd.read_csv(d / R.BLOCKS) if (d / R.BLOCKS).exists() else blocks(pd.read_csv(d / R.LOG))
+    return pd.read_csv(d / runfiles.BLOCKS) if (d / runfiles.BLOCKS).exists() else blocks(pd.read_csv(d / runfiles.LOG))
 
 
 def statistics(run: Path, episodes: int, test: bool, compact=None) -> dict[str, float]:
     """The reported statistics of a run folder: Tr per 1,000 episodes and Ta/T over the training
     window of the first ``episodes`` episodes (``window_of``), and with ``test`` the same two over
     its test episodes (test_stats.json). ``compact``: its block log, if already read."""
-    from replication.counts import test_counts, window_counts
 
     compact = log_blocks(run) if compact is None else compact
     a, b = window_of(episodes)
     c = window_counts(compact[compact["first_episode"] < episodes], b - a + 1, episodes)
     out = {}
     if test:
-        tc = test_counts(json.loads((Path(run) / R.TEST_STATS).read_text()))
+        tc = test_counts(json.loads((Path(run) / runfiles.TEST_STATS).read_text()))
         out["test Tr per 1,000 episodes"] = tc.Tr
         out["test Ta/T"] = tc.ta_over_t
     out[f"Tr per 1,000 episodes, training episodes {a:,}-{b:,}"] = c.Tr
@@ -227,9 +234,8 @@ def _blocks_bytes(run: Path) -> bytes:
     """The compact log of a run folder's full log, in the byte form replication.rundir.publish writes."""
     import pandas as pd
 
-    from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
 
-    return gzip_bytes(frame_csv_bytes(blocks(pd.read_csv(Path(run) / R.LOG))))
+    return gzip_bytes(frame_csv_bytes(blocks(pd.read_csv(Path(run) / runfiles.LOG))))
 
 
 def compare_files(published: Path, rerun: Path, manifest: dict) -> list[tuple[str, bool]]:
@@ -238,19 +244,18 @@ def compare_files(published: Path, rerun: Path, manifest: dict) -> list[tuple[st
     full log against the sha256 the manifest records for it."""
     import hashlib
 
-    from replication.provenance import sha256_file
 
     rerun = Path(rerun)
     out = []
     for name, rec in sorted(manifest["outputs"].items()):
-        if name == R.BLOCKS:
+        if name == runfiles.BLOCKS:
             mine = hashlib.sha256(_blocks_bytes(rerun)).hexdigest()
         else:
             mine = sha256_file(rerun / name) if (rerun / name).exists() else None
         out.append((name, mine == rec.get("sha256")))
-    full = (manifest.get("log") or {}).get("full", {}).get(R.LOG)
+    full = (manifest.get("log") or {}).get("full", {}).get(runfiles.LOG)
     if full:
-        out.append((f"{R.LOG} (full log; sha256 in the manifest)", sha256_file(rerun / R.LOG) == full.get("sha256")))
+        out.append((f"{runfiles.LOG} (full log; sha256 in the manifest)", sha256_file(rerun / runfiles.LOG) == full.get("sha256")))
     return out
 
 
@@ -260,18 +265,18 @@ def compare_prefix(published: Path, rerun: Path, episodes: int) -> tuple[bool, s
     blocks that cover them (blocks.csv.gz; ``episodes`` a multiple of 100). Returns (identical,
     what was compared, or where the first difference is)."""
     published, rerun = Path(published), Path(rerun)
-    if (published / R.LOG).exists():
-        rows, what = episodes, f"the first {episodes:,} rows of {R.LOG}"
-        mine = _lines(gzip.decompress((rerun / R.LOG).read_bytes()))
-        theirs = _lines(gzip.decompress((published / R.LOG).read_bytes()))
+    if (published / runfiles.LOG).exists():
+        rows, what = episodes, f"the first {episodes:,} rows of {runfiles.LOG}"
+        mine = _lines(gzip.decompress((rerun / runfiles.LOG).read_bytes()))
+        theirs = _lines(gzip.decompress((published / runfiles.LOG).read_bytes()))
         label = lambda i: f"the row of episode {i:,}"
     else:
         if episodes % STEP:
             raise ConfigError(f"--episodes must be a multiple of {STEP} to compare blocks, got {episodes}")
         rows = episodes // STEP
-        what = f"the first {rows:,} blocks of {R.BLOCKS} (episodes 0-{episodes - 1:,})"
+        what = f"the first {rows:,} blocks of {runfiles.BLOCKS} (episodes 0-{episodes - 1:,})"
         mine = _lines(gzip.decompress(_blocks_bytes(rerun)))
-        theirs = _lines(gzip.decompress((published / R.BLOCKS).read_bytes()))
+        theirs = _lines(gzip.decompress((published / runfiles.BLOCKS).read_bytes()))
         label = lambda i: f"the block of episodes {i * STEP:,}-{i * STEP + STEP - 1:,}"
     if len(mine) != rows + 1:
         raise RunError(f"{rerun}: its log holds {len(mine) - 1:,} rows, not {rows:,}")
@@ -289,8 +294,6 @@ def compare_prefix(published: Path, rerun: Path, episodes: int) -> tuple[bool, s
 def train_rerun(cfg: RunConfig, out: Path, test_episodes: int, progress: bool) -> float:
     """Train ``cfg`` into the new or empty folder ``out`` and, if ``test_episodes``, play that many
     test episodes; returns the training wall time in seconds."""
-    from replication.evaluate import test_run
-    from replication.train import Interrupted, prepare_run_dir
 
     trainer = prepare_run_dir(cfg, out, resume=False)
     try:
@@ -349,7 +352,6 @@ def _seed_span(seeds: list[int]) -> str:
 def format_curve_table(mine: dict[str, float], reference: list[dict[str, float]], distances: dict[str, float]) -> list[str]:
     """Per statistic family: the rerun's mean over its windows, the reference runs' mean and range of
     that, and the largest standardised distance of a window with its window."""
-    from replication.ensemble import family_of, summaries
 
     ours = summaries(mine)
     refs = [summaries(r) for r in reference]
@@ -384,13 +386,10 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
     there (a new or empty folder; default a temporary folder, removed after); ``train``: the
     training function (default ``train_rerun``); ``stream``: where the report goes (default
     standard output)."""
-    from replication.learner import THREADS
-    from replication.numerics import describe, platform_id
-    from replication.provenance import code_version, equivalent_versions
 
     run = Path(run)
     cfg, manifest = published_run(run)
-    if out is not None and (data := R.data_folder_of(out)) is not None:  # CL10
+    if out is not None and (data := rundir.data_folder_of(out)) is not None:  # CL10
         raise ConfigError(f"--out {out} lies in the data folder {data}: a rerun is scratch, never published; "
                           "choose another --out")
     length = cfg.episodes
@@ -420,7 +419,7 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
             if Path(d).resolve() != run.resolve():
                 verified(Path(d))
     test_episodes = 0 if partial else int((manifest.get("test") or {}).get("episodes")
-                                          or json.loads((run / R.TEST_STATS).read_text())["episodes"])
+                                          or json.loads((run / runfiles.TEST_STATS).read_text())["episodes"])
     rcfg = dataclasses.replace(cfg, episodes=n) if partial else cfg
     if partial:
         reference = ({p: [curve_of(d, n) for _, d in runs] for p, runs in groups.items()} if ensemble else
@@ -522,7 +521,6 @@ def reproduce(run: Path, episodes: int | None = None, quick: bool = False, data_
 def _report_quick(p, mine: dict[str, float], reference: dict[str, list[dict[str, float]]], ensemble: str | None,
                   groups: dict, seeds: dict | None, data_dir: Path, n: int, cfg: RunConfig) -> bool:
     """Print the quick form's reference, statistics, score and power line; returns whether it agrees."""
-    from replication import ensemble as E
 
     wins = E.windows(n)
     if ensemble:
@@ -560,6 +558,5 @@ def _report_quick(p, mine: dict[str, float], reference: dict[str, list[dict[str,
 def power_line(cfg: RunConfig, data_dir: Path, n: int) -> str | None:
     """One line from the power panel (replication.bench.power) for this run's experiment at this
     length, or None where the panel has no runs for it."""
-    from replication.faults import caught_line
 
     return caught_line(cfg, data_dir, n)

@@ -23,6 +23,7 @@ from safetensors.torch import load_file, save_file
 from replication.env.config import ConfigError
 from replication.env.world import BattlefieldEnv
 from replication.learner import THREADS, Learner
+from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
 from replication.numerics import describe, platform_id
 from replication.policy import Policy
 from replication.provenance import (
@@ -37,9 +38,8 @@ from replication.provenance import (
     sha256_file,
 )
 from replication.runconfig import RunConfig
-from replication.runfiles import (  # noqa: F401
+from replication.runfiles import (
     BLOCKS,
-    CERTIFIED,
     CKPT,
     CKPT_OLD,
     CKPT_TMP,
@@ -50,15 +50,8 @@ from replication.runfiles import (  # noqa: F401
     MANIFEST,
     PARTIAL_LOG,
     POLICY,
-    PROGRESS,
     PUBLISHED,
     REPLAY,
-    TEST_EXTRAS,
-    TEST_LOG,
-    TEST_REACH,
-    TEST_STATS,
-    TOP_FILES,
-    TRAJECTORIES,
     WORK_FILES,
 )
 
@@ -583,7 +576,6 @@ def publish(work: Path, dest: Path, log: str = "full") -> dict:
     kept as 100-episode blocks and the manifest records the full log's sha256. Returns the manifest."""
     import pandas as pd
 
-    from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
 
     work, dest = Path(work), Path(dest)
     problems = [p for p in manifest_problems(work) if not any(p.startswith(f"{work / w}:") for w in WORK_FILES)]

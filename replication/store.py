@@ -15,8 +15,9 @@ import shutil
 import sys
 from pathlib import Path
 
-from replication import rundir as R
-from replication.provenance import REPO_DIR, atomic_write_json, certificate_problems, equivalent_versions, sha256_file
+from replication import rundir, runfiles
+from replication.numerics import platform_id
+from replication.provenance import REPO_DIR, atomic_write_json, certificate_problems, equivalent_versions, read_sealed, sha256_file
 from replication.runfiles import BEHAVIOUR, CERTIFIED, INDEX, MUTATION_PANEL, TOP_FILES
 
 
@@ -25,10 +26,10 @@ def run_status(folder: Path, cfg) -> str:
     lack; "corrupt: <why>": a file disagrees with the manifest, which no training should paper
     over) for a published run folder that should hold the run of configuration ``cfg``."""
     d = Path(folder)
-    if not (d / R.MANIFEST).exists():
+    if not (d / runfiles.MANIFEST).exists():
         return "missing"
     try:
-        m = json.loads((d / R.MANIFEST).read_text())
+        m = json.loads((d / runfiles.MANIFEST).read_text())
     except (OSError, ValueError):
         return "stale: manifest unreadable"
     if not isinstance(m, dict):
@@ -39,12 +40,12 @@ def run_status(folder: Path, cfg) -> str:
         return "stale: code changed"
     if "test" not in m:
         return "stale: no test episodes"
-    missing = [f for f in R.published_files(d) if not (d / f).exists()]
-    if missing and set(missing) <= set(R.TEST_EXTRAS):
+    missing = [f for f in rundir.published_files(d) if not (d / f).exists()]
+    if missing and set(missing) <= set(runfiles.TEST_EXTRAS):
         return "incomplete: no test-phase outputs"
     if missing:
         return f"stale: missing {', '.join(missing)}"
-    problems = R.manifest_problems(d)
+    problems = rundir.manifest_problems(d)
     if problems:
         return f"corrupt: {problems[0]}" + (f" (and {len(problems) - 1} more)" if len(problems) > 1 else "")
     return "current"
@@ -53,17 +54,17 @@ def run_status(folder: Path, cfg) -> str:
 def work_state(work: Path, cfg) -> str:
     """What a work folder holds for ``cfg``: "tested", "trained" (training finished, no test),
     "resumable", "fresh" (nothing), or "unusable: <why>" (another configuration or code)."""
-    if not work.exists() or not any(p.name != R.LOCK for p in work.iterdir()):
+    if not work.exists() or not any(p.name != runfiles.LOCK for p in work.iterdir()):
         return "fresh"
     try:
-        stored = json.loads((work / R.CONFIG).read_text())
+        stored = json.loads((work / runfiles.CONFIG).read_text())
     except (OSError, ValueError):
         return "unusable: no readable config.json"
     if stored != cfg.to_dict():
         return "unusable: another configuration"
-    if R.is_finished(work):
+    if rundir.is_finished(work):
         try:
-            m = json.loads((work / R.MANIFEST).read_text())
+            m = json.loads((work / runfiles.MANIFEST).read_text())
         except (OSError, ValueError):
             return "unusable: manifest unreadable"
         if not isinstance(m, dict):
@@ -71,7 +72,7 @@ def work_state(work: Path, cfg) -> str:
         if m.get("code_version") not in equivalent_versions():
             return "unusable: trained by other code"
         return "tested" if "test" in m else "trained"
-    cv = R.checkpoint_code_version(work)
+    cv = rundir.checkpoint_code_version(work)
     if cv is not None and cv not in equivalent_versions():
         return "unusable: checkpoint of other code"
     return "resumable"
@@ -80,7 +81,7 @@ def work_state(work: Path, cfg) -> str:
 def discard(work: Path) -> None:
     """Remove a work folder that cannot give a current run, under its lock (RunError if a process
     is writing it)."""
-    with R.lock(work):
+    with rundir.lock(work):
         shutil.rmtree(work)
 
 
@@ -89,7 +90,7 @@ def update_index(data_dir: Path, run_id: str, manifest: dict | None = None) -> N
     ``manifest`` is not used)."""
     path = Path(data_dir) / INDEX
     index = json.loads(path.read_text()) if path.exists() else {}
-    index[run_id] = sha256_file(Path(data_dir) / run_id / R.MANIFEST)
+    index[run_id] = sha256_file(Path(data_dir) / run_id / runfiles.MANIFEST)
     atomic_write_json(path, dict(sorted(index.items())))
 
 
@@ -105,7 +106,7 @@ def run_folders(root: Path) -> tuple[list[Path], list[str]]:
     runs, stray = [], []
 
     def walk(d: Path, top: bool) -> bool:
-        if (d / R.MANIFEST).exists():
+        if (d / runfiles.MANIFEST).exists():
             runs.append(d)
             return True
         has_run = False
@@ -140,7 +141,7 @@ def _certificate_problems(data_dir: Path, runs: list[Path]) -> list[str]:
     versions, platforms = cert["code_versions"], cert["platforms"]
     for d in runs:
         try:
-            m = json.loads((d / R.MANIFEST).read_text())
+            m = json.loads((d / runfiles.MANIFEST).read_text())
         except (OSError, ValueError):
             continue  # reported with the run
         if not isinstance(m, dict) or not ({"fingerprint", "certified"} & set(m)):
@@ -150,13 +151,13 @@ def _certificate_problems(data_dir: Path, runs: list[Path]) -> list[str]:
         entry = versions.get(m.get("code_version"))
         if entry is None:
             problems.append(f"{path}: does not certify code version {str(m.get('code_version'))[:12]}, "
-                            f"which {d / R.MANIFEST} records as certified")
+                            f"which {d / runfiles.MANIFEST} records as certified")
         elif any(entry.get(k) != v for k, v in claims.items()):
             problems.append(f"{path}: its entry for code version {m['code_version'][:12]} disagrees with the "
-                            f"certification {d / R.MANIFEST} records")
+                            f"certification {d / runfiles.MANIFEST} records")
         made_on = _platform_of(m)
         if made_on is not None and made_on not in platforms:
-            problems.append(f"{path}: has no record of platform {made_on}, on which {d / R.MANIFEST} was made")
+            problems.append(f"{path}: has no record of platform {made_on}, on which {d / runfiles.MANIFEST} was made")
     return problems
 
 
@@ -166,7 +167,6 @@ def _platform_of(manifest: dict) -> str | None:
     p = manifest.get("numeric_platform")
     if not isinstance(p, dict):
         return None
-    from replication.numerics import platform_id
 
     try:
         return platform_id(p)
@@ -177,7 +177,6 @@ def _platform_of(manifest: dict) -> str | None:
 def _sealed_problems(data_dir: Path) -> list[str]:
     """The data folder's top files that carry their own sha256 (replication.provenance.read_sealed):
     each must match it."""
-    from replication.provenance import read_sealed
 
     out = []
     for name in (MUTATION_PANEL, BEHAVIOUR):
@@ -203,7 +202,7 @@ def verify(target: Path = Path("data")) -> int:
     if not target.is_dir():
         print(f"verify: {target} is not a folder", file=sys.stderr)
         return 1
-    if (target / R.MANIFEST).exists() or (target / R.MANIFEST).is_symlink():  # one run folder
+    if (target / runfiles.MANIFEST).exists() or (target / runfiles.MANIFEST).is_symlink():  # one run folder
         runs, stray = [target], []
         data_dir = next((d for d in target.resolve().parents if (d / INDEX).exists()), None)
         whole = False
@@ -211,7 +210,7 @@ def verify(target: Path = Path("data")) -> int:
         (runs, stray), data_dir, whole = run_folders(target), target, True
     problems = list(stray)
     for d in runs:
-        problems += R.manifest_problems(d)
+        problems += rundir.manifest_problems(d)
     if data_dir is not None and runs:
         problems += _index_problems(data_dir, runs, whole)
         problems += _certificate_problems(data_dir, runs)
@@ -220,14 +219,14 @@ def verify(target: Path = Path("data")) -> int:
     checked = 0
     for d in runs:
         try:
-            checked += len(json.loads((d / R.MANIFEST).read_text()).get("outputs", {}))
+            checked += len(json.loads((d / runfiles.MANIFEST).read_text()).get("outputs", {}))
         except (OSError, ValueError, AttributeError):
             pass
     for line in problems:
         print(f"MISMATCH {line}")
     for d in runs:
-        if R.lock_holder(d) == "":
-            print(f"note: {d / R.LOCK} was left by a command that was killed (no process holds it); "
+        if rundir.lock_holder(d) == "":
+            print(f"note: {d / runfiles.LOCK} was left by a command that was killed (no process holds it); "
                   "it is not an output, and the next command on the run removes it")
     if not runs:
         print(f"verify: no run folders under {target}/")
@@ -251,9 +250,9 @@ def _index_problems(data_dir: Path, runs: list[Path], whole: bool) -> list[str]:
     ids = {os.path.relpath(d.resolve(), Path(data_dir).resolve()): d for d in runs}
     for rid, d in ids.items():
         if rid not in recorded:
-            problems.append(f"{d / R.MANIFEST}: run not in {index}")
-        elif not (d / R.MANIFEST).is_file() or sha256_file(d / R.MANIFEST) != recorded[rid]:
-            problems.append(f"{d / R.MANIFEST}: edited (its sha256 differs from {index})")
+            problems.append(f"{d / runfiles.MANIFEST}: run not in {index}")
+        elif not (d / runfiles.MANIFEST).is_file() or sha256_file(d / runfiles.MANIFEST) != recorded[rid]:
+            problems.append(f"{d / runfiles.MANIFEST}: edited (its sha256 differs from {index})")
     if whole:
         problems += [f"{index}: lists {rid}, which is not in {data_dir}/" for rid in recorded if rid not in ids]
     return problems

@@ -26,7 +26,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from replication import rundir as R
+from replication import rundir, runfiles
+from replication.actions import action_type
+from replication.env.config import ConfigError
+from replication.env.world import BattlefieldEnv
 from replication.experiments import reproduce_line
 from replication.learner import Learner
 from replication.metrics import EpisodeStats, gzip_bytes
@@ -46,7 +49,7 @@ class Diverged(RunError):
 class Trainer:
     """One training run in ``run_dir``, locked by ``lock`` until ``train`` returns or raises."""
 
-    def __init__(self, cfg: RunConfig, run_dir: Path, lock: R.RunLock | None = None):
+    def __init__(self, cfg: RunConfig, run_dir: Path, lock: rundir.RunLock | None = None):
         self.cfg, self.dir, self.lock = cfg, Path(run_dir), lock
         self.learner = Learner(cfg)
         self.log_bytes = 0
@@ -87,7 +90,7 @@ class Trainer:
         handlers = install_stop_handlers(self)
         finished = False
         try:
-            with naming(self.dir / R.PARTIAL_LOG), open(self.dir / R.PARTIAL_LOG, "ab") as log:  # (its close flushes)
+            with naming(self.dir / runfiles.PARTIAL_LOG), open(self.dir / runfiles.PARTIAL_LOG, "ab") as log:  # (its close flushes)
                 last_ckpt = learner.episode
                 while not learner.done:
                     first = learner.episode
@@ -97,8 +100,8 @@ class Trainer:
                     log.flush()
                     self.log_bytes = log.tell()
                     self._track_blocks(stats)
-                    with naming(self.dir / R.PROGRESS):
-                        (self.dir / R.PROGRESS).write_text(json.dumps({"episode": learner.episode}))
+                    with naming(self.dir / runfiles.PROGRESS):
+                        (self.dir / runfiles.PROGRESS).write_text(json.dumps({"episode": learner.episode}))
                     if bar is not None:
                         bar.update(stats.env.n_worlds)
                         if self.latest_block:
@@ -141,7 +144,7 @@ class Trainer:
         what = (f"the losses of update round {self.nonfinite_round:,} are not finite" if self.nonfinite_round is not None
                 else "network parameters became non-finite")
         where = (f" in another folder ({self.dir} keeps the run's last checkpoint, from which it would diverge again)"
-                 if R.has_checkpoint(self.dir) else "")
+                 if rundir.has_checkpoint(self.dir) else "")
         raise Diverged(f"training diverged at episodes {first:,}-{self.learner.episode - 1:,} (one batch): {what}; "
                        f"train with other settings (e.g. a lower lr){where}")
 
@@ -149,11 +152,12 @@ class Trainer:
         """After a failure: the files a run started by this process wrote, if it never reached a
         checkpoint (nothing of it could be resumed), so that the same command starts it again."""
         d = self.dir
-        if not self.fresh or R.has_checkpoint(d) or (d / R.MANIFEST).exists():
+        if not self.fresh or rundir.has_checkpoint(d) or (d / runfiles.MANIFEST).exists():
             return
         try:
-            R.remove_checkpoints(d)  # the row files of a first checkpoint that failed
-            for name in (R.PROGRESS, R.PARTIAL_LOG, R.LOG, R.LOG + ".tmp", R.POLICY, R.POLICY + ".tmp", R.CONFIG):
+            rundir.remove_checkpoints(d)  # the row files of a first checkpoint that failed
+            for name in (runfiles.PROGRESS, runfiles.PARTIAL_LOG, runfiles.LOG, runfiles.LOG + ".tmp", runfiles.POLICY,
+                         runfiles.POLICY + ".tmp", runfiles.CONFIG):
                 (d / name).unlink(missing_ok=True)
         except OSError:
             pass
@@ -169,24 +173,24 @@ class Trainer:
     def finish(self) -> None:
         """Write the log, the policies and the manifest; remove the work files (not the lock)."""
         d, learner = self.dir, self.learner
-        (d / R.PROGRESS).unlink(missing_ok=True)
-        atomic_write_bytes(d / R.LOG, gzip_bytes((d / R.PARTIAL_LOG).read_bytes()))
-        R.write_policy(d, learner)
-        R.write_manifest(d, self.cfg, {"train_wall_seconds": round(self.wall_seconds, 1), "updates": learner.updates,
+        (d / runfiles.PROGRESS).unlink(missing_ok=True)
+        atomic_write_bytes(d / runfiles.LOG, gzip_bytes((d / runfiles.PARTIAL_LOG).read_bytes()))
+        rundir.write_policy(d, learner)
+        rundir.write_manifest(d, self.cfg, {"train_wall_seconds": round(self.wall_seconds, 1), "updates": learner.updates,
                                        "transitions": learner.transitions, "git": self.git}, self.command,
                          reproduce=reproduce_line(self.cfg))
-        (d / R.PARTIAL_LOG).unlink()
-        R.remove_checkpoints(d)
+        (d / runfiles.PARTIAL_LOG).unlink()
+        rundir.remove_checkpoints(d)
 
     def save_checkpoint(self) -> None:
-        R.save_checkpoint(self.dir, self.learner, {
+        rundir.save_checkpoint(self.dir, self.learner, {
             "log_bytes": self.log_bytes, "block": self._block.tolist(), "latest_block": self.latest_block,
             "wall_seconds": self.prior_seconds + (time.time() - getattr(self, "_t_start", time.time())), "git": self.git,
         })
 
     def load_checkpoint(self) -> None:
-        meta = R.load_checkpoint(self.dir, self.learner)
-        where = R.checkpoint_meta_path(self.dir)
+        meta = rundir.load_checkpoint(self.dir, self.learner)
+        where = rundir.checkpoint_meta_path(self.dir)
         try:
             self.log_bytes = meta["log_bytes"]
             if isinstance(self.log_bytes, bool) or not isinstance(self.log_bytes, int) or self.log_bytes < 0:
@@ -195,14 +199,14 @@ class Trainer:
             self.latest_block = meta["latest_block"]
             self.prior_seconds = float(meta.get("wall_seconds", 0.0))
         except (KeyError, TypeError, ValueError) as err:
-            raise R.RunFileError(f"{where}: corrupt checkpoint ({type(err).__name__}: {err})") from None
+            raise rundir.RunFileError(f"{where}: corrupt checkpoint ({type(err).__name__}: {err})") from None
         self.git = meta.get("git", self.git)
-        log = self.dir / R.PARTIAL_LOG
+        log = self.dir / runfiles.PARTIAL_LOG
         if not log.exists() or log.stat().st_size < self.log_bytes:
-            raise R.RunFileError(f"{log} is shorter than the checkpoint records ({self.log_bytes} bytes); the run cannot resume")
+            raise rundir.RunFileError(f"{log} is shorter than the checkpoint records ({self.log_bytes} bytes); the run cannot resume")
         rows = _lines(log, self.log_bytes) - 1 if self.log_bytes else 0  # below the header, one row per episode
         if rows != self.learner.episode:
-            raise R.RunFileError(f"{where}: disagrees with {log} (the first {self.log_bytes:,} bytes hold "
+            raise rundir.RunFileError(f"{where}: disagrees with {log} (the first {self.log_bytes:,} bytes hold "
                                  f"{max(rows, 0):,} complete rows, the checkpoint is at episode {self.learner.episode:,}); "
                                  "the run cannot resume")
         with open(log, "r+b") as f:
@@ -259,9 +263,6 @@ def check_settings(cfg: RunConfig) -> None:
     train: Adam's betas in [0, 1), a positive gradient clip norm, a learning rate in (0, 1], one
     batch of episodes fitting in the replay buffer, and a memory need within this machine's.
     ConfigError (one line) otherwise; called before anything is written."""
-    from replication.actions import action_type
-    from replication.env.config import ConfigError
-    from replication.env.world import BattlefieldEnv
 
     m = cfg.maddpg
     for key in ("adam_beta1", "adam_beta2"):
@@ -304,43 +305,43 @@ def prepare_run_dir(cfg: RunConfig, run_dir: Path, resume: bool) -> Trainer:
     if d.exists() and not d.is_dir():
         raise RunError(f"--out {d} is a file, not a folder")
     created = not d.exists()
-    lock = R.lock(d)
+    lock = rundir.lock(d)
     try:
-        if R.is_finished(d):
-            if not R.is_tested(d):
+        if rundir.is_finished(d):
+            if not rundir.is_tested(d):
                 raise RunError(f"{d} holds a finished run whose test episodes were not played; its training is kept: "
                                f"play them with `python -m replication test {d}`")
             raise RunError(f"{d} holds a finished run with its test episodes; nothing to "
                            f"{'resume' if resume else 'train'} there: choose another --out")
-        if resume and not (d / R.CONFIG).exists() and not any(p.name != R.LOCK for p in d.iterdir()):
+        if resume and not (d / runfiles.CONFIG).exists() and not any(p.name != runfiles.LOCK for p in d.iterdir()):
             # S01: stopped before the run began (e.g. Ctrl-C while the libraries loaded): the same command starts it
             print(f"--resume: {d} holds no run yet; training starts at episode 0", file=sys.stderr)
             resume = False
         if resume:
-            if not (d / R.CONFIG).exists():
+            if not (d / runfiles.CONFIG).exists():
                 raise RunError(f"--resume: {d} holds no run to resume")
-            stored = R.read_json(d / R.CONFIG, "run configuration")
+            stored = rundir.read_json(d / runfiles.CONFIG, "run configuration")
             if stored != cfg.to_dict():
-                raise RunError(f"--resume: {d} holds a run with another configuration (see {d / R.CONFIG}); "
+                raise RunError(f"--resume: {d} holds a run with another configuration (see {d / runfiles.CONFIG}); "
                                "give the same experiment, seed, --episodes and --set")
-            R.refuse_stray_files(d)  # before training, not at its end
+            rundir.refuse_stray_files(d)  # before training, not at its end
             trainer = Trainer(cfg, d, lock)
-            if R.has_checkpoint(d):
+            if rundir.has_checkpoint(d):
                 trainer.load_checkpoint()
             else:
-                if (d / R.PARTIAL_LOG).exists():
+                if (d / runfiles.PARTIAL_LOG).exists():
                     print(f"{d}: stopped before its first checkpoint; training starts again from episode 0",
                           file=sys.stderr)
-                (d / R.PARTIAL_LOG).unlink(missing_ok=True)
+                (d / runfiles.PARTIAL_LOG).unlink(missing_ok=True)
             return trainer
         found = (lock.previous or b"").strip()
         foreign_lock = bool(found) and not found.isdigit()  # a .lock that a killed run left holds its pid
-        if foreign_lock or any(p.name != R.LOCK for p in d.iterdir()):
-            if R.has_checkpoint(d) or (d / R.CONFIG).exists():
+        if foreign_lock or any(p.name != runfiles.LOCK for p in d.iterdir()):
+            if rundir.has_checkpoint(d) or (d / runfiles.CONFIG).exists():
                 raise RunError(f"{d} holds an unfinished run; add --resume to continue it, or choose another --out")
             raise RunError(f"{d} is not empty; choose an empty or new --out folder")
         trainer = Trainer(cfg, d, lock)
-        R.write_config(d, cfg)
+        rundir.write_config(d, cfg)
         trainer.fresh, trainer.created_folder = True, created
         return trainer
     except BaseException:

@@ -9,7 +9,7 @@ import pytest
 from conftest import ENV
 
 from replication import replicate as RP
-from replication import rundir as R
+from replication import rundir, runfiles
 from replication.experiments import plan
 
 pytestmark = pytest.mark.slow
@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow
 
 def result_files(data: Path, run_id: str) -> dict[str, bytes]:
     """A published run's files except the manifest (which records times and machines)."""
-    return {p.name: p.read_bytes() for p in (data / run_id).iterdir() if p.name != R.MANIFEST}
+    return {p.name: p.read_bytes() for p in (data / run_id).iterdir() if p.name != runfiles.MANIFEST}
 
 
 def test_a_local_cluster_gives_the_local_runners_bytes(quick_data, tmp_path, monkeypatch):
@@ -52,7 +52,7 @@ def test_a_worker_killed_in_the_middle_of_a_task_still_gives_the_same_bytes(quic
         victim = None
         while victim is None and time.time() < deadline:  # the worker running the task, once past a checkpoint
             busy = [addr for addr, keys in client.processing().items() if fut.key in keys]
-            if busy and (not shared or R.has_checkpoint(work / run.id)):
+            if busy and (not shared or rundir.has_checkpoint(work / run.id)):
                 victim = pids[busy[0]]
             time.sleep(0.05)
         assert victim is not None, "the task never started"
@@ -63,7 +63,7 @@ def test_a_worker_killed_in_the_middle_of_a_task_still_gives_the_same_bytes(quic
     data = tmp_path / "data"
     receive(result, data)
     assert result_files(data, run.id) == result_files(quick_data, run.id)
-    assert R.manifest_problems(data / run.id) == []
+    assert rundir.manifest_problems(data / run.id) == []
 
 
 def test_received_files_must_be_the_run_asked_for(quick_data, tmp_path):
@@ -76,7 +76,7 @@ def test_received_files_must_be_the_run_asked_for(quick_data, tmp_path):
     result = {"run": run_id, "files": files, "sha256": {n: hashlib.sha256(b).hexdigest() for n, b in files.items()}}
     with pytest.raises(Exception, match="another configuration"):
         receive(result, tmp_path / "data", config_digest="0" * 64)
-    damaged = {**result, "files": {**files, R.TEST_STATS: b"{}"}}
+    damaged = {**result, "files": {**files, runfiles.TEST_STATS: b"{}"}}
     with pytest.raises(Exception, match="damaged in transfer"):
         receive(damaged, tmp_path / "data")
     assert not (tmp_path / "data" / run_id).exists()

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from replication import rundir as R
+from replication import rundir, runfiles
 from replication.provenance import PACKAGE_DIR, result_modules
 
 RESULT_FILES = {str(PACKAGE_DIR / rel) for rel in result_modules()}
@@ -99,14 +99,15 @@ def traced_run(tmp_path_factory):
 
 
 def published_outputs(run: Path) -> list[str]:
-    manifest = R.read_json(run / R.MANIFEST, "manifest")
+    manifest = rundir.read_json(run / runfiles.MANIFEST, "manifest")
     return sorted(manifest["outputs"])
 
 
 def test_the_traced_run_publishes_every_kind_of_output(traced_run):
     run, published, _ = traced_run
     names = set(published_outputs(run)) | set(published_outputs(published))
-    assert {R.CONFIG, R.LOG, R.POLICY, R.TEST_LOG, R.TEST_STATS, R.TEST_REACH, R.TRAJECTORIES, R.BLOCKS} <= names
+    assert {runfiles.CONFIG, runfiles.LOG, runfiles.POLICY, runfiles.TEST_LOG, runfiles.TEST_STATS, runfiles.TEST_REACH,
+            runfiles.TRAJECTORIES, runfiles.BLOCKS} <= names
 
 
 @pytest.mark.parametrize("which", ["run", "published"])

@@ -18,7 +18,7 @@ import numpy as np
 
 from replication import rundir
 from replication.env.render import trajectory_frames
-from replication.rundir import TRAJECTORIES
+from replication.runfiles import TRAJECTORIES
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "data"

@@ -27,7 +27,7 @@ from replication.analysis import stats as analysis_stats
 from replication.analysis import tables as analysis_tables
 from replication.dataview import load_run
 from replication.paper import statements as paper_statements
-from replication.rundir import TEST_STATS
+from replication.runfiles import TEST_STATS
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}

@@ -11,7 +11,7 @@ import pytest
 
 from replication import fingerprint as F
 from replication import provenance as P
-from replication import rundir as R
+from replication import runfiles
 
 REPO = Path(__file__).resolve().parents[1]
 CERT = json.loads((REPO / P.CERTIFICATES).read_text()) if (REPO / P.CERTIFICATES).exists() else {}
@@ -36,7 +36,7 @@ def test_fingerprints_equal_this_platforms_reference(now):
 def test_the_platform_that_made_data_has_a_record_and_the_reference_commit_exists():
     from replication.numerics import platform_id
 
-    made = {platform_id(json.loads(m.read_text())["numeric_platform"]) for m in (REPO / "data").rglob(R.MANIFEST)}
+    made = {platform_id(json.loads(m.read_text())["numeric_platform"]) for m in (REPO / "data").rglob(runfiles.MANIFEST)}
     assert made <= set(CERT["platforms"]), made - set(CERT["platforms"])
     assert len(CERT[F.REFERENCE_COMMIT_KEY]) == 40
 
@@ -109,7 +109,7 @@ def test_a_skipped_recipe_is_named_as_skipped():
 
 
 def test_every_published_run_was_made_by_a_certified_code_version():
-    for manifest in (REPO / "data").rglob(R.MANIFEST):
+    for manifest in (REPO / "data").rglob(runfiles.MANIFEST):
         assert json.loads(manifest.read_text())["code_version"] in CERT["code_versions"], manifest
 
 

@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from replication import rundir as R
+from replication import rundir, runfiles
 from replication.runfiles import BEHAVIOUR
 from replication.studies.headroom.behaviour import NEAR, ReplayMismatch, measures
 
@@ -22,7 +22,7 @@ def tested_run(tmp_path_factory):
 
 def test_measures_agree_with_the_published_test_statistics(tested_run):
     m = measures(tested_run)
-    stats = json.loads((tested_run / R.TEST_STATS).read_text())
+    stats = json.loads((tested_run / runfiles.TEST_STATS).read_text())
     n = stats["episodes"]
     assert m["episodes"] == n
     assert m["contacts_attackers"] == pytest.approx(1000 * stats["Ta"] / n)
@@ -34,15 +34,15 @@ def test_measures_agree_with_the_published_test_statistics(tested_run):
 def test_the_replay_must_reproduce_the_published_test_log(tested_run, tmp_path):
     copy = tmp_path / "run"
     shutil.copytree(tested_run, copy)
-    rows = R.read_json(copy / R.MANIFEST, "manifest")
+    rows = rundir.read_json(copy / runfiles.MANIFEST, "manifest")
     # a test log that is not this policy's (another run's, with its digest recorded): the replay refuses it
     other = tmp_path / "other"
     from replication.fingerprint import run_recipe
 
     run_recipe("sweep-nd0", other)
-    shutil.copy(other / R.TEST_LOG, copy / R.TEST_LOG)
-    rows["outputs"][R.TEST_LOG]["sha256"] = R.sha256_file(copy / R.TEST_LOG)
-    (copy / R.MANIFEST).write_text(json.dumps(rows))
+    shutil.copy(other / runfiles.TEST_LOG, copy / runfiles.TEST_LOG)
+    rows["outputs"][runfiles.TEST_LOG]["sha256"] = rundir.sha256_file(copy / runfiles.TEST_LOG)
+    (copy / runfiles.MANIFEST).write_text(json.dumps(rows))
     with pytest.raises(ReplayMismatch, match="differ from"):
         measures(copy)
 
@@ -50,10 +50,10 @@ def test_the_replay_must_reproduce_the_published_test_log(tested_run, tmp_path):
 def test_a_test_log_that_fails_its_digest_is_refused(tested_run, tmp_path):
     copy = tmp_path / "run"
     shutil.copytree(tested_run, copy)
-    data = bytearray((copy / R.TEST_LOG).read_bytes())
+    data = bytearray((copy / runfiles.TEST_LOG).read_bytes())
     data[-5] ^= 1
-    (copy / R.TEST_LOG).write_bytes(bytes(data))
-    with pytest.raises(R.RunFileError, match="sha256 does not match"):
+    (copy / runfiles.TEST_LOG).write_bytes(bytes(data))
+    with pytest.raises(rundir.RunFileError, match="sha256 does not match"):
         measures(copy)
 
 
@@ -92,8 +92,8 @@ def test_a_run_made_on_another_platform_waits_for_one_of_its_own(tested_run, tmp
     data = tmp_path / "data"
     folder = data / "headroom" / f"{arm_name('none')}-s1"
     shutil.copytree(tested_run, folder)
-    manifest = json.loads((folder / R.MANIFEST).read_text())
+    manifest = json.loads((folder / runfiles.MANIFEST).read_text())
     manifest["numeric_platform"]["cpu_vendor"] = "SomeOtherVendor"
-    (folder / R.MANIFEST).write_text(json.dumps(manifest))
+    (folder / runfiles.MANIFEST).write_text(json.dumps(manifest))
     rec = B.update(data, progress=False)
     assert rec["runs"] == {} and list(rec["not_replayed"]) == [f"headroom/{arm_name('none')}-s1"]

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from replication import rundir as R
+from replication import runfiles
 from replication.aggregate import PartValue, part_across_seeds
 from replication.counts import Counts
 from replication.decision import EXIT_REFUSED
@@ -67,11 +67,11 @@ def test_tr_is_reach_share_times_dwell():
 
 def test_the_published_decomposition_multiplies_back_to_the_test_statistics():
     for run in ("main", "sweep-nd0", "recon/recon-sweep-nd0-s3"):
-        stats = json.loads((DATA / run / R.TEST_STATS).read_text())
+        stats = json.loads((DATA / run / runfiles.TEST_STATS).read_text())
         d = mechanism_read.decomposition(DATA, run)["test"]
         assert d["episodes"] == stats["episodes"]
         assert d["Tr_per_1000"] == pytest.approx(1000 * stats["Tr"] / stats["episodes"], rel=1e-12)
-        reach = pd.read_csv(DATA / run / R.TEST_REACH)
+        reach = pd.read_csv(DATA / run / runfiles.TEST_REACH)
         assert ((reach["Tr"] > 0) == reach["first_reach"].notna()).all()  # reached iff any contact
         assert reach["first_reach"].dropna().between(1, 25).all()
 
@@ -237,7 +237,7 @@ def test_a_sweep_names_every_platform_its_runs_were_made_on(tmp_path):
     def manifest(exp, seed, platform):
         folder = tmp_path / Run(exp, seed).folder
         folder.mkdir(parents=True)
-        (folder / R.MANIFEST).write_text(json.dumps({"numeric_platform": platform} if platform else {}))
+        (folder / runfiles.MANIFEST).write_text(json.dumps({"numeric_platform": platform} if platform else {}))
 
     manifest("full-p18-nd0", 0, {"cpu_vendor": "GenuineIntel", "torch_cpu_capability": "AVX512"})
     manifest("full-p18-nd0", 1, {"cpu_vendor": "GenuineIntel", "torch_cpu_capability": "AVX512"})

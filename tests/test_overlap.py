@@ -12,7 +12,7 @@ import pytest
 from replication.dataview import DataError
 from replication.metrics import blocks, frame_csv_bytes, gzip_bytes
 from replication.overlap import must_agree, overlap_sentence, overlap_table, training_key
-from replication.rundir import BLOCKS, LOG
+from replication.runfiles import BLOCKS, LOG
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 

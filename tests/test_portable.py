@@ -32,7 +32,7 @@ from replication.env.config import ScenarioConfig
 from replication.env.world import BattlefieldEnv
 from replication.experiments import resolve
 from replication.maddpg import MADDPG, MADDPGConfig
-from replication.rundir import LOG
+from replication.runfiles import LOG
 from replication.train import prepare_run_dir
 
 OBS_DIMS = [40, 40, 40, 38, 38, 38, 38, 38]

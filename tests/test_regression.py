@@ -25,7 +25,7 @@ from replication import fingerprint as F
 from replication.experiments import resolve
 from replication.numerics import platform_id
 from replication.provenance import certificates
-from replication.rundir import LOG
+from replication.runfiles import LOG
 from replication.train import prepare_run_dir
 
 HERE = Path(__file__).resolve().parent / "test_regression"

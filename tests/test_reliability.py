@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from replication import rundir as R
+from replication import rundir, runfiles
 from replication.experiments import resolve
 from replication.provenance import sha256_file
-from replication.replicate import verify
+from replication.store import verify
 from replication.train import Interrupted, prepare_run_dir
 
 REPO = Path(__file__).resolve().parents[1]
@@ -91,7 +91,7 @@ def data_copy(tmp_path):
     data = tmp_path / "data"
     shutil.copytree(PILOT, data / PILOT.name)
     shutil.copy2(REPO / "data" / "certified.json", data / "certified.json")
-    (data / "index.json").write_text(json.dumps({PILOT.name: sha256_file(data / PILOT.name / R.MANIFEST)}))
+    (data / "index.json").write_text(json.dumps({PILOT.name: sha256_file(data / PILOT.name / runfiles.MANIFEST)}))
     return data
 
 
@@ -105,7 +105,7 @@ def test_verify_fails_naming_a_damaged_certified_json(data_copy, capsys):
     assert verify(data_copy) == 0
     cert = data_copy / "certified.json"
     raw = cert.read_bytes()
-    code_version = json.loads((data_copy / PILOT.name / R.MANIFEST).read_text())["code_version"]
+    code_version = json.loads((data_copy / PILOT.name / runfiles.MANIFEST).read_text())["code_version"]
     positions = {"opening brace": 0, "a key": raw.index(b'"code_versions"') + 3,
                  "a certified code version": raw.index(code_version.encode()) + 5,
                  "a fingerprint": raw.index(b'"fingerprint": "') + 20, "a separator": raw.index(b'": ')}
@@ -137,7 +137,7 @@ def test_replicate_refuses_in_one_line_when_certified_json_is_unreadable(data_co
 def test_replicate_dry_run_calls_a_corrupt_run_corrupt_not_current(data_copy, capsys):
     """One flipped byte in a published file: the dry run names it and exits 1, and the full run
     trains nothing over it."""
-    log = data_copy / PILOT.name / R.LOG
+    log = data_copy / PILOT.name / runfiles.LOG
     raw = bytearray(log.read_bytes())
     raw[len(raw) // 2] ^= 1
     log.write_bytes(bytes(raw))
@@ -150,14 +150,14 @@ def test_replicate_dry_run_calls_a_corrupt_run_corrupt_not_current(data_copy, ca
 @pytest.mark.parametrize("key, change", [("log_bytes", lambda v: v - 1), ("episode", lambda v: v + 10)])
 def test_an_edited_checkpoint_meta_is_refused_on_resume(tmp_path, key, change):
     out = train_tiny(tmp_path / "run", episodes=40, stop_at=20)
-    meta_path = out / R.CKPT / "meta.json"
+    meta_path = out / runfiles.CKPT / "meta.json"
     meta = json.loads(meta_path.read_text())
     meta[key] = change(meta[key])
     meta_path.write_text(json.dumps(meta))
     code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *TINY_SET, "--resume")
     assert code == 2 and one_line_error(err) and "meta.json" in err, err
     # without its digest (as written before the digest existed) the edit is still caught
-    meta.pop(R.META_DIGEST)
+    meta.pop(rundir.META_DIGEST)
     meta_path.write_text(json.dumps(meta))
     code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *TINY_SET, "--resume")
     assert code == 2 and one_line_error(err) and "meta.json" in err, err
@@ -165,15 +165,15 @@ def test_an_edited_checkpoint_meta_is_refused_on_resume(tmp_path, key, change):
 
 def test_a_checkpoint_without_the_digest_still_resumes(tmp_path):
     out = train_tiny(tmp_path / "run", episodes=40, stop_at=20)
-    meta_path = out / R.CKPT / "meta.json"
+    meta_path = out / runfiles.CKPT / "meta.json"
     meta = json.loads(meta_path.read_text())
-    assert meta["format"] == R.CKPT_FORMAT and R.META_DIGEST in meta
-    meta.pop(R.META_DIGEST)
+    assert meta["format"] == rundir.CKPT_FORMAT and rundir.META_DIGEST in meta
+    meta.pop(rundir.META_DIGEST)
     meta_path.write_text(json.dumps(meta))
     trainer = prepare_run_dir(resolve("main", 0, 40, TINY), out, resume=True)
     assert trainer.episode == 20
     trainer.train(progress=False)
-    assert R.is_finished(out) and verify(out) == 0
+    assert rundir.is_finished(out) and verify(out) == 0
 
 
 # ----------------------------------------------------------------- 3. test/render --out into runs
@@ -200,7 +200,7 @@ def test_the_already_tested_check_runs_under_the_lock(finished, tmp_path, monkey
 
     run = copy(finished, tmp_path)
     held = {"now": False, "checked_unlocked": False}
-    real_lock, real_tested = R.lock, R.is_tested
+    real_lock, real_tested = rundir.lock, rundir.is_tested
 
     @contextlib.contextmanager
     def watched_lock(folder, what="run folder"):
@@ -215,10 +215,10 @@ def test_the_already_tested_check_runs_under_the_lock(finished, tmp_path, monkey
         held["checked_unlocked"] |= not held["now"]
         return real_tested(d)
 
-    monkeypatch.setattr(R, "lock", watched_lock)
-    monkeypatch.setattr(R, "is_tested", watched_is_tested)
+    monkeypatch.setattr(rundir, "lock", watched_lock)
+    monkeypatch.setattr(rundir, "is_tested", watched_is_tested)
     E.test_run(run, 3)
-    with pytest.raises(R.RunError, match="already holds its test episodes"):
+    with pytest.raises(rundir.RunError, match="already holds its test episodes"):
         E.test_run(run, 3)
     assert not held["checked_unlocked"]
 
@@ -227,7 +227,7 @@ def test_the_already_tested_check_runs_under_the_lock(finished, tmp_path, monkey
 def test_a_stray_lock_and_other_files_are_left_untouched(tmp_path):
     folder = tmp_path / "p"
     folder.mkdir()
-    (folder / R.LOCK).write_text("not ours\n")
+    (folder / runfiles.LOCK).write_text("not ours\n")
     (folder / "notes.txt").write_text("keep me\n")
     before = snapshot(folder)
     code, err = main_cli("train", "main", "--episodes", 20, "--out", folder, "--no-progress", *TINY_SET)
@@ -236,15 +236,15 @@ def test_a_stray_lock_and_other_files_are_left_untouched(tmp_path):
     (folder / "notes.txt").unlink()  # a .lock alone that no run of ours wrote (it holds no pid)
     code, err = main_cli("train", "main", "--episodes", 20, "--out", folder, "--no-progress", *TINY_SET)
     assert code == 2 and "is not empty" in err, err
-    assert snapshot(folder) == {R.LOCK: b"not ours\n"}
+    assert snapshot(folder) == {runfiles.LOCK: b"not ours\n"}
 
 
 def test_a_lock_that_a_killed_run_left_is_taken_over_and_removed_when_done(tmp_path):
     folder = tmp_path / "p"
     folder.mkdir()
-    (folder / R.LOCK).write_text("999999999\n")
+    (folder / runfiles.LOCK).write_text("999999999\n")
     train_tiny(folder)
-    assert R.is_finished(folder) and verify(folder) == 0 and not (folder / R.LOCK).exists()
+    assert rundir.is_finished(folder) and verify(folder) == 0 and not (folder / runfiles.LOCK).exists()
 
 
 # ----------------------------------------------------------------- 5. settings checked first
@@ -265,12 +265,12 @@ def test_a_failure_before_the_first_checkpoint_leaves_the_folder_startable(tmp_p
     from replication.learner import Learner
 
     def broken(self):
-        raise OSError(28, "No space left on device", str(out / R.PARTIAL_LOG))
+        raise OSError(28, "No space left on device", str(out / runfiles.PARTIAL_LOG))
 
     out = tmp_path / "run"
     monkeypatch.setattr(Learner, "run_batch", broken)
     code, err = main_cli("train", "main", "--episodes", 20, "--out", out, "--no-progress", *TINY_SET)
-    assert code == 2 and one_line_error(err) and f"{out / R.PARTIAL_LOG}: No space left on device" in err, err
+    assert code == 2 and one_line_error(err) and f"{out / runfiles.PARTIAL_LOG}: No space left on device" in err, err
     assert not out.exists()
 
 
@@ -297,7 +297,7 @@ def test_non_finite_losses_stop_the_run_naming_the_episodes(tmp_path, monkeypatc
                          *[a for k, v in LEARNING.items() for a in ("--set", f"{k}={v}")])
     assert code == 2 and one_line_error(err), err
     assert "diverged at episodes 10-19" in err and "update round 4" in err, err
-    assert not (out / R.LOG).exists()
+    assert not (out / runfiles.LOG).exists()
 
 
 # ----------------------------------------------------------------- 7. signals
@@ -307,7 +307,7 @@ def test_sigterm_during_the_test_command_exits_130_promptly(finished, tmp_path):
                              "--out", str(dest)], cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
     t0 = time.time()
-    while not (dest / R.LOCK).exists():
+    while not (dest / runfiles.LOCK).exists():
         assert proc.poll() is None and time.time() - t0 < 120
         time.sleep(0.05)
     time.sleep(0.5)
@@ -316,7 +316,7 @@ def test_sigterm_during_the_test_command_exits_130_promptly(finished, tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and err.strip() == "interrupted", err
     assert time.time() - t1 < 10
-    assert not (dest / R.LOCK).exists()
+    assert not (dest / runfiles.LOCK).exists()
 
 
 @pytest.mark.parametrize("module", ["replication.env", "replication.rundir"])
@@ -344,29 +344,29 @@ def test_an_unwritable_out_is_one_line_naming_the_path(tmp_path, monkeypatch):
     out = tmp_path / "ro"
 
     def refuse(folder, what="run folder"):
-        raise PermissionError(13, "Permission denied", str(Path(folder) / R.LOCK))
+        raise PermissionError(13, "Permission denied", str(Path(folder) / runfiles.LOCK))
 
-    monkeypatch.setattr(R, "lock", refuse)
+    monkeypatch.setattr(rundir, "lock", refuse)
     code, err = main_cli("train", "main", "--episodes", 20, "--out", out, "--no-progress", *TINY_SET)
-    assert code == 2 and one_line_error(err) and f"{out / R.LOCK}: Permission denied" in err, err
+    assert code == 2 and one_line_error(err) and f"{out / runfiles.LOCK}: Permission denied" in err, err
 
 
 def test_a_full_disk_at_a_checkpoint_keeps_the_run_resumable(tmp_path, monkeypatch):
     out = tmp_path / "run"
-    real = R.save_checkpoint
+    real = rundir.save_checkpoint
     calls = {"n": 0}
 
     def full_disk(run_dir, learner, extra):
         calls["n"] += 1
         if calls["n"] == 2:
-            raise OSError(28, "No space left on device", str(Path(run_dir) / R.CKPT_TMP / "model.safetensors"))
+            raise OSError(28, "No space left on device", str(Path(run_dir) / runfiles.CKPT_TMP / "model.safetensors"))
         return real(run_dir, learner, extra)
 
-    monkeypatch.setattr(R, "save_checkpoint", full_disk)
+    monkeypatch.setattr(rundir, "save_checkpoint", full_disk)
     settings = [a for k, v in {**TINY, "checkpoint_every": 10}.items() for a in ("--set", f"{k}={v}")]
     code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *settings)
     assert code == 2 and one_line_error(err) and "No space left on device" in err and "--resume" in err, err
-    monkeypatch.setattr(R, "save_checkpoint", real)
+    monkeypatch.setattr(rundir, "save_checkpoint", real)
     code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *settings, "--resume")
     assert code == 0, err
     assert verify(out) == 0
@@ -380,7 +380,7 @@ def test_write_errors_that_name_no_file_are_reported_with_the_path(tmp_path, mon
 
     out = tmp_path / "run"
     calls = {"n": 0}
-    real_save, real_save_file = np.save, R.save_file
+    real_save, real_save_file = np.save, rundir.save_file
 
     def short_write(f, arr, **kw):
         calls["n"] += 1
@@ -395,32 +395,32 @@ def test_write_errors_that_name_no_file_are_reported_with_the_path(tmp_path, mon
         return real_save_file(tensors, path, **kw)
 
     if where == "model":
-        monkeypatch.setattr(R, "save_file", full_disk)
+        monkeypatch.setattr(rundir, "save_file", full_disk)
     else:
         monkeypatch.setattr(np, "save", short_write)
     settings = [a for k, v in {**TINY, "checkpoint_every": 10}.items() for a in ("--set", f"{k}={v}")]
     code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *settings)
-    named = {"replay rows": f"{out / R.REPLAY / 'rows-10-20.obs.npy'}: write failed",
-             "model": f"{out / R.CKPT_TMP / 'model.safetensors'}: No space left on device"}[where]
+    named = {"replay rows": f"{out / runfiles.REPLAY / 'rows-10-20.obs.npy'}: write failed",
+             "model": f"{out / runfiles.CKPT_TMP / 'model.safetensors'}: No space left on device"}[where]
     assert code == 2 and one_line_error(err) and named in err and "--resume" in err, err
-    assert not (out / R.CKPT_TMP).exists()
+    assert not (out / runfiles.CKPT_TMP).exists()
 
 
 # ----------------------------------------------------------------- 9. malformed files and arguments
 def test_a_malformed_manifest_is_one_line(tested, tmp_path, capsys):
     run = copy(tested, tmp_path)
-    manifest = json.loads((run / R.MANIFEST).read_text())
-    manifest["outputs"][R.POLICY] = "0" * 64
-    (run / R.MANIFEST).write_text(json.dumps(manifest))
+    manifest = json.loads((run / runfiles.MANIFEST).read_text())
+    manifest["outputs"][runfiles.POLICY] = "0" * 64
+    (run / runfiles.MANIFEST).write_text(json.dumps(manifest))
     code, err = main_cli("test", run, "--episodes", 2, "--out", tmp_path / "t")
     assert code == 2 and one_line_error(err) and "manifest.json" in err, err
     assert verify(run) == 1
-    assert f"{run / R.MANIFEST}: corrupt manifest" in capsys.readouterr().out
+    assert f"{run / runfiles.MANIFEST}: corrupt manifest" in capsys.readouterr().out
 
 
 def test_a_checkpoint_meta_holding_zero_is_one_line(tmp_path):
     out = train_tiny(tmp_path / "run", episodes=40, stop_at=20)
-    (out / R.CKPT / "meta.json").write_text("0")
+    (out / runfiles.CKPT / "meta.json").write_text("0")
     code, err = main_cli("train", "main", "--episodes", 40, "--out", out, "--no-progress", *TINY_SET, "--resume")
     assert code == 2 and one_line_error(err) and "meta.json" in err, err
 
@@ -445,7 +445,7 @@ def test_resume_of_a_run_stopped_in_its_test_phase_says_how_to_test_it(finished,
 # ----------------------------------------------------------------- 11. file modes
 def test_the_policy_file_has_the_mode_of_the_other_files(finished):
     modes = {p.name: p.stat().st_mode & 0o777 for p in finished.iterdir()}
-    assert modes[R.POLICY] == modes[R.CONFIG] == modes[R.MANIFEST], modes
+    assert modes[runfiles.POLICY] == modes[runfiles.CONFIG] == modes[runfiles.MANIFEST], modes
 
 
 def test_a_run_too_short_to_learn_says_so():
@@ -460,14 +460,15 @@ def test_a_run_too_short_to_learn_says_so():
 def test_replicate_checks_the_bytes_of_current_runs_before_figures_are_drawn(tmp_path, capsys):
     """A flipped byte in a published log: every run is current by its manifest, but replicate
     fails naming the file (so `make replicate` stops before `make figures`)."""
-    from replication.replicate import replicate, update_index
+    from replication.replicate import replicate
+    from replication.store import update_index
 
     data = tmp_path / "data"
     for run in ("pilot-main-s1000-20k", "pilot-control-s1000-20k"):
         shutil.copytree(REPO / "data" / run, data / run)
         update_index(data, run)
     assert replicate(plans=("pilot",), data_dir=data) == 0
-    log = data / "pilot-main-s1000-20k" / R.LOG
+    log = data / "pilot-main-s1000-20k" / runfiles.LOG
     raw = bytearray(log.read_bytes())
     raw[len(raw) // 2] ^= 0x01
     log.write_bytes(bytes(raw))
@@ -532,7 +533,7 @@ def test_a_sigkilled_in_place_test_leaves_the_run_verifiable(finished, tmp_path,
     proc = subprocess.Popen([sys.executable, "-m", "replication", "test", str(run), "--episodes", "1000000"],
                             cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     t0 = time.time()
-    while R.lock_holder(run) in (None, ""):
+    while rundir.lock_holder(run) in (None, ""):
         assert proc.poll() is None and time.time() - t0 < 120
         time.sleep(0.05)
     capsys.readouterr()
@@ -540,21 +541,21 @@ def test_a_sigkilled_in_place_test_leaves_the_run_verifiable(finished, tmp_path,
     assert "is writing this run" in capsys.readouterr().out
     proc.kill()
     proc.wait()
-    assert snapshot(run) == {**before, R.LOCK: (run / R.LOCK).read_bytes()}
+    assert snapshot(run) == {**before, runfiles.LOCK: (run / runfiles.LOCK).read_bytes()}
     assert verify(run) == 0
     assert "left by a command that was killed" in capsys.readouterr().out
     code, err = main_cli("test", run, "--episodes", 3)
     assert code == 0, err
-    assert not (run / R.LOCK).exists() and verify(run) == 0
+    assert not (run / runfiles.LOCK).exists() and verify(run) == 0
 
 
 # ----------------------------------------------------------------- verify: what a copy of one run can hide
 def test_verify_of_one_published_run_checks_its_manifest_against_the_index(data_copy, capsys, monkeypatch):
     run = data_copy / PILOT.name
     assert verify(run) == 0
-    manifest = json.loads((run / R.MANIFEST).read_text())
+    manifest = json.loads((run / runfiles.MANIFEST).read_text())
     manifest["code_version"] = "0" * 64  # a field no other check reads
-    (run / R.MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    (run / runfiles.MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     capsys.readouterr()
     assert verify(run) == 1
     assert "edited (its sha256 differs from" in capsys.readouterr().out
@@ -565,7 +566,7 @@ def test_verify_of_one_published_run_checks_its_manifest_against_the_index(data_
 
 def test_verify_refuses_symbolic_links_and_survives_a_loop(data_copy, tmp_path, capsys):
     run = data_copy / PILOT.name
-    policy = run / R.POLICY
+    policy = run / runfiles.POLICY
     elsewhere = tmp_path / "policy.safetensors"
     shutil.move(policy, elsewhere)
     policy.symlink_to(elsewhere)  # the same bytes, but not the run's own file
@@ -606,12 +607,12 @@ def test_verify_sees_one_hex_digit_changed_anywhere_in_certified_json(data_copy,
 def test_a_lock_that_is_not_a_plain_file_is_reported(tested, tmp_path, kind, capsys):
     run = copy(tested, tmp_path)
     if kind == "folder":
-        (run / R.LOCK).mkdir()
+        (run / runfiles.LOCK).mkdir()
     else:
-        (run / R.LOCK).symlink_to(tmp_path / "elsewhere")
+        (run / runfiles.LOCK).symlink_to(tmp_path / "elsewhere")
     capsys.readouterr()
-    assert R.lock_holder(run) is None and verify(run) == 1
-    assert f"MISMATCH {run / R.LOCK}: not listed in the manifest" in capsys.readouterr().out
+    assert rundir.lock_holder(run) is None and verify(run) == 1
+    assert f"MISMATCH {run / runfiles.LOCK}: not listed in the manifest" in capsys.readouterr().out
 
 
 # ----------------------------------------------------------------- round 3: writes into data/, resuming before the test
@@ -637,11 +638,11 @@ def test_the_same_command_resumes_a_run_stopped_before_its_test_episodes(tmp_pat
     out = tmp_path / "run"
     args = ["train", "main", "--episodes", 20, "--out", out, "--no-progress", *TINY_SET]
     code, _ = main_cli(*args, "--test-episodes", 0)  # the state a kill between the two phases leaves
-    assert code == 0 and R.is_finished(out) and not R.is_tested(out)
+    assert code == 0 and rundir.is_finished(out) and not rundir.is_tested(out)
     code, err = main_cli(*args, "--test-episodes", 20, "--resume")
     assert code == 0, err
-    assert "playing its 20 test episodes" in err and R.is_tested(out)
-    assert json.loads((out / R.TEST_STATS).read_text())["episodes"] == 20
+    assert "playing its 20 test episodes" in err and rundir.is_tested(out)
+    assert json.loads((out / runfiles.TEST_STATS).read_text())["episodes"] == 20
 
 
 def test_a_stray_file_in_a_stopped_run_is_not_sealed_into_its_manifest(tmp_path):
@@ -651,11 +652,11 @@ def test_a_stray_file_in_a_stopped_run_is_not_sealed_into_its_manifest(tmp_path)
     args = ["train", "main", "--episodes", 40, "--out", out, "--no-progress", *TINY_SET, "--test-episodes", 0, "--resume"]
     code, err = main_cli(*args)
     assert code == 2 and one_line_error(err) and "notes.txt, which no run writes" in err, err
-    assert not R.is_finished(out)
+    assert not rundir.is_finished(out)
     (out / "notes.txt").unlink()
     code, err = main_cli(*args)
     assert code == 0, err
-    assert "notes.txt" not in json.loads((out / R.MANIFEST).read_text())["outputs"]
+    assert "notes.txt" not in json.loads((out / runfiles.MANIFEST).read_text())["outputs"]
 
 
 @pytest.mark.parametrize("when", ["last batch", "finish"])
@@ -687,21 +688,21 @@ def test_a_stop_in_the_last_batch_or_the_finish_is_honoured(tmp_path, monkeypatc
     args = ["train", "main", "--episodes", 20, "--out", out, "--no-progress", *TINY_SET, "--test-episodes", 20]
     code, err = main_cli(*args)
     assert code == 130, err
-    assert "stopped after the training finished" in err and not R.is_tested(out)
+    assert "stopped after the training finished" in err and not rundir.is_tested(out)
     monkeypatch.undo()
     code, err = main_cli(*args, "--resume")
     assert code == 0, err
-    assert R.is_tested(out)
+    assert rundir.is_tested(out)
 
 
 def test_test_out_keeps_a_lock_file_that_was_there(tmp_path):
     """CK03: `test RUN --out P` plays into P and leaves P's own .lock as it found it."""
     out = tmp_path / "P"
     out.mkdir()
-    (out / R.LOCK).write_text("someone else's\n")
+    (out / runfiles.LOCK).write_text("someone else's\n")
     code, err = main_cli("test", PILOT, "--episodes", 20, "--out", out)
     assert code == 0, err
-    assert (out / R.LOCK).read_text() == "someone else's\n" and (out / R.TEST_STATS).exists()
+    assert (out / runfiles.LOCK).read_text() == "someone else's\n" and (out / runfiles.TEST_STATS).exists()
 
 
 def test_list_names_an_unknown_family():
@@ -728,7 +729,7 @@ def test_a_buffer_past_the_memory_limit_fails_in_one_line(tmp_path):
 
 def test_add_test_outputs_does_not_call_a_corrupt_file_present(data_copy):
     """TT02."""
-    traj = data_copy / PILOT.name / R.TRAJECTORIES
+    traj = data_copy / PILOT.name / runfiles.TRAJECTORIES
     traj.write_text(traj.read_text().replace("positions", "Positions", 1))
     code, err = main_cli("add-test-outputs", data_copy / PILOT.name)
     assert code == 2 and f"error: {traj}: sha256 does not match the manifest" in err, err

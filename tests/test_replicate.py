@@ -10,7 +10,8 @@ from conftest import replicate_quick
 
 from replication.experiments import PLANS, plan
 from replication.replicate import QUICK, plan_eta, status, verify
-from replication.rundir import CONFIG, LOG, MANIFEST, POLICY, PUBLISHED, TEST_STATS, manifest_problems
+from replication.rundir import manifest_problems
+from replication.runfiles import CONFIG, LOG, MANIFEST, POLICY, PUBLISHED, TEST_STATS
 from replication.store import run_folders
 
 PAPER = {r.experiment: r for r in plan("paper")}

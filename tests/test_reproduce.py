@@ -15,9 +15,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from replication import cli
+from replication import cli, rundir, runfiles
 from replication import reproduce as P
-from replication import rundir as R
 from replication.experiments import reproduce_line, resolve
 from replication.metrics import frame_csv_bytes, gzip_bytes
 
@@ -63,7 +62,7 @@ def test_judge_undefined_values():
 
 
 # ----------------------------------------------------------------- seeds in data/
-@pytest.mark.skipif(not (DATA / "sweep-nd0" / R.MANIFEST).exists(), reason="data/ does not hold the paper family")
+@pytest.mark.skipif(not (DATA / "sweep-nd0" / runfiles.MANIFEST).exists(), reason="data/ does not hold the paper family")
 def test_seeds_of_the_published_runs():
     assert P.seeds_of(DATA / "sweep-nd0", DATA) == {
         0: DATA / "sweep-nd0", 1: DATA / "paper" / "sweep-nd0-s1", 2: DATA / "paper" / "sweep-nd0-s2"}
@@ -77,15 +76,15 @@ def test_seeds_of_the_published_runs():
     assert list(P.seeds_of(DATA / "control", DATA)) == [0]  # recon-control differs in its constants
 
 
-@pytest.mark.skipif(not (DATA / "sweep-nd0" / R.MANIFEST).exists(), reason="data/ does not hold the paper family")
+@pytest.mark.skipif(not (DATA / "sweep-nd0" / runfiles.MANIFEST).exists(), reason="data/ does not hold the paper family")
 def test_statistics_of_a_published_run_read_its_window():
     stats = P.statistics(DATA / "sweep-nd0", 10_000, test=False)
     assert list(stats) == ["Tr per 1,000 episodes, training episodes 9,000-9,999", "Ta/T, training episodes 9,000-9,999"]
-    log = pd.read_csv(DATA / "sweep-nd0" / R.LOG)
+    log = pd.read_csv(DATA / "sweep-nd0" / runfiles.LOG)
     window = log[(log["episode"] >= 9000) & (log["episode"] < 10_000)]
     assert stats["Tr per 1,000 episodes, training episodes 9,000-9,999"] == window["Tr"].sum()
     full = P.statistics(DATA / "sweep-nd0", 81_000, test=True)
-    assert full["test Tr per 1,000 episodes"] == json.loads((DATA / "sweep-nd0" / R.TEST_STATS).read_text())["Tr"]
+    assert full["test Tr per 1,000 episodes"] == json.loads((DATA / "sweep-nd0" / runfiles.TEST_STATS).read_text())["Tr"]
 
 
 # ----------------------------------------------------------------- synthetic runs
@@ -97,10 +96,10 @@ def synthetic_log(episodes: int, T: int, Ta: int, Tr: int) -> pd.DataFrame:
 def write_outputs(folder: Path, episodes: int, T: int, Ta: int, Tr: int, test_episodes: int = 100) -> None:
     """A training log and test statistics with the given counts per episode."""
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / R.LOG).write_bytes(gzip_bytes(frame_csv_bytes(synthetic_log(episodes, T, Ta, Tr))))
+    (folder / runfiles.LOG).write_bytes(gzip_bytes(frame_csv_bytes(synthetic_log(episodes, T, Ta, Tr))))
     if test_episodes:
         stats = {"episodes": test_episodes, "T": T * test_episodes, "Ta": Ta * test_episodes, "Tr": Tr * test_episodes}
-        (folder / R.TEST_STATS).write_text(json.dumps(stats))
+        (folder / runfiles.TEST_STATS).write_text(json.dumps(stats))
 
 
 def synthetic_run(folder: Path, seed: int, T: int = 10, Ta: int = 6, Tr: int = 3, episodes: int = 1000,
@@ -109,12 +108,12 @@ def synthetic_run(folder: Path, seed: int, T: int = 10, Ta: int = 6, Tr: int = 3
     counts per episode, in training and test."""
     cfg = resolve(experiment, seed, episodes, {**SETTINGS, **extra})
     folder.mkdir(parents=True)
-    R.write_config(folder, cfg)
+    rundir.write_config(folder, cfg)
     write_outputs(folder, episodes, T, Ta, Tr)
-    (folder / R.POLICY).write_bytes(b"stand-in policy")
-    for name in (R.TEST_LOG, *R.TEST_EXTRAS):
+    (folder / runfiles.POLICY).write_bytes(b"stand-in policy")
+    for name in (runfiles.TEST_LOG, *runfiles.TEST_EXTRAS):
         (folder / name).write_bytes(b"stand-in " + name.encode())
-    R.write_manifest(folder, cfg, {"test": {"episodes": 100}}, reproduce=reproduce_line(cfg))
+    rundir.write_manifest(folder, cfg, {"test": {"episodes": 100}}, reproduce=reproduce_line(cfg))
     return folder
 
 
@@ -124,9 +123,9 @@ ELSEWHERE = "x86_64-elsewhere-avx2-mkl_2024.2-torch2.13.0-numpy2.4.6-t1"
 def made_elsewhere(folder: Path) -> Path:
     """Record another numeric platform in a run's manifest: there a rerun's bytes may differ, and
     the statistics decide."""
-    m = json.loads((folder / R.MANIFEST).read_text())
+    m = json.loads((folder / runfiles.MANIFEST).read_text())
     m["numeric_platform"] = {"id": ELSEWHERE}
-    (folder / R.MANIFEST).write_text(json.dumps(m))
+    (folder / runfiles.MANIFEST).write_text(json.dumps(m))
     return folder
 
 
@@ -218,12 +217,12 @@ def test_the_quick_form_flags_a_rerun_far_from_the_seeds(seeds, monkeypatch, cap
 
 def test_on_its_own_platform_with_certified_code_a_byte_difference_fails(seeds, monkeypatch, capsys):
     """Within the spread, but made here: the promise is the bytes (issue RP24)."""
-    m = json.loads((seeds / "sweep-nd0" / R.MANIFEST).read_text())
+    m = json.loads((seeds / "sweep-nd0" / runfiles.MANIFEST).read_text())
     from replication.learner import THREADS
     from replication.numerics import describe, platform_id
 
     m["numeric_platform"] = {"id": platform_id(describe(THREADS))}
-    (seeds / "sweep-nd0" / R.MANIFEST).write_text(json.dumps(m))
+    (seeds / "sweep-nd0" / runfiles.MANIFEST).write_text(json.dumps(m))
     code, out, _ = run_cli(monkeypatch, capsys, FakeTraining(Ta=6, Tr=3), seeds / "sweep-nd0", "--data", seeds)
     assert code == 1, out
     assert "not byte-identical (on the same numeric platform)" in out
@@ -239,9 +238,9 @@ def test_the_full_form_says_what_shift_it_can_see(seeds, monkeypatch, capsys):
 
 
 def test_an_unrecorded_platform_is_said_to_be_unknown(seeds, monkeypatch, capsys):
-    m = json.loads((seeds / "sweep-nd0" / R.MANIFEST).read_text())
+    m = json.loads((seeds / "sweep-nd0" / runfiles.MANIFEST).read_text())
     del m["numeric_platform"]  # as in the manifests of the runs in data/
-    (seeds / "sweep-nd0" / R.MANIFEST).write_text(json.dumps(m))
+    (seeds / "sweep-nd0" / runfiles.MANIFEST).write_text(json.dumps(m))
     code, out, _ = run_cli(monkeypatch, capsys, FakeTraining(), seeds / "sweep-nd0", "--data", seeds, "--episodes", "100")
     assert code == 0
     assert "numeric platform, published run: not recorded" in out
@@ -266,11 +265,11 @@ def test_bad_folders_exit_2(seeds, tmp_path, monkeypatch, capsys):
     assert code == 2 and "no such run folder" in err
     unfinished = tmp_path / "unfinished"
     unfinished.mkdir()
-    R.write_config(unfinished, resolve("sweep-nd0", 0, 1000, SETTINGS))
+    rundir.write_config(unfinished, resolve("sweep-nd0", 0, 1000, SETTINGS))
     code, _, err = run_cli(monkeypatch, capsys, fake, unfinished, "--data", seeds)
     assert code == 2 and "not a published run" in err
     changed = shutil.copytree(seeds / "paper" / "sweep-nd0-s1", tmp_path / "changed")
-    (changed / R.TEST_STATS).write_text("{}")
+    (changed / runfiles.TEST_STATS).write_text("{}")
     code, _, err = run_cli(monkeypatch, capsys, fake, changed, "--data", seeds)
     assert code == 2 and "disagrees with its manifest" in err
     code, _, err = run_cli(monkeypatch, capsys, fake, seeds / "sweep-nd1", "--data", seeds)  # one seed only
@@ -283,13 +282,14 @@ def test_compare_prefix_finds_the_first_differing_row(tmp_path):
     rerun = tmp_path / "rerun"
     rerun.mkdir()
     log = synthetic_log(400, 10, 6, 3)
-    (rerun / R.LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
-    assert P.compare_prefix(pub, rerun, 400) == (True, f"the first 400 rows of {R.LOG}")
+    (rerun / runfiles.LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
+    assert P.compare_prefix(pub, rerun, 400) == (True, f"the first 400 rows of {runfiles.LOG}")
     log.loc[log["episode"] == 321, "Tr"] = 4
-    (rerun / R.LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
-    assert P.compare_prefix(pub, rerun, 400) == (False, f"first difference in the row of episode 321 (the first 400 rows of {R.LOG})")
+    (rerun / runfiles.LOG).write_bytes(gzip_bytes(frame_csv_bytes(log)))
+    assert P.compare_prefix(pub, rerun, 400) == (
+        False, f"first difference in the row of episode 321 (the first 400 rows of {runfiles.LOG})")
     # kept in blocks: the block that holds the episode differs
-    R.publish(pub, tmp_path / "pub-blocks", "blocks")
+    rundir.publish(pub, tmp_path / "pub-blocks", "blocks")
     same, detail = P.compare_prefix(tmp_path / "pub-blocks", rerun, 400)
     assert not same and detail.startswith("first difference in the block of episodes 300-399")
 
@@ -309,7 +309,7 @@ def trained(tmp_path_factory):
     trainer.train(progress=False)
     assert trainer.learner.updates > 0
     test_run(data / "sweep-nd0", 20)
-    R.publish(data / "sweep-nd0", root / "blocks" / "sweep-nd0", "blocks")
+    rundir.publish(data / "sweep-nd0", root / "blocks" / "sweep-nd0", "blocks")
     for s in (1, 2):
         synthetic_run(data / "paper" / f"sweep-nd0-s{s}", s, episodes=200)
     return data, root / "blocks" / "sweep-nd0"
@@ -320,7 +320,7 @@ def test_a_partial_rerun_equals_the_first_rows_of_the_full_log(trained, capsys):
     code = P.reproduce(data / "sweep-nd0", episodes=100, data_dir=data, progress=False)
     out = capsys.readouterr().out
     assert code == 0, out
-    assert f"byte-identical: the first 100 rows of {R.LOG}" in out
+    assert f"byte-identical: the first 100 rows of {runfiles.LOG}" in out
 
 
 def test_a_partial_rerun_equals_the_first_blocks(trained, capsys):
@@ -328,7 +328,7 @@ def test_a_partial_rerun_equals_the_first_blocks(trained, capsys):
     code = P.reproduce(blocks_run, episodes=100, data_dir=data, progress=False)
     out = capsys.readouterr().out
     assert code == 0, out
-    assert f"byte-identical: the first 1 blocks of {R.BLOCKS} (episodes 0-99)" in out
+    assert f"byte-identical: the first 1 blocks of {runfiles.BLOCKS} (episodes 0-99)" in out
     assert f"s0 {blocks_run}" in out  # the run itself is seed 0, not data/'s copy of it
 
 
@@ -353,14 +353,14 @@ def test_a_full_rerun_is_byte_identical_file_by_file(trained, tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 0, out
     assert "byte-identical: 8 files compared by sha256" in out  # 7 outputs and the full log
-    files = dict(P.compare_files(blocks_run, tmp_path / "rerun", json.loads((blocks_run / R.MANIFEST).read_text())))
-    assert set(files) == {*R.PUBLISHED["blocks"]} - {R.MANIFEST} | {f"{R.LOG} (full log; sha256 in the manifest)"}
+    files = dict(P.compare_files(blocks_run, tmp_path / "rerun", json.loads((blocks_run / runfiles.MANIFEST).read_text())))
+    assert set(files) == {*runfiles.PUBLISHED["blocks"]} - {runfiles.MANIFEST} | {f"{runfiles.LOG} (full log; sha256 in the manifest)"}
     assert all(files.values())
 
 
 @pytest.mark.parametrize("how", ["a flipped byte (RP21)", "a valid gzip with Tr raised (RP22)"])
 def test_a_seed_whose_log_disagrees_with_its_manifest_is_refused(seeds, monkeypatch, capsys, how):
-    log = seeds / "paper" / "sweep-nd0-s1" / R.LOG
+    log = seeds / "paper" / "sweep-nd0-s1" / runfiles.LOG
     if how.startswith("a flipped"):
         raw = bytearray(log.read_bytes())
         raw[len(raw) // 2] ^= 1

@@ -13,9 +13,9 @@ import pytest
 from conftest import ENV, REPO, replicate_quick
 from test_train import SMALL, SMALL_SET, main_cli, wait_for
 
-from replication import rundir as R
+from replication import rundir, runfiles
 from replication.experiments import plan, resolve
-from replication.replicate import verify
+from replication.store import verify
 from replication.train import prepare_run_dir
 
 
@@ -42,24 +42,24 @@ def test_a_second_writer_is_refused_and_the_first_finishes_whole(tmp_path):
     out = tmp_path / "busy"
     cmd = [sys.executable, "-m", "replication", "train", "main", "--episodes", "120", "--out", str(out), "--no-progress", *SMALL]
     first = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: (out / R.PROGRESS).exists())
-    partial = (out / R.PARTIAL_LOG).stat().st_size
+    wait_for(lambda: (out / runfiles.PROGRESS).exists())
+    partial = (out / runfiles.PARTIAL_LOG).stat().st_size
     code, err = main_cli("train", "main", "--episodes", 120, "--out", out, "--no-progress", *SMALL, "--resume")
     assert code == 2 and f"another process (pid {first.pid}) is writing" in err, err
-    assert (out / R.PARTIAL_LOG).stat().st_size >= partial  # its log was left alone
+    assert (out / runfiles.PARTIAL_LOG).stat().st_size >= partial  # its log was left alone
     assert first.wait(timeout=300) == 0, first.stderr.read()
     import pandas as pd
 
-    assert len(pd.read_csv(out / R.LOG)) == 120
+    assert len(pd.read_csv(out / runfiles.LOG)) == 120
     assert verify(out) == 0
 
 
 def test_the_lock_names_its_holder_and_is_released(tmp_path):
-    with R.lock(tmp_path / "d"):
-        with pytest.raises(R.RunError, match=r"pid \d+"):
-            R.lock(tmp_path / "d")
-    R.lock(tmp_path / "d").release()
-    assert not (tmp_path / "d" / R.LOCK).exists()
+    with rundir.lock(tmp_path / "d"):
+        with pytest.raises(rundir.RunError, match=r"pid \d+"):
+            rundir.lock(tmp_path / "d")
+    rundir.lock(tmp_path / "d").release()
+    assert not (tmp_path / "d" / runfiles.LOCK).exists()
 
 
 # ----------------------------------------------------------------------------- published runs
@@ -70,7 +70,7 @@ def test_test_refuses_a_tested_run_and_writes_elsewhere_with_out(tested_run, tmp
     assert code == 2 and "already holds its test episodes" in err
     code, err = main_cli("test", run, "--episodes", 10, "--out", tmp_path / "elsewhere")
     assert code == 0, err
-    assert json.loads((tmp_path / "elsewhere" / R.TEST_STATS).read_text())["episodes"] == 10
+    assert json.loads((tmp_path / "elsewhere" / runfiles.TEST_STATS).read_text())["episodes"] == 10
     assert {p.name: p.read_bytes() for p in run.iterdir()} == before
 
 
@@ -91,11 +91,11 @@ def damage(path: Path, how: str):
 
 
 @pytest.mark.parametrize("name, how, message", [
-    (R.POLICY, "empty", "sha256 does not match"),
-    (R.POLICY, "truncate", "sha256 does not match"),
-    (R.CONFIG, "garbage", "sha256 does not match"),
-    (R.MANIFEST, "truncate", "corrupt manifest"),
-    (R.MANIFEST, "empty", "corrupt manifest"),
+    (runfiles.POLICY, "empty", "sha256 does not match"),
+    (runfiles.POLICY, "truncate", "sha256 does not match"),
+    (runfiles.CONFIG, "garbage", "sha256 does not match"),
+    (runfiles.MANIFEST, "truncate", "corrupt manifest"),
+    (runfiles.MANIFEST, "empty", "corrupt manifest"),
 ])
 @pytest.mark.parametrize("command", ["test", "render"])
 def test_a_corrupt_run_file_is_an_exit_2_error_naming_it(tested_run, tmp_path, name, how, message, command):
@@ -108,12 +108,12 @@ def test_a_corrupt_run_file_is_an_exit_2_error_naming_it(tested_run, tmp_path, n
 
 def test_a_config_that_disagrees_with_the_policy_is_refused(tested_run, tmp_path):
     run = copy(tested_run, tmp_path)
-    cfg = json.loads((run / R.CONFIG).read_text())
+    cfg = json.loads((run / runfiles.CONFIG).read_text())
     cfg["scenario"]["n_deceivers"] = 2
-    (run / R.CONFIG).write_text(json.dumps(cfg))
-    m = json.loads((run / R.MANIFEST).read_text())  # as if the manifest had been rewritten to match
-    m["outputs"][R.CONFIG]["sha256"] = R.sha256_file(run / R.CONFIG)
-    (run / R.MANIFEST).write_text(json.dumps(m))
+    (run / runfiles.CONFIG).write_text(json.dumps(cfg))
+    m = json.loads((run / runfiles.MANIFEST).read_text())  # as if the manifest had been rewritten to match
+    m["outputs"][runfiles.CONFIG]["sha256"] = rundir.sha256_file(run / runfiles.CONFIG)
+    (run / runfiles.MANIFEST).write_text(json.dumps(m))
     code, err = main_cli("test", run, "--out", tmp_path / "o")
     assert code == 2 and "disagree with" in err, err
 
@@ -123,8 +123,8 @@ def test_load_policy_raises_one_documented_error(tested_run, tmp_path):
 
     run = copy(tested_run, tmp_path)
     assert replication.load_policy(run).agents[0] == "commander_0"
-    damage(run / R.POLICY, "truncate")
-    with pytest.raises(R.RunFileError, match=R.POLICY):
+    damage(run / runfiles.POLICY, "truncate")
+    with pytest.raises(rundir.RunFileError, match=runfiles.POLICY):
         replication.load_policy(run)
 
 
@@ -132,9 +132,9 @@ def test_resume_with_a_corrupt_config_is_an_exit_2_error(tmp_path):
     out = tmp_path / "r"
     trainer = prepare_run_dir(resolve("main", 0, 120, SMALL_SET), out, resume=False)
     trainer.lock.release()
-    damage(out / R.CONFIG, "garbage")
+    damage(out / runfiles.CONFIG, "garbage")
     code, err = main_cli("train", "main", "--episodes", 120, "--out", out, "--no-progress", *SMALL, "--resume")
-    assert code == 2 and str(out / R.CONFIG) in err and "corrupt" in err, err
+    assert code == 2 and str(out / runfiles.CONFIG) in err and "corrupt" in err, err
 
 
 def test_out_pointing_at_a_file_is_refused(tmp_path):
@@ -153,7 +153,7 @@ def test_verify_works_on_one_run_and_on_a_data_folder(tested_run, tmp_path, caps
     assert "verified 7 files in 1 run(s)" in capsys.readouterr().out
     assert verify(data) == 1  # no index yet
     assert "index.json: missing" in capsys.readouterr().out
-    from replication.replicate import update_index
+    from replication.store import update_index
 
     update_index(data, "main")
     assert verify(data) == 0
@@ -161,7 +161,7 @@ def test_verify_works_on_one_run_and_on_a_data_folder(tested_run, tmp_path, caps
 
 
 def test_verify_reports_strays_at_every_level_and_an_edited_manifest(tested_run, tmp_path, capsys):
-    from replication.replicate import update_index
+    from replication.store import update_index
 
     data = tmp_path / "data"
     copy(tested_run, data / "family", "run")
@@ -170,9 +170,9 @@ def test_verify_reports_strays_at_every_level_and_an_edited_manifest(tested_run,
     (data / "stray.txt").write_text("x")
     (data / "empty").mkdir()
     (data / "family" / "notes.md").write_text("x")
-    m = json.loads((data / "family" / "run" / R.MANIFEST).read_text())
+    m = json.loads((data / "family" / "run" / runfiles.MANIFEST).read_text())
     m["seed"] = 7
-    (data / "family" / "run" / R.MANIFEST).write_text(json.dumps(m))
+    (data / "family" / "run" / runfiles.MANIFEST).write_text(json.dumps(m))
     capsys.readouterr()
     assert verify(data) == 1
     out = capsys.readouterr().out
@@ -193,7 +193,7 @@ def test_replicate_stops_with_queued_work_and_resumes_to_the_same_bytes(quick_da
     proc = subprocess.Popen([sys.executable, "-m", "replication", "replicate", "--quick", *QUICK_PAIR], cwd=tmp_path,
                             env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     work = tmp_path / "scratch" / "quick" / "runs"
-    wait_for(lambda: any((work / r).joinpath(R.PROGRESS).exists() for r in ("sweep-nd0", "sweep-nd1")), timeout=120)
+    wait_for(lambda: any((work / r).joinpath(runfiles.PROGRESS).exists() for r in ("sweep-nd0", "sweep-nd1")), timeout=120)
     t0 = time.time()
     proc.send_signal(signal.SIGINT)
     time.sleep(0.5)  # signals that arrive together are delivered once
@@ -205,8 +205,8 @@ def test_replicate_stops_with_queued_work_and_resumes_to_the_same_bytes(quick_da
     again = replicate_quick(tmp_path, *QUICK_PAIR)
     assert again.returncode == 0, again.stdout + again.stderr
     for rid in ("sweep-nd0", "sweep-nd1"):
-        for name in R.PUBLISHED["full"]:
-            if name != R.MANIFEST:
+        for name in runfiles.PUBLISHED["full"]:
+            if name != runfiles.MANIFEST:
                 assert (tmp_path / "scratch" / "quick" / "data" / rid / name).read_bytes() == (quick_data / rid / name).read_bytes()
 
 
@@ -217,24 +217,24 @@ def test_replicate_plays_only_the_test_episodes_of_a_run_whose_training_finished
     src = cwd / "scratch" / "quick" / "runs" / "sweep-nd0"
     work = tmp_path / "scratch" / "quick" / "runs" / "sweep-nd0"
     shutil.copytree(src, work)
-    (work / R.TEST_LOG).unlink()
-    (work / R.TEST_STATS).unlink()
-    m = json.loads((work / R.MANIFEST).read_text())
+    (work / runfiles.TEST_LOG).unlink()
+    (work / runfiles.TEST_STATS).unlink()
+    m = json.loads((work / runfiles.MANIFEST).read_text())
     del m["test"]
-    m["outputs"] = {k: v for k, v in m["outputs"].items() if k not in (R.TEST_LOG, R.TEST_STATS)}
-    (work / R.MANIFEST).write_text(json.dumps(m))
-    policy = (work / R.POLICY).read_bytes()
+    m["outputs"] = {k: v for k, v in m["outputs"].items() if k not in (runfiles.TEST_LOG, runfiles.TEST_STATS)}
+    (work / runfiles.MANIFEST).write_text(json.dumps(m))
+    policy = (work / runfiles.POLICY).read_bytes()
     proc = replicate_quick(tmp_path, "--only", "sweep-nd0")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "test episodes sweep-nd0" in proc.stdout
     data = tmp_path / "scratch" / "quick" / "data" / "sweep-nd0"
-    assert (data / R.POLICY).read_bytes() == policy
-    assert (data / R.TEST_LOG).read_bytes() == (cwd / "scratch" / "quick" / "data" / "sweep-nd0" / R.TEST_LOG).read_bytes()
+    assert (data / runfiles.POLICY).read_bytes() == policy
+    assert (data / runfiles.TEST_LOG).read_bytes() == (cwd / "scratch" / "quick" / "data" / "sweep-nd0" / runfiles.TEST_LOG).read_bytes()
 
 
 def test_two_replicates_at_once_are_refused(tmp_path):
     runs = tmp_path / "runs"
-    with R.lock(runs, "set of work folders (another `replicate` is running)"):
+    with rundir.lock(runs, "set of work folders (another `replicate` is running)"):
         proc = subprocess.run([sys.executable, "-m", "replication", "replicate", "--plan", "sensitivity", "--only",
                                plan("sensitivity")[0].id], cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "another `replicate` is running" in proc.stderr, proc.stdout + proc.stderr
@@ -250,9 +250,9 @@ def test_the_seal_holds_whatever_path_names_the_run(tested_run, tmp_path):
 
 def test_publish_refuses_a_work_folder_that_disagrees_with_its_manifest(tested_run, tmp_path):
     work = copy(tested_run, tmp_path, "work")
-    (work / R.TEST_STATS).write_text("{}")
-    with pytest.raises(R.RunFileError, match="cannot be published"):
-        R.publish(work, tmp_path / "data" / "run")
+    (work / runfiles.TEST_STATS).write_text("{}")
+    with pytest.raises(rundir.RunFileError, match="cannot be published"):
+        rundir.publish(work, tmp_path / "data" / "run")
     assert not (tmp_path / "data" / "run").exists()
 
 
@@ -260,7 +260,7 @@ def test_a_failure_under_the_lock_leaves_no_folder_behind(tmp_path, monkeypatch)
     def full_disk(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(R, "write_config", full_disk)
+    monkeypatch.setattr(rundir, "write_config", full_disk)
     code, err = main_cli("train", "main", "--out", tmp_path / "new", *SMALL)
     assert code == 2 and "No space left on device" in err
     assert not (tmp_path / "new").exists()
@@ -272,7 +272,7 @@ def test_resume_of_a_run_that_never_began_starts_it(tmp_path):
     code, err = main_cli("train", "main", "--episodes", 20, "--out", tmp_path / "new", "--resume", "--test-episodes", 0,
                          *SMALL)
     assert code == 0, err
-    assert "holds no run yet; training starts at episode 0" in err and R.is_finished(tmp_path / "new")
+    assert "holds no run yet; training starts at episode 0" in err and rundir.is_finished(tmp_path / "new")
 
 
 def test_sigterm_during_the_test_phase_keeps_the_training(tmp_path):
@@ -280,9 +280,9 @@ def test_sigterm_during_the_test_phase_keeps_the_training(tmp_path):
     cmd = [sys.executable, "-m", "replication", "train", "main", "--episodes", "30", "--out", str(out), "--no-progress",
            *SMALL, "--test-episodes", "100000"]
     proc = subprocess.Popen(cmd, cwd=REPO, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: (out / R.MANIFEST).exists() and R.is_finished(out), timeout=120)
+    wait_for(lambda: (out / runfiles.MANIFEST).exists() and rundir.is_finished(out), timeout=120)
     time.sleep(1.0)  # well into the test episodes
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "the training in" in err and "Traceback" not in err, err
-    assert R.is_finished(out) and not R.is_tested(out) and verify(out) == 0
+    assert rundir.is_finished(out) and not rundir.is_tested(out) and verify(out) == 0

@@ -13,11 +13,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from replication import rundir as R
+from replication import rundir
 from replication.experiments import EXPERIMENTS, resolve
 from replication.learner import THREADS
 from replication.numerics import describe, platform_id
-from replication.rundir import CKPT, CKPT_TMP, CONFIG, LOG, MANIFEST, POLICY, PROGRESS, REPLAY, TEST_LOG, TEST_STATS
+from replication.runfiles import CKPT, CKPT_TMP, CONFIG, LOG, MANIFEST, POLICY, PROGRESS, REPLAY, TEST_LOG, TEST_STATS
 from replication.train import prepare_run_dir
 
 # A small run that learns: updates start after 20 episodes, small batch and buffer.
@@ -303,7 +303,7 @@ def test_checkpoint_of_another_numeric_platform_is_refused(tmp_path, monkeypatch
     meta = json.loads((out / CKPT / "meta.json").read_text())
     assert meta["numeric_platform"] == platform_id(describe(THREADS))
     snapshot = {p.name: p.read_bytes() for p in (out / CKPT).iterdir()}
-    monkeypatch.setattr(R, "platform_id", lambda desc: "x86_64-other-avx2-mkl_2024.2-torch2.13.0-numpy2.4.6-t1")
+    monkeypatch.setattr(rundir, "platform_id", lambda desc: "x86_64-other-avx2-mkl_2024.2-torch2.13.0-numpy2.4.6-t1")
     code, err = main_cli("train", "main", "--episodes", "120", "--out", out, "--no-progress", *SMALL, "--resume")
     assert code == 2 and "written on numeric platform" in err and "x86_64-other-avx2" in err, err
     assert {p.name: p.read_bytes() for p in (out / CKPT).iterdir()} == snapshot  # the checkpoint is kept

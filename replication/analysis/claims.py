@@ -18,7 +18,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from replication import paper as PP
-from replication.aggregate import PartValue
+from replication.aggregate import PartValue, claim_verdict, fragile, part_across_seeds
 from replication.analysis.runs import SWEEP, LoadedRun, SeedRuns, planned_seeds
 from replication.analysis.stats import bootstrap_ci, fmt, mean_of, ratio, slope, strictly
 from replication.plotting import PAPER_BLOCK
@@ -473,7 +473,6 @@ def across_seeds(by_seed: dict[int, SeedRuns], family: str = "paper") -> dict[st
     "within_noise", "parts": [(text, PartAcrossSeeds)], "seeds" (those judged), "missing",
     "fragile"}. "not testable" if a planned run is missing at one of them ("missing" then names the
     seeds), or if fewer than two seeds remain ("missing" empty)."""
-    from replication.aggregate import claim_verdict, fragile, part_across_seeds
 
     out = {}
     for cid, rule in RULES.items():

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from replication import paper as PP
+from replication.aggregate import interval
 from replication.analysis.runs import SWEEP, LoadedRun, SeedRuns, load_seed, seed_data, seeds_present
 from replication.analysis.stats import bootstrap_ci, per_1000, ratio, ratio_stat, stat_of
 from replication.dataview import view_of
@@ -91,7 +92,6 @@ def seeds_table(data_dir: str | Path, split: str, family: str = "paper", seeds: 
     N_d, the number of seeds, the mean of each quantity over them with its 95% bootstrap interval
     over seeds (``replication.aggregate.interval``), and the paper's value. Index N_d; columns
     <q>, <q> lo, <q> hi for q in SEED_COLUMNS, seeds, paper <q>."""
-    from replication.aggregate import interval
 
     if data is None:
         seeds = seeds_present(data_dir, family) if seeds is None else seeds

@@ -16,6 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from replication.provenance import sha256_file
+
 
 def _learner(small: bool):
     from replication.experiments import resolve
@@ -36,7 +38,6 @@ def _whole_format1(learner, folder: Path) -> None:
 
     import numpy as np
 
-    from replication.provenance import sha256_file
 
     for key, arr in learner.buffer.state_dict().items():
         path = folder / f"buffer.{key}.npy"
@@ -47,7 +48,7 @@ def _whole_format1(learner, folder: Path) -> None:
 
 
 def bench_checkpoint(repeats: int = 3, small: bool = False) -> dict:
-    from replication import rundir as R
+    from replication import rundir
 
     learner = _learner(small)
     n_rows = learner.buffer.n_rows
@@ -64,15 +65,15 @@ def bench_checkpoint(repeats: int = 3, small: bool = False) -> dict:
                 p.unlink()
             learner.episode = 4 * n_rows
             t0 = time.perf_counter()
-            R.save_checkpoint(d, learner, {})
+            rundir.save_checkpoint(d, learner, {})
             times["whole"].append(time.perf_counter() - t0)
             learner.episode += n_rows // 4
             t0 = time.perf_counter()
-            R.save_checkpoint(d, learner, {})
+            rundir.save_checkpoint(d, learner, {})
             times["periodic"].append(time.perf_counter() - t0)
             learner.episode += 100
             t0 = time.perf_counter()
-            R.save_checkpoint(d, learner, {})
+            rundir.save_checkpoint(d, learner, {})
             times["stop"].append(time.perf_counter() - t0)
     med = {k: statistics.median(v) for k, v in times.items()}
     return {"benchmark": "checkpoint", "buffer_rows": n_rows,

@@ -25,7 +25,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+from replication import ensemble as E
+from replication import runfiles
+from replication.cli import main as cli
+from replication.dataview import view_of
 from replication.faults import EPISODES, FAULT_SEEDS, PANEL, TEST_EPISODES, command, curves, power_rows, run_id
+from replication.provenance import atomic_write_bytes, atomic_write_json
 
 
 # ----------------------------------------------------------------- training one fault run
@@ -35,10 +40,9 @@ def train_one(fault: str, experiment: str, seed: int, data_dir: Path, work_dir: 
     in a process of its own (``run`` does)."""
     import shutil
 
-    from replication import rundir as R
+    from replication import rundir
     from replication.evaluate import test_run
     from replication.experiments import resolve
-    from replication.provenance import atomic_write_json
     from replication.store import update_index
     from replication.train import prepare_run_dir
 
@@ -51,13 +55,13 @@ def train_one(fault: str, experiment: str, seed: int, data_dir: Path, work_dir: 
     trainer = prepare_run_dir(cfg, work, resume=False)
     trainer.train(progress=progress)
     test_run(work, TEST_EPISODES)
-    m = R.read_json(work / R.MANIFEST, "manifest")
+    m = rundir.read_json(work / runfiles.MANIFEST, "manifest")
     m["fault"] = {"name": fault, "description": f.description, "module": __name__}
     m["command"], m["reproduce"] = command(fault, experiment, seed), " ".join(command(fault, experiment, seed))
-    atomic_write_json(work / R.MANIFEST, m)
+    atomic_write_json(work / runfiles.MANIFEST, m)
     dest = Path(data_dir) / run_id(fault, experiment, seed)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    R.publish(work, dest, log="blocks")
+    rundir.publish(work, dest, log="blocks")
     update_index(Path(data_dir), run_id(fault, experiment, seed))
     shutil.rmtree(work, ignore_errors=True)
     return dest
@@ -70,10 +74,10 @@ def panel() -> list[tuple[str, str, int]]:
 def run(data_dir: Path, work_dir: Path, only: list[str] | None = None, experiments: list[str] | None = None) -> int:
     """Train every fault run of the panel that ``data_dir`` lacks (``only`` these faults, on
     ``experiments``), one process each."""
-    from replication import rundir as R
+    from replication import rundir
 
     todo = [(f, e, s) for f, e, s in panel() if (not only or f in only) and (not experiments or e in experiments)
-            and not R.is_finished(Path(data_dir) / run_id(f, e, s))]
+            and not rundir.is_finished(Path(data_dir) / run_id(f, e, s))]
     print(f"power: {len(todo)} fault run(s) to train", flush=True)
     for i, (f, e, s) in enumerate(todo, 1):
         print(f"power: [{i}/{len(todo)}] {run_id(f, e, s)}", flush=True)
@@ -98,7 +102,6 @@ def reproduction_check_section(data, results: Path) -> list[str]:
     """REPORT.md's section on the quick reproduction check: the three tables (written by
     ``write_tables``), or a line saying what data/ still lacks. ``data``: a data folder or a
     replication.dataview.DataView."""
-    from replication.dataview import view_of
     from replication.experiments import ENSEMBLE_OF
     from replication.references import ensemble_runs
 
@@ -120,10 +123,7 @@ def reproduction_check_section(data, results: Path) -> list[str]:
 def write_tables(data, results: Path) -> list[Path]:
     """Write false_alarms.md, platform_equivalence.md and power.md into ``results``/tables, from
     ``data`` (a data folder or a replication.dataview.DataView)."""
-    from replication import ensemble as E
-    from replication.dataview import view_of
     from replication.experiments import ENSEMBLE_OF, ENSEMBLE_P14, EXPERIMENTS
-    from replication.provenance import atomic_write_bytes
     from replication.references import ensemble_runs
 
     view = view_of(data)
@@ -222,7 +222,6 @@ def main(argv=None) -> int:
         print(train_one(args.fault, args.experiment, args.seed, Path(args.data), Path(args.work_dir)))
         return 0
     if args.cmd == "reproduce":
-        from replication.cli import main as cli
 
         PANEL[args.fault].apply()
         return cli(["reproduce", *args.args])

@@ -16,12 +16,12 @@ import time
 import torch
 
 from replication.bench.update import bench_buffer_memory, bench_update
+from replication.experiments import resolve
 
 
 def bench_end_to_end(episodes: int = 1200, repeats: int = 1) -> dict:
     """Episodes per second of the main setting with learning from the 101st episode on
     (learning_starts = 100 episodes), so the figure is the steady-state rate of a full run."""
-    from replication.experiments import resolve
     from replication.learner import Learner
 
     rates = []

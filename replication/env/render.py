@@ -12,6 +12,8 @@ from typing import Iterable
 
 import numpy as np
 
+from replication.provenance import atomic_write_bytes
+
 from .world import snapshot
 
 COLOURS = {
@@ -79,7 +81,6 @@ def save_animation(frames: Iterable[np.ndarray], path: str | Path, seconds_per_f
     partial file."""
     import imageio.v3 as iio
 
-    from replication.provenance import atomic_write_bytes
 
     path = Path(path)
     frames = np.stack(list(frames))

@@ -28,11 +28,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replication import rundir as R
+from replication import rundir, runfiles
 from replication.env.world import BattlefieldEnv
+from replication.experiments import Run
 from replication.metrics import EpisodeStats, decompose_tr, frame_csv_bytes, gzip_bytes
+from replication.numerics import platform_id
+from replication.provenance import code_version, read_sealed, write_sealed
 from replication.runfiles import BEHAVIOUR
 from replication.seeding import seed_streams
+from replication.studies.headroom import design
 
 NEAR = 0.3
 """Distance of a defender to a target's centre that counts as guarding it (paper/headroom.md)."""
@@ -49,11 +53,11 @@ def measures(run_dir: Path) -> dict:
     """The part-4 measures of a tested run (module docstring); ReplayMismatch if the replay
     differs from the published test log, RunFileError if the run's files fail their digests."""
     run_dir = Path(run_dir)
-    cfg, policy = R.open_run(run_dir)  # checks config and policy against the manifest
-    manifest = R.read_json(run_dir / R.MANIFEST, "manifest")
-    published = run_dir / R.TEST_LOG
-    if R.sha256_file(published) != manifest["outputs"][R.TEST_LOG]["sha256"]:
-        raise R.RunFileError(f"{published}: sha256 does not match the manifest (file changed or corrupt)")
+    cfg, policy = rundir.open_run(run_dir)  # checks config and policy against the manifest
+    manifest = rundir.read_json(run_dir / runfiles.MANIFEST, "manifest")
+    published = run_dir / runfiles.TEST_LOG
+    if rundir.sha256_file(published) != manifest["outputs"][runfiles.TEST_LOG]["sha256"]:
+        raise rundir.RunFileError(f"{published}: sha256 does not match the manifest (file changed or corrupt)")
     episodes = manifest["test"]["episodes"]
     rng = np.random.default_rng(seed_streams(cfg.seed)["test"])
     parts, reach = [], []
@@ -80,7 +84,7 @@ def measures(run_dir: Path) -> dict:
         done += E
     log = pd.concat(parts, ignore_index=True)
     if gzip_bytes(frame_csv_bytes(log)) != published.read_bytes():
-        raise ReplayMismatch(f"{run_dir}: the replayed test episodes differ from {R.TEST_LOG} (another numeric platform "
+        raise ReplayMismatch(f"{run_dir}: the replayed test episodes differ from {runfiles.TEST_LOG} (another numeric platform "
                              "or other code); its behaviour measures can be computed only where the run reproduces")
     tr = decompose_tr(pd.concat(reach, ignore_index=True))
     T, Ta = int(log["T"].sum()), int(log["Ta"].sum())
@@ -96,14 +100,13 @@ BEHAVIOUR_COMMAND = "python -m replication study headroom behaviour"
 
 def read_file(path: Path) -> dict:
     """data/headroom-behaviour.json after checking its own sha256 (ValueError otherwise)."""
-    from replication.provenance import read_sealed
 
     return read_sealed(path, BEHAVIOUR_COMMAND)
 
 
 def source_digest(run_dir: Path) -> str:
     """The sha256 of a run's manifest: what the measures were computed from."""
-    return R.sha256_file(Path(run_dir) / R.MANIFEST)
+    return rundir.sha256_file(Path(run_dir) / runfiles.MANIFEST)
 
 
 def update(data_dir: Path, progress: bool = True) -> dict:
@@ -112,9 +115,6 @@ def update(data_dir: Path, progress: bool = True) -> dict:
     source manifest's sha256; the platform and code version that replayed them are recorded."""
     from tqdm import tqdm
 
-    from replication.numerics import platform_id
-    from replication.provenance import code_version, write_sealed
-    from replication.studies.headroom import design
 
     data_dir = Path(data_dir)
     path = data_dir / BEHAVIOUR
@@ -122,17 +122,16 @@ def update(data_dir: Path, progress: bool = True) -> dict:
     folders = []
     for name, *_ in design.experiments():
         for seed in design.STUDY_SEEDS:
-            from replication.experiments import Run
 
             folder = Run(name, seed).folder
-            if R.is_tested(data_dir / folder):
+            if rundir.is_tested(data_dir / folder):
                 folders.append(folder)
     here = platform_id()
     todo, elsewhere = [], {}
     for f in folders:
         if record["runs"].get(f, {}).get("source") == source_digest(data_dir / f):
             continue
-        made = platform_id(json.loads((data_dir / f / R.MANIFEST).read_text())["numeric_platform"])
+        made = platform_id(json.loads((data_dir / f / runfiles.MANIFEST).read_text())["numeric_platform"])
         if made == here:
             todo.append(f)
         else:  # the replay could not reproduce the run here: it waits for a machine of its platform
@@ -159,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         rec = update(Path(args.data), progress=not args.no_progress)
-    except (ReplayMismatch, R.RunFileError, ValueError) as err:
+    except (ReplayMismatch, rundir.RunFileError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"{Path(args.data) / BEHAVIOUR}: {len(rec['runs'])} runs measured; {len(rec['not_replayed'])} made on "

@@ -7,6 +7,7 @@ Its runs are read by ``read.study_runs``, through the one DataView the report bu
 from __future__ import annotations
 
 from replication.dataview import DataView
+from replication.runfiles import BEHAVIOUR
 from replication.studies.headroom import design, rules
 from replication.studies.headroom.read import study_runs
 
@@ -109,7 +110,6 @@ MEASURES = (("near_target", "near a target", "{:.2f}"), ("contacts_attackers", "
 
 def behaviour_lines(view: DataView) -> list[str]:
     """Part 4: the seed means of each experiment's behaviour measures, from data/headroom-behaviour.json."""
-    from replication.runfiles import BEHAVIOUR
     from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND, NEAR
 
     out = ["### Part 4: what the defenders do (test episodes)", ""]
