@@ -26,9 +26,9 @@ import numpy as np
 
 from replication import paper as PP
 from replication import plotting as P
-from replication.analysis.runs import SWEEP
-from replication.analysis.tables import sweep_markdown, sweep_table
 from replication.dataview import load_run
+from replication.studies.claims.design import SWEEP
+from replication.studies.claims.tables import sweep_markdown, sweep_table
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()

@@ -28,8 +28,8 @@ import pandas as pd
 
 from replication import paper as PP
 from replication import plotting as P
-from replication.analysis.claims import TEN_BLOCKS
 from replication.dataview import load_run
+from replication.studies.claims.rules import TEN_BLOCKS
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()

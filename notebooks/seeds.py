@@ -33,8 +33,9 @@ import numpy as np
 
 from replication import paper as PP
 from replication import plotting as P
-from replication.analysis.runs import FAMILIES, SWEEP, seed_data, seeds_present
-from replication.analysis.tables import seeds_table, seeds_table_markdown, sweep_values
+from replication.studies.claims.design import FAMILIES, SWEEP
+from replication.studies.claims.read import seed_data, seeds_present
+from replication.studies.claims.tables import seeds_table, seeds_table_markdown, sweep_values
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()

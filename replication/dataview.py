@@ -36,6 +36,14 @@ class DataView:
         self.reads: Counter[str] = Counter()
         self._raw: dict[Path, bytes] = {}
         self._parsed: dict[tuple[Path, str], object] = {}
+        self._derived: dict[object, object] = {}
+
+    def derived(self, key, compute):
+        """``compute()``, once per view: a value computed from this view's files that several
+        readers ask for (``key``, hashable, names it: a study's loaded runs, its verdicts)."""
+        if key not in self._derived:
+            self._derived[key] = compute()
+        return self._derived[key]
 
     # ------------------------------------------------------------------ files
     def _read(self, path: Path) -> bytes:

@@ -1,32 +1,15 @@
 """``python -m replication.report``: the replication report, results/REPORT.md, from data/.
 
-For every claim of ``paper/claims.md`` the report gives the paper's statement (as restated there),
-what our runs measure, and a verdict. Each verdict follows a rule fixed before any full-length
-result existed (``RULES``, in ``replication.analysis.claims``); the rule's text is printed next to
-the verdict. A rule is a list of parts, each true or false on the data:
+The report is the summary (``replication.summary``), then each study of ``replication.studies``
+in the catalogue's order (``STUDIES``: the paper's claims first, then the pre-registered studies):
+first every study's ``brief``, then every study's ``section``; then the reproduction check, the
+mutation panel, the compute table, the runs that trained the same episodes, the figures and where
+our setup differs from the paper. Each study also names the tables it writes into RESULTS/tables/
+(``tables``, where it has any).
 
-    reproduced       every part holds
-    partly           some parts hold
-    not reproduced   no part holds
-    not testable     a run the rule needs is missing (or, for the protocol claim S4, differs)
-
-Times in the rules are the paper's episode numbers. On a reduced-length run they are mapped to
-the same fraction of our run, counts per 1,000 episodes to counts per our block
-(``replication.plotting.PaperScale``), and the verdict is marked as made on reduced-length data:
-it exercises the pipeline and says nothing about the paper.
-
-Uncertainty (in the spirit of rliable, with a fixed random state): percentile bootstrap intervals
-over the episodes of one run (``bootstrap_ci``). They show episode-to-episode variation only; the
-paper and we have one training run per setting, so seed-to-seed variation is not in them.
-
-Outputs: ``RESULTS/REPORT.md``; ``RESULTS/tables/`` with ``claims``, ``readings`` (the paper's
-figure numbers beside ours), ``table1_train_last_block`` and ``table2_test`` as CSV and Markdown.
-
-What the report computes lives in ``replication.analysis`` (statistics, the loaded runs, the claim
-rules, the tables, the sections across seeds) and in the studies (``replication.studies``); this
-module writes REPORT.md and tables/ from them. Every file of data/ is read once, through the one
-``replication.dataview.DataView`` made here, and the rules, tables and sections are functions of
-what was read.
+Every file of data/ is read once, through the one ``replication.dataview.DataView`` made here;
+the studies receive the view, and what several of them compute from it (the claims' loaded runs
+and verdicts) is computed once per view (``DataView.derived``).
 """
 
 from __future__ import annotations
@@ -38,35 +21,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from replication.analysis.claims import (
-    RULES,
-    VERDICTS,
-    judge_claims,
-)
-from replication.analysis.runs import (
-    FAMILIES,
-    SWEEP,
-    load_families,
-    seed_zero,
-)
-from replication.analysis.sections import across_seeds_section
-from replication.analysis.stats import (
-    BOOTSTRAP_RESAMPLES,
-    BOOTSTRAP_SEED,
-    number,
-)
-from replication.analysis.tables import (
-    compute_table,
-    sweep_markdown,
-    sweep_table,
-)
 from replication.bench.mutants import mutation_section
 from replication.bench.power import reproduction_check_section
+from replication.compute import compute_table
 from replication.dataview import DataView
 from replication.overlap import overlap_sentence, overlap_table
 from replication.paper import PAPER_DIR
-from replication.paper import statements as paper_statements
 from replication.plotting import as_markdown
+from replication.stats import number
 from replication.studies.catalog import STUDIES
 from replication.summary import summary
 
@@ -78,19 +40,6 @@ def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, 
         md = as_markdown(df if index else df.set_index(df.columns[0]), number)
     (tables / f"{name}.md").write_text(md)
     return md
-
-
-def _provenance(view: DataView) -> list[str]:
-    lines = []
-    for exp in ("main", "control", "long", *[SWEEP[k] for k in (0, 1, 2, 4)]):
-        man = view.manifest(exp)
-        if man is not None:
-            cfg = man.get("config", {})
-            lines.append(f"| {exp} | {cfg.get('episodes', 'n/a'):,} | {cfg.get('seed', 'n/a')} | "
-                         f"`{str(man.get('code_version', 'n/a'))[:12]}` |")
-        else:
-            lines.append(f"| {exp} | missing | | |")
-    return lines
 
 
 def _relative(path: Path, base: Path) -> str:
@@ -105,64 +54,19 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     data_dir, results_dir = Path(data_dir), Path(results_dir)
     results_dir.mkdir(parents=True, exist_ok=True)
     tables = results_dir / "tables"
-    statements = paper_statements()
     view = DataView(data_dir)  # every file of data/ below is read through it, each once
-    loaded = load_families(view)
-    seed0 = seed_zero(loaded, view)
-    outcomes = judge_claims(seed0)
-
-    claims = pd.DataFrame([
-        {"claim_id": cid, "verdict": o.verdict, "data": o.data if o.runs else "missing",
-         "parts_holding": f"{sum(bool(p) for _, p in o.parts)}/{len(o.parts)}", "measured": o.measured, "rule": RULES[cid].text}
-        for cid, o in outcomes.items()
-    ])
-    _write_table(claims, tables, "claims", index=False)
-    readings = pd.DataFrame([{"claim_id": cid, "quantity": q, "paper": p, "ours": v}
-                             for cid, o in outcomes.items() for q, p, v in o.readings])
-    if readings.empty:
-        readings = pd.DataFrame(columns=["claim_id", "quantity", "paper", "ours"])
-    _write_table(readings, tables, "readings", index=False)
-    t1, t2 = (sweep_table(view, split, seed0) for split in ("train", "test"))
-    t1 = _write_table(t1, tables, "table1_train_last_block", md=sweep_markdown(t1))
-    t2 = _write_table(t2, tables, "table2_test", md=sweep_markdown(t2))
-
-    reduced = any(o.data == "reduced length" for o in outcomes.values() if o.runs)
+    for study in STUDIES:
+        for name, frame, index, md in getattr(study, "tables", lambda _: [])(view):
+            _write_table(frame, tables, name, index=index, md=md)
     out = ["# Replication report", ""]
     out += [f"Built by `python -m replication.report --data {data_dir} --results {results_dir}` from the runs in "
             f"`{data_dir}/` and the paper's numbers in `paper/reported_tables.csv` and `paper/reported_figures.csv`. "
-            "Each verdict follows the rule printed beside it; the rules are code in `replication/analysis/claims.py`.", ""]
-    brief_lines = summary(view, loaded)
+            "Each verdict follows the rule printed beside it; the rules are code in `replication/studies/claims/rules.py`.", ""]
+    brief_lines = summary(view)
     (results_dir / "SUMMARY.md").write_text("\n".join(brief_lines) + "\n")
     out += brief_lines
-    if reduced:
-        out += ["> **Reduced-length data.** Some runs are shorter than the paper's. Their rules are applied on a "
-                "rescaled time axis and their verdicts check the pipeline only; they are no evidence for or "
-                "against the paper.", ""]
-    out += ["| run | episodes | seed | code version |", "|---|---|---|---|", *_provenance(view), ""]
-    out += ["## Verdicts at seed 0, the archive's constants", "",
-            "One run per setting, as the paper reports; the verdicts across seeds below supersede these.", "",
-            "| claim | verdict | data | parts holding |", "|---|---|---|---|"]
-    out += [f"| [{r.claim_id}](#{r.claim_id.lower()}) | {r.verdict} | {r.data} | {r.parts_holding} |"
-            for r in claims.itertuples()]
-    counts = claims["verdict"].value_counts()
-    out += ["", "Totals: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in VERDICTS) + ".", ""]
     for study in STUDIES:
         out += study.brief(view)
-    out += ["## Claims", ""]
-    for cid, o in outcomes.items():
-        out += [f"### {cid}", "", f"**Paper.** {statements.get(cid, '(not in paper/claims.md)')}", "",
-                f"**Ours.** {o.measured}", "", f"**Rule.** {RULES[cid].text}", ""]
-        out += [f"- {'holds' if p else ('missing' if p is None else 'fails')}: {text}" for text, p in o.parts]
-        out += ["", f"**Verdict: {o.verdict}**" + (f" ({o.data} data)" if o.runs else ""), ""]
-    out += ["## Tables 1 and 2, ours beside the paper", "",
-            "Counts per 1,000 episodes; CI: 95% episode-bootstrap interval "
-            f"({BOOTSTRAP_RESAMPLES} resamples, random state {BOOTSTRAP_SEED}); it covers episode-to-episode "
-            "variation within one run, not variation between training seeds.", "",
-            "**Table 1: last training block**", "", t1, "**Table 2: test episodes**", "", t2]
-    if not readings.empty:
-        out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
-    for family in FAMILIES:
-        out += across_seeds_section(view, family, loaded[family], outcomes)
     for study in STUDIES:
         out += study.section(view)
     out += reproduction_check_section(view, results_dir)

@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from replication import paper as PP
-from replication.analysis.claims import RULES, across_seeds
-from replication.analysis.runs import SeedRuns, load_families, seed_zero, selection_seeds
 from replication.dataview import view_of
+from replication.studies.claims.design import selection_seeds
+from replication.studies.claims.read import SeedRuns, families, seed_zero
+from replication.studies.claims.rules import RULES, across_seeds
 from replication.studies.mechanism import read as mechanism_read
 from replication.studies.mechanism import rules as mechanism_rules
 from replication.studies.mechanism.design import ABLATION_POINT as M_POINT
@@ -74,7 +75,7 @@ def _cell(r: dict) -> str:
 
 
 Loaded = dict[str, dict[int, SeedRuns]]
-"""Each family's runs by seed (``replication.analysis.runs.load_families``)."""
+"""Each family's runs by seed (``replication.studies.claims.read.load_families``)."""
 
 
 def answer(data_dir: Path, loaded: Loaded, step1: list[dict] | None = None) -> list[str]:
@@ -275,7 +276,7 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
 def summary(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list[str]:
     """The summary's Markdown lines; ``loaded``: the runs of data/ already read (else read here)."""
     data_dir = view_of(data_dir)
-    loaded = load_families(data_dir) if loaded is None else loaded
+    loaded = families(data_dir) if loaded is None else loaded
     step1 = mechanism_read.step1_rows(data_dir)  # read once: the answer and the in-progress line both use it
     return ["## Summary", "", *answer(data_dir, loaded, step1), "", *in_progress(data_dir, step1),
             "Verdicts across seeds by the pre-registered rules (`paper/aggregation.md`); * marks a fragile verdict (a part "

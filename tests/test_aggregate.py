@@ -5,8 +5,8 @@ import math
 import pytest
 
 from replication import aggregate as A
-from replication.analysis.claims import RULES
-from replication.analysis.stats import stat_digits
+from replication.stats import stat_digits
+from replication.studies.claims.rules import RULES
 
 P = A.PartValue
 

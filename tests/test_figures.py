@@ -19,15 +19,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from replication import compute
 from replication import plotting as P
 from replication import report as R
-from replication.analysis import claims as AC
-from replication.analysis import runs as AR
-from replication.analysis import stats as analysis_stats
-from replication.analysis import tables as analysis_tables
+from replication import stats as analysis_stats
 from replication.dataview import load_run
 from replication.paper import statements as paper_statements
 from replication.runfiles import TEST_STATS
+from replication.studies.claims import design as claims_design
+from replication.studies.claims import rules as AC
+from replication.studies.claims import tables as analysis_tables
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
@@ -225,7 +226,7 @@ def test_report_covers_every_claim_with_rule_and_verdict(built):
 
 def test_report_tables_hold_the_data_numbers(built, tiny_data):
     t2 = pd.read_csv(built / "tables" / "table2_test.csv").set_index("N_d")
-    for k, exp in AR.SWEEP.items():
+    for k, exp in claims_design.SWEEP.items():
         stats = json.loads((tiny_data / exp / TEST_STATS).read_text())
         assert t2.loc[k, "experiment"] == exp
         for col in ("T", "Ta", "Tr"):
@@ -261,13 +262,13 @@ def test_report_lists_the_runs_that_trained_the_same_episodes(built):
 
 
 def test_compute_groups_follow_the_registry():
-    assert analysis_tables.compute_group("main", "main", 0) == "paper family, seed 0"
-    assert analysis_tables.compute_group("paper/main-s1", "main", 1) == "paper family, other seeds"
-    assert analysis_tables.compute_group("pilot-main-s1000-20k", "main", 1000) == "pilot"
-    assert analysis_tables.compute_group("sensitivity/screen-p01-nd0-s1", "screen-p01-nd0", 1) == "sensitivity screen"
-    assert analysis_tables.compute_group("sensitivity/ablate-p12-none-s0", "ablate-p12-none", 0) == "sensitivity ablation"
-    assert analysis_tables.compute_group("ensemble/ensemble-main-s100", "ensemble-main", 100) == "reference ensembles"
-    assert analysis_tables.compute_group("power/no-learning/main-s300", "main", 300) == "reproduction-check faults"
+    assert compute.compute_group("main", "main", 0) == "paper family, seed 0"
+    assert compute.compute_group("paper/main-s1", "main", 1) == "paper family, other seeds"
+    assert compute.compute_group("pilot-main-s1000-20k", "main", 1000) == "pilot"
+    assert compute.compute_group("sensitivity/screen-p01-nd0-s1", "screen-p01-nd0", 1) == "sensitivity screen"
+    assert compute.compute_group("sensitivity/ablate-p12-none-s0", "ablate-p12-none", 0) == "sensitivity ablation"
+    assert compute.compute_group("ensemble/ensemble-main-s100", "ensemble-main", 100) == "reference ensembles"
+    assert compute.compute_group("power/no-learning/main-s300", "main", 300) == "reproduction-check faults"
 
 
 def test_report_judges_the_seeds_and_tables_them_with_intervals_over_seeds(built, tiny_data):

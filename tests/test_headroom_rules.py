@@ -78,7 +78,7 @@ def test_a_study_command_is_named_by_study_and_command():
 
     from replication.cli import main
 
-    for argv, message in ((["study", "nosuch", "x"], "unknown study 'nosuch'; known: sensitivity, mechanism, headroom"),
+    for argv, message in ((["study", "nosuch", "x"], "unknown study 'nosuch'; known: claims, sensitivity, mechanism, headroom"),
                           (["study", "headroom", "nosuch"], "study headroom has no command 'nosuch'; its commands: behaviour")):
         err = io.StringIO()
         with contextlib.redirect_stderr(err):

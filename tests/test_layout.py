@@ -180,8 +180,7 @@ FILE_READS = {"open", "read_text", "read_bytes", "read_csv", "load", "loads", "l
 STUDY_PARTS = ("design", "rules", "read", "report", "cli")
 """The modules of every study of the wing (replication/studies/NAME/)."""
 STUDIES = sorted(p.name for p in (PACKAGE / "studies").iterdir() if (p / "__init__.py").exists())
-PURE = ("replication.analysis.claims", "replication.analysis.stats", "replication.counts",
-        *(f"replication.studies.{name}.rules" for name in STUDIES))
+PURE = ("replication.stats", "replication.counts", *(f"replication.studies.{name}.rules" for name in STUDIES))
 """Modules that compute on runs already read: the claims' rules, the statistics they use, the
 counts of a run, and each study's rules."""
 
@@ -211,7 +210,7 @@ def test_every_study_has_the_parts_of_the_wing():
     from replication.studies.catalog import COMMANDS
     from replication.studies.catalog import STUDIES as CATALOGUED
 
-    assert STUDIES == ["headroom", "mechanism", "sensitivity"]
+    assert STUDIES == ["claims", "headroom", "mechanism", "sensitivity"]
     for name in STUDIES:
         parts = {p: (PACKAGE / "studies" / name / f"{p}.py").exists() for p in STUDY_PARTS}
         assert parts == dict.fromkeys(STUDY_PARTS, True), name
@@ -223,18 +222,19 @@ def test_every_study_has_the_parts_of_the_wing():
 
 def test_the_purity_check_finds_a_read(tmp_path):
     src = tmp_path / "m.py"
-    src.write_text("from pathlib import Path\nfrom replication.analysis.runs import load_seed\n"
+    src.write_text("from pathlib import Path\nfrom replication.studies.claims.read import load_seed\n"
                    "def rule(d):\n    return Path('x').read_text(), load_seed('data')\n")
     assert [x.split(":")[0] for x in file_reads(src)] == ["line 1", "line 2", "line 4", "line 4"]
 
 
 SHARED_NAMES = {
-    "fmt": "paper.fmt prints a paper number as the paper does; analysis.stats.fmt prints ours to given digits",
+    "fmt": "paper.fmt prints a paper number as the paper does; stats.fmt prints ours to given digits",
     "load_policy": "the package's entry point (replication.load_policy) is rundir's, imported when called",
     "section": "a study's lines of REPORT.md: a name of the studies' protocol (replication.studies.catalog)",
     "brief": "a study's sentences near the top of REPORT.md: a name of the studies' protocol",
     "NAME": "a study's name: a name of the studies' protocol",
     "COMMANDS": "a study's commands (its cli module), and the catalogue of every study's",
+    "tables": "the tables a study writes into results/tables/: a name of the studies' protocol",
 }
 """Public names defined at the top level of more than one module, and why each may be."""
 

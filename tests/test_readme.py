@@ -33,7 +33,7 @@ def test_the_committed_summary_is_what_data_gives():
 
 
 def test_every_claim_has_a_short_label():
-    from replication.analysis.claims import RULES
+    from replication.studies.claims.rules import RULES
 
     assert set(SU.SHORT) == set(RULES)
 

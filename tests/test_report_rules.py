@@ -10,11 +10,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from replication.analysis import claims as AC
-from replication.analysis import runs as AR
-from replication.analysis import sections as AS
-from replication.analysis import tables as analysis_tables
 from replication.counts import Counts
+from replication.studies.claims import design as claims_design
+from replication.studies.claims import read as AR
+from replication.studies.claims import rules as AC
+from replication.studies.claims import seeds as AS
+from replication.studies.claims import tables as analysis_tables
 from replication.studies.sensitivity import read as sensitivity_read
 
 B = 1000
@@ -101,7 +102,7 @@ def loaded(runs, test_log=None) -> dict:
                              "lured": np.full(200, stats["lured"])})
 
     make = test_log or test_frame
-    return {exp: AR.LoadedRun(exp, *runs[exp], make(runs[exp][1])) if exp in runs else None for exp in AR.READS}
+    return {exp: AR.LoadedRun(exp, *runs[exp], make(runs[exp][1])) if exp in runs else None for exp in claims_design.READS}
 
 
 @pytest.fixture
@@ -274,11 +275,11 @@ def test_a_claim_is_judged_on_the_seeds_at_which_the_plan_runs_all_of_its_experi
 def test_the_plans_run_long_at_three_recon_seeds_and_the_archive_constants_at_three_for_two_runs():
     from replication.experiments import EXPERIMENTS
 
-    assert AR.planned_seeds("main") == AR.planned_seeds("sweep-nd0") == {0, 1, 2}
-    assert AR.planned_seeds("control") == AR.planned_seeds("long") == {0}
+    assert claims_design.planned_seeds("main") == claims_design.planned_seeds("sweep-nd0") == {0, 1, 2}
+    assert claims_design.planned_seeds("control") == claims_design.planned_seeds("long") == {0}
     if "recon-long" in EXPERIMENTS:  # once the sensitivity study has selected its constants
-        assert AR.planned_seeds("long", "recon") == {0, 1, 2}
-        assert AR.planned_seeds("main", "recon") == AR.planned_seeds("control", "recon") == {0, 1, 2, 3, 4}
+        assert claims_design.planned_seeds("long", "recon") == {0, 1, 2}
+        assert claims_design.planned_seeds("main", "recon") == claims_design.planned_seeds("control", "recon") == {0, 1, 2, 3, 4}
 
 
 # ----------------------------------------------------------------------------- compact logs
@@ -333,17 +334,17 @@ def test_the_recon_family_reads_its_own_runs(monkeypatch):
 
     before = {n: e for n, e in E.EXPERIMENTS.items() if e.family != "recon"}  # the registry before the selection
     recon = {e.name: e for e in E._recon({"point": "p11", "scenario": {"b": -0.3}})}
-    monkeypatch.setattr(AR, "EXPERIMENTS", {**before, **recon})
+    monkeypatch.setattr(claims_design, "EXPERIMENTS", {**before, **recon})
     monkeypatch.setattr(E, "EXPERIMENTS", {**before, **recon})
-    assert AR.run_folder("main", 2, "recon") == "recon/recon-main-s2"
-    assert AR.run_folder("control", 0, "recon") == "recon/recon-control-s0"
-    assert AR.run_folder("sweep-nd4", 0, "recon") == "recon/recon-sweep-nd4-s0"
+    assert claims_design.run_folder("main", 2, "recon") == "recon/recon-main-s2"
+    assert claims_design.run_folder("control", 0, "recon") == "recon/recon-control-s0"
+    assert claims_design.run_folder("sweep-nd4", 0, "recon") == "recon/recon-sweep-nd4-s0"
     # the seeds of the study's full-length runs at the point: those runs, not trained again
-    assert AR.run_folder("main", 1, "recon") == "sensitivity/full-p11-nd3-s1"
-    assert AR.run_folder("sweep-nd0", 0, "recon") == "sensitivity/full-p11-nd0-s0"
-    assert AR.run_folder("main", 0, "paper") == "main" and AR.run_folder("main", 2) == "paper/main-s2"
-    monkeypatch.setattr(AR, "EXPERIMENTS", before)  # before the study's selection: no recon runs
-    assert AR.run_folder("main", 0, "recon") is None and AR.load_seed("d", 0, "recon")["main"] is None
+    assert claims_design.run_folder("main", 1, "recon") == "sensitivity/full-p11-nd3-s1"
+    assert claims_design.run_folder("sweep-nd0", 0, "recon") == "sensitivity/full-p11-nd0-s0"
+    assert claims_design.run_folder("main", 0, "paper") == "main" and claims_design.run_folder("main", 2) == "paper/main-s2"
+    monkeypatch.setattr(claims_design, "EXPERIMENTS", before)  # before the study's selection: no recon runs
+    assert claims_design.run_folder("main", 0, "recon") is None and AR.load_seed("d", 0, "recon")["main"] is None
 
 
 def test_a_recon_run_is_published_as_another_only_where_every_setting_but_the_name_agrees(monkeypatch, capsys):

@@ -13,6 +13,8 @@ imports the studies' designs, and must not import their report modules with them
 
 from __future__ import annotations
 
+from replication.studies.claims import cli as claims_cli
+from replication.studies.claims import report as claims
 from replication.studies.headroom import cli as headroom_cli
 from replication.studies.headroom import report as headroom
 from replication.studies.mechanism import cli as mechanism_cli
@@ -20,9 +22,9 @@ from replication.studies.mechanism import report as mechanism
 from replication.studies.sensitivity import cli as sensitivity_cli
 from replication.studies.sensitivity import report as sensitivity
 
-STUDIES = (sensitivity, mechanism, headroom)
+STUDIES = (claims, sensitivity, mechanism, headroom)
 """The studies whose sentences and sections REPORT.md carries, in order."""
 
 COMMANDS = {study.NAME: cli.COMMANDS for study, cli in
-            ((sensitivity, sensitivity_cli), (mechanism, mechanism_cli), (headroom, headroom_cli))}
+            ((claims, claims_cli), (sensitivity, sensitivity_cli), (mechanism, mechanism_cli), (headroom, headroom_cli))}
 """study -> command -> function(argv) -> exit status: ``python -m replication study NAME COMMAND``."""

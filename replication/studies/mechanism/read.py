@@ -4,13 +4,12 @@ counts at p14 (step 4), and the platforms that made the runs."""
 
 from __future__ import annotations
 
-import weakref
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from replication.dataview import DataView, view_of
+from replication.dataview import view_of
 from replication.experiments import RECON_SEEDS, Run
 from replication.metrics import decompose_tr
 from replication.numerics import short_label
@@ -60,16 +59,11 @@ def window_units(data_dir, experiment: str, seed: int) -> dict[str, dict[str, np
     return {w: {k: frame[k].to_numpy(float) for k in UNIT_COLUMNS} for w, frame in (("train", last), ("test", test))}
 
 
-_STEP1_PARTS: "weakref.WeakKeyDictionary[DataView, dict[str, list]]" = weakref.WeakKeyDictionary()
-"""step1_parts' results per view and point (the report and the summary both ask; each bootstrap is
-computed once per view)."""
-
-
 def step1_parts(data_dir, rows: list[dict]) -> dict[str, list]:
     """Per step-1 point with every run in data/: the criterion's parts (mechanism rules.Part) per
     seed and window, with their bootstrap intervals (paper/mechanism.md, amendment of 2026-12-21 (b))."""
     view = view_of(data_dir)
-    memo = _STEP1_PARTS.setdefault(view, {})
+    memo = view.derived("mechanism step-1 parts", dict)  # the report and the summary both ask
     for r in rows:
         if r["criterion"] is None or r["point"] in memo:
             continue

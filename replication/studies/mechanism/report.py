@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 
 from replication.aggregate import interval
-from replication.analysis.stats import fmt, margin_cell
 from replication.dataview import DataView, view_of
 from replication.paper import table_tr as paper_sweep_tr
+from replication.stats import fmt, margin_cell
 from replication.studies.mechanism import design as mechanism_design
 from replication.studies.mechanism.read import (
     ablation_counts,

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from replication.analysis.stats import fmt
 from replication.paper import reference_counts as paper_reference
+from replication.stats import fmt
 from replication.studies.sensitivity.design import (
     ABLATION_SEEDS,
     ABLATION_TA_T_DROP,

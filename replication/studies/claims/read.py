@@ -1,7 +1,7 @@
 """The runs of data/ as the report reads them: ``LoadedRun`` (one finished run in memory, its block
 sums and the mapping of the paper's episodes onto it) and ``load_seed`` (the runs of one family at
-one seed, read once: ``SeedRuns``), with the families, seeds and plans that say which runs there
-should be. This is the only module of ``replication.analysis`` that reads files.
+one seed, read once: ``SeedRuns``), and every family at every seed data/ holds (``load_families``).
+This is the only module of the claims' study that reads files; which runs it reads is ``design``'s.
 
 ``LoadedRun`` is a run read from data/; the registry's run (an experiment at a seed, not yet
 read) is ``replication.experiments.Run``.
@@ -15,8 +15,6 @@ from pathlib import Path
 import pandas as pd
 
 from replication.dataview import load_run, load_test_log, view_of
-from replication.experiments import EXPERIMENTS, plan, sweep_runs
-from replication.experiments import Run as RegistryRun
 from replication.plotting import (
     PAPER_BLOCK,
     PAPER_EPISODES,
@@ -27,9 +25,7 @@ from replication.plotting import (
     n_episodes,
     role_returns,
 )
-
-SWEEP = sweep_runs()  # N_d -> experiment
-"""Experiment holding each N_d of the sweep (N_d = 3 is the main run)."""
+from replication.studies.claims.design import FAMILIES, READS, run_folder
 
 
 class LoadedRun:
@@ -93,34 +89,10 @@ class LoadedRun:
         return count * PAPER_BLOCK / self.block
 
 
-FAMILIES = {"paper": "constants fixed before any data", "recon": "constants selected by the sensitivity study"}
-"""The families of the paper's experiments the report judges, with their labels: the archive's
-own constants (data/<experiment> at seed 0, data/paper/ at other seeds) and the sensitivity
-study's selection (data/recon/, experiments recon-<name>)."""
-
-
-def family_experiment(exp: str, family: str = "paper") -> str:
-    """The registry's name of the paper's experiment ``exp`` (main, control, ...) in ``family``."""
-    if family not in FAMILIES:
-        raise ValueError(f"unknown family {family!r}; known: {', '.join(FAMILIES)}")
-    return exp if family == "paper" else f"{family}-{exp}"
-
-
-READS = ("main", "control", "long", *[e for e in SWEEP.values() if e != "main"])
-"""The paper's experiments the report reads at a seed: the claims' rules (each declares its own,
-``analysis.claims.RULES``) and Tables 1-2."""
-
 SeedRuns = dict[str, "LoadedRun | None"]
 """The runs of one family at one seed, by the paper's experiment (main, control, long, sweep-ndK);
 ``None`` where data/ lacks the run, or the registry holds no such experiment (as the recon family
 before the study's selection)."""
-
-
-def run_folder(exp: str, seed: int = 0, family: str = "paper") -> str | None:
-    """The folder under data/ of the paper's experiment ``exp`` at ``seed`` in ``family``; None if
-    the registry holds no such experiment."""
-    name = family_experiment(exp, family)
-    return RegistryRun(name, seed).folder if name in EXPERIMENTS else None
 
 
 def load_seed(data_dir: Path, seed: int = 0, family: str = "paper", experiments=READS) -> SeedRuns:
@@ -159,18 +131,16 @@ def seed_zero(loaded: dict[str, dict[int, SeedRuns]], data_dir: Path) -> SeedRun
     return loaded.get("paper", {}).get(0) or load_seed(data_dir)
 
 
-def planned_seeds(exp: str, family: str = "paper") -> frozenset[int]:
-    """The seeds at which the plans run the paper's experiment ``exp`` (main, control, long, ...) in
-    ``family``: the registry's seeds of the experiment, and for the archive's constants also the
-    archive-seeds plan's (main and sweep-nd0 at seeds 1-2)."""
-    name = family_experiment(exp, family)
-    if name not in EXPERIMENTS:
-        return frozenset()
-    return frozenset(EXPERIMENTS[name].seeds) | {r.seed for r in plan("archive-seeds") if r.experiment == name}
 
 
-def selection_seeds() -> list[int]:
-    """The recon family's seeds whose runs are the sensitivity study's own, and so selected its
-    constants (Experiment.shared); empty before the selection, or if it selected no point."""
-    return sorted({s for e in EXPERIMENTS.values() if e.family == "recon" for s, _ in e.shared
-                   if RegistryRun(e.name, s).folder.startswith("sensitivity/")})
+def families(data_dir) -> dict[str, dict[int, SeedRuns]]:
+    """``load_families`` of a data folder or DataView, once per view (the report's sections, its
+    tables and the summary all judge the same runs)."""
+    view = view_of(data_dir)
+    return view.derived("claims: families", lambda: load_families(view))
+
+
+def seed_zero_runs(data_dir) -> SeedRuns:
+    """The archive's constants at seed 0 (``seed_zero`` of ``families``), once per view."""
+    view = view_of(data_dir)
+    return view.derived("claims: seed 0", lambda: seed_zero(families(view), view))

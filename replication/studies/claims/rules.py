@@ -19,9 +19,10 @@ import numpy as np
 
 from replication import paper as PP
 from replication.aggregate import PartValue, claim_verdict, fragile, part_across_seeds
-from replication.analysis.runs import SWEEP, LoadedRun, SeedRuns, planned_seeds
-from replication.analysis.stats import bootstrap_ci, fmt, mean_of, ratio, slope, strictly
 from replication.plotting import PAPER_BLOCK
+from replication.stats import bootstrap_ci, fmt, mean_of, ratio, slope, strictly
+from replication.studies.claims.design import SWEEP, planned_seeds
+from replication.studies.claims.read import LoadedRun, SeedRuns
 
 V, IND = PartValue, PartValue(None)
 """A part's statistic and bounds (holds is filled in from the part), and an indicator part."""

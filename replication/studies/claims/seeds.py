@@ -7,12 +7,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from replication.analysis.claims import RULES, Outcome, across_seeds
-from replication.analysis.runs import FAMILIES, SeedRuns, selection_seeds
-from replication.analysis.stats import fmt, margin_cell, stat_digits
-from replication.analysis.tables import seeds_table, seeds_table_markdown
 from replication.experiments import EXPERIMENTS
 from replication.experiments import Run as RegistryRun
+from replication.stats import fmt, margin_cell, stat_digits
+from replication.studies.claims.design import FAMILIES, selection_seeds
+from replication.studies.claims.read import SeedRuns
+from replication.studies.claims.rules import RULES, Outcome, across_seeds
+from replication.studies.claims.tables import seeds_table, seeds_table_markdown
 from replication.studies.sensitivity import design as sensitivity_design
 from replication.studies.sensitivity import read as sensitivity_read
 from replication.studies.sensitivity import rules as sensitivity_rules
