@@ -1,5 +1,6 @@
 """The sensitivity study: its pre-registered design as code, and its rules on series with known answers."""
 
+import json
 import re
 from pathlib import Path
 
@@ -261,3 +262,23 @@ def test_the_held_out_seeds_judge_the_selection_by_the_stage2_criterion(monkeypa
     assert sensitivity_rules.held_out_label(rows, 3) is None  # no label before every held-out seed is in
     assert sensitivity_rules.held_out_label(rows, 2) == "partly confirmed"
     assert sensitivity_rules.held_out_label(rows[:1], 1) == "confirmed" and sensitivity_rules.held_out_label(rows[1:], 1) == "not confirmed"
+
+
+def test_select_run_again_on_the_committed_data_agrees_with_the_recorded_decision(tmp_path, monkeypatch, capsys):
+    """The recorded stage-1 decision is what the committed screen gives: a second ``select`` leaves
+    it as it is, though every screen manifest has gained entries since (paper/sensitivity.md,
+    amendment of 2026-12-21 (b)); a decision with other points is refused."""
+    repo = Path(__file__).resolve().parents[1]
+    recorded = (repo / sensitivity_design.SELECTION.name).read_text()
+    target = tmp_path / sensitivity_design.SELECTION.name
+    target.parent.mkdir(parents=True)
+    target.write_text(recorded)
+    monkeypatch.setattr(sensitivity_cli, "REPO_DIR", tmp_path)
+    assert sensitivity_cli.main(["select", "--data", str(repo / "data")]) == 0
+    out = capsys.readouterr().out
+    assert "already records this result" in out and "the points are compared, not the manifests" in out
+    assert target.read_text() == recorded
+    other = json.loads(recorded)
+    other["stage2"] = list(reversed(other["stage2"]))
+    target.write_text(json.dumps(other))
+    assert sensitivity_cli.main(["select", "--data", str(repo / "data")]) == 2

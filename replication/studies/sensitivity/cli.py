@@ -52,7 +52,13 @@ def main(argv: list[str] | None = None) -> int:
     record = {"stage2": chosen, "best": chosen[0], "date": date.today().isoformat(),
               "rule": "paper/sensitivity.md, Stage 1 decision", "screen_manifests_sha256": used}
     print(f"stage 2: {', '.join(chosen)} (and {ARCHIVE_POINT}); best point {chosen[0]}")
-    return _record(SELECTION, record, ("stage2", "best", "screen_manifests_sha256"))
+    recorded = SELECTION.at(REPO_DIR).read().get("screen_manifests_sha256")
+    if recorded:
+        differ = sum(recorded.get(k) != v for k, v in used.items()) + len(set(recorded) - set(used))
+        if differ:
+            print(f"{differ} of the {len(used)} screen manifests differ from those the recorded decision lists; the "
+                  "points are compared, not the manifests (paper/sensitivity.md, amendment of 2026-12-21 (b))")
+    return _record(SELECTION, record, ("stage2", "best"))
 
 
 def _record(decision: Decision, record: dict, same: tuple[str, ...]) -> int:
