@@ -27,7 +27,7 @@ from pathlib import Path
 
 from replication.experiments import plan
 from replication.html_pages import render
-from replication.report import generate
+from replication.report.build import generate
 from replication.runfiles import LOG
 
 REPO = Path(__file__).resolve().parents[1]

@@ -21,10 +21,10 @@ import pytest
 
 from replication import compute
 from replication import plotting as P
-from replication import report as R
 from replication import stats as analysis_stats
 from replication.dataview import load_run
 from replication.paper import statements as paper_statements
+from replication.report import build as R
 from replication.runfiles import TEST_STATS
 from replication.studies.claims import design as claims_design
 from replication.studies.claims import rules as AC

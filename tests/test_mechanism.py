@@ -150,7 +150,7 @@ def test_step_one_record_waits_for_every_run_and_then_is_what_data_gives(tmp_pat
 
 
 def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed():
-    from replication import summary as SU
+    from replication.report import summary as SU
 
     def row(pid, predicted, criterion, secondary=False):
         agrees = None if criterion is None else criterion == predicted
@@ -167,7 +167,7 @@ def test_the_answer_states_the_mechanism_verdict_and_where_the_prediction_failed
 
 
 def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_them(monkeypatch):
-    from replication import summary as SU
+    from replication.report import summary as SU
 
     def rows(left):
         return ([{"point": f"q{i:02d}", "predicted": True, "criterion": i < 8, "agrees": i < 8, "secondary": False}
@@ -190,7 +190,7 @@ def test_the_in_progress_line_names_the_secondary_points_left_and_what_follows_t
 
 
 def test_the_answer_names_the_parts_of_the_shape_criterion_each_sweep_misses(monkeypatch):
-    from replication import summary as SU
+    from replication.report import summary as SU
 
     monkeypatch.setattr(SU.sensitivity_design, "read_chosen", lambda: {"point": "q14"})
     paper = paper_sweep_tr()  # graded as the criterion asks

@@ -1,5 +1,5 @@
-"""The paper's numbers are written once, in paper/*.csv: report.py, the analysis package and the
-notebooks look them up (replication.paper) and carry none of them as a literal."""
+"""The paper's numbers are written once, in paper/*.csv: the report, the claims' study, the
+statistics and the notebooks look them up (replication.paper) and carry none of them as a literal."""
 
 import ast
 from pathlib import Path
@@ -9,8 +9,8 @@ import pytest
 from replication import paper as PP
 
 REPO = Path(__file__).resolve().parents[1]
-SOURCES = [REPO / "replication" / "report.py", *sorted((REPO / "replication" / "analysis").glob("*.py")),
-           *sorted((REPO / "notebooks").glob("*.py"))]
+SOURCES = [*sorted((REPO / "replication" / "report").glob("*.py")), *sorted((REPO / "replication" / "studies" / "claims").glob("*.py")),
+           REPO / "replication" / "stats.py", *sorted((REPO / "notebooks").glob("*.py"))]
 # 1,000 is the unit of every count (per 1,000 episodes, plotting.PAPER_BLOCK) and 100 the percent
 # scale; both are also table cells (N_d = 0: Ta/T = 100%) and cannot be told apart from them.
 UNITS = {1000.0, 100.0}
@@ -28,7 +28,13 @@ def literals(path: Path):
                 yield node.lineno, float(node.value)
 
 
-@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
+def test_the_sources_checked_are_where_the_report_and_the_claims_live():
+    names = {p.relative_to(REPO).as_posix() for p in SOURCES if p.exists()}
+    assert {"replication/report/build.py", "replication/report/summary.py", "replication/studies/claims/rules.py",
+            "replication/studies/claims/report.py", "replication/stats.py"} <= names, sorted(names)
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.relative_to(REPO).as_posix())
 def test_no_paper_number_is_a_literal(path):
     forbidden = PP.numbers() - UNITS
     found = [(line, v) for line, v in literals(path) if v in forbidden]

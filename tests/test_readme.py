@@ -1,11 +1,11 @@
 """The README's summary is the report's: the block between its markers equals results/SUMMARY.md,
-which replication.summary computes from data/ (the same function writes REPORT.md's opening)."""
+which replication.report.summary computes from data/ (the same function writes REPORT.md's opening)."""
 
 from pathlib import Path
 
 import pytest
 
-from replication import summary as SU
+from replication.report import summary as SU
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -18,7 +18,8 @@ def test_the_readme_carries_the_reports_summary():
     block = SU.readme_block(ROOT / "README.md")
     assert block is not None, "README.md lacks the summary markers"
     expected = committed_summary().replace("## Summary\n\n", "", 1).strip()
-    assert block == expected, "README.md's summary differs from results/SUMMARY.md: run `python -m replication.summary --write-readme`"
+    assert block == expected, ("README.md's summary differs from results/SUMMARY.md: "
+                               "run `python -m replication.report.summary --write-readme`")
 
 
 def test_the_report_opens_with_the_summary():
@@ -33,9 +34,10 @@ def test_the_committed_summary_is_what_data_gives():
 
 
 def test_every_claim_has_a_short_label():
+    from replication.studies.claims.design import SHORT
     from replication.studies.claims.rules import RULES
 
-    assert set(SU.SHORT) == set(RULES)
+    assert set(SHORT) == set(RULES)
 
 
 def test_write_readme_replaces_only_the_block(tmp_path):

@@ -61,7 +61,7 @@ def measure(data_dir: Path) -> dict:
     imported), so run it in a fresh process: ``python -m replication.bench reads``."""
 
     def build(tmp: Path) -> None:
-        from replication.report import generate
+        from replication.report.build import generate
 
         generate(data_dir, tmp)
 

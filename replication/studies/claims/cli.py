@@ -7,8 +7,7 @@ import argparse
 
 from replication.dataview import DataView
 from replication.studies.claims.read import families
-from replication.studies.claims.report import brief
-from replication.summary import claim_table
+from replication.studies.claims.report import brief, claim_table
 
 
 def verdicts(argv: list[str] | None = None) -> int:

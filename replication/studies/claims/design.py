@@ -51,3 +51,27 @@ def selection_seeds() -> list[int]:
     constants (Experiment.shared); empty before the selection, or if it selected no point."""
     return sorted({s for e in EXPERIMENTS.values() if e.family == "recon" for s, _ in e.shared
                    if RegistryRun(e.name, s).folder.startswith("sensitivity/")})
+
+
+SHORT = {
+    "M1": "rewards climb, sag, climb again; attackers gain from about 70k",
+    "M2": "T peaks early, then stays within 12,000-22,500",
+    "M3": "Ta peaks early; about a tenth of T at 29k-35k",
+    "M4": "Tr about 1,000 per block at 29k-35k",
+    "M5": "Tr well above Ta from about 70k",
+    "M6": "Tr highest in the last block (16,040)",
+    "M7": "in a test episode, deceivers pull defenders away",
+    "C1": "control: defenders' reward climbs from about 65k",
+    "C2": "control: Ta/T above main's; Ta past 10,000 near 70k",
+    "C3": "control: Tr grows linearly, below main's",
+    "C4": "control: Ta above Tr",
+    "C5": "control: attackers hemmed in, deceivers stay away",
+    "L1": "long: T and Ta climb after 81k",
+    "L2": "long: Tr goes down after about 90k",
+    "L3": "long: about 80k episodes suit attackers best",
+    "S1": "sweep: Ta/T falls with each added deceiver",
+    "S2": "sweep: test Ta falls with each added deceiver",
+    "S3": "sweep: Tr grows with each deceiver up to N_d = 3",
+    "S4": "protocol: 81,000 training, 1,000 test episodes",
+}
+"""Each claim in a few words (the full statements: paper/claims.md)."""

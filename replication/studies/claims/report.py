@@ -27,11 +27,12 @@ from replication.dataview import DataView
 from replication.paper import statements as paper_statements
 from replication.plotting import as_markdown
 from replication.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, number
-from replication.studies.claims.design import FAMILIES, SWEEP
-from replication.studies.claims.read import families, seed_zero_runs
-from replication.studies.claims.rules import RULES, VERDICTS, Outcome, judge_claims
+from replication.studies.claims.design import FAMILIES, SHORT, SWEEP, selection_seeds
+from replication.studies.claims.read import SeedRuns, families, seed_zero_runs
+from replication.studies.claims.rules import RULES, VERDICTS, Outcome, across_seeds, judge_claims
 from replication.studies.claims.seeds import across_seeds_section
 from replication.studies.claims.tables import sweep_markdown, sweep_table
+from replication.studies.sensitivity import design as sensitivity_design
 
 NAME = "claims"
 
@@ -121,4 +122,33 @@ def section(view: DataView) -> list[str]:
     loaded = families(view)
     for family in FAMILIES:
         out += across_seeds_section(view, family, loaded[family], seed0)
+    return out
+
+
+def _cell(r: dict) -> str:
+    if r["verdict"] == "not testable":
+        return "not testable"
+    return r["verdict"] + (" (within noise)" if r["within_noise"] else "") + (" *" if r.get("fragile") else "")
+
+
+def claim_table(loaded: dict[str, dict[int, SeedRuns]]) -> list[str]:
+    """Every claim's verdict in the three readings (Markdown table lines)."""
+    cols = []
+    paper_seeds = list(loaded["paper"])
+    if len(paper_seeds) >= 2:
+        cols.append((f"archive's constants (p12), seeds {'-'.join(map(str, (paper_seeds[0], paper_seeds[-1])))}",
+                     across_seeds(loaded["paper"], "paper")))
+    data = loaded["recon"]
+    recon = list(data)
+    chosen = sensitivity_design.read_chosen().get("point") or "selected"
+    if len(recon) >= 2:
+        cols.append((f"{chosen}, seeds {recon[0]}-{recon[-1]}", across_seeds(data, "recon")))
+        held = [s for s in recon if s not in selection_seeds()]
+        if len(held) >= 2:
+            cols.append((f"{chosen}, held-out seeds {held[0]}-{held[-1]}", across_seeds({s: data[s] for s in held}, "recon")))
+    if not cols:
+        return ["No family has runs at two seeds or more in data/ yet, so no claim is judged across seeds."]
+    out = ["| claim | the paper says | " + " | ".join(c for c, _ in cols) + " |", "|---|---|" + "---|" * len(cols)]
+    for cid in RULES:
+        out.append(f"| {cid} | {SHORT[cid]} | " + " | ".join(_cell(res[cid]) for _, res in cols) + " |")
     return out

@@ -47,7 +47,7 @@ NAME = "mechanism"
 
 def brief(view: DataView) -> list[str]:
     """The study's sentences for the top of REPORT.md: none (its answer is part of the summary,
-    replication.summary)."""
+    replication.report.summary)."""
     return []
 
 

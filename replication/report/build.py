@@ -1,6 +1,6 @@
 """``python -m replication.report``: the replication report, results/REPORT.md, from data/.
 
-The report is the summary (``replication.summary``), then each study of ``replication.studies``
+The report is the summary (``replication.report.summary``), then each study of ``replication.studies``
 in the catalogue's order (``STUDIES``: the paper's claims first, then the pre-registered studies):
 first every study's ``brief``, then every study's ``section``; then the reproduction check, the
 mutation panel, the compute table, the runs that trained the same episodes, the figures and where
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -28,9 +27,9 @@ from replication.dataview import DataView
 from replication.overlap import overlap_sentence, overlap_table
 from replication.paper import PAPER_DIR
 from replication.plotting import as_markdown
+from replication.report.summary import summary
 from replication.stats import number
 from replication.studies.catalog import STUDIES
-from replication.summary import summary
 
 
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:
@@ -113,6 +112,3 @@ def main(argv: list[str] | None = None) -> int:
     print(path)
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,7 @@
+"""``python -m replication.report``: see ``replication.report.build``."""
+
+import sys
+
+from replication.report.build import main
+
+sys.exit(main())
