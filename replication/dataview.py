@@ -37,6 +37,7 @@ class DataView:
         self._raw: dict[Path, bytes] = {}
         self._parsed: dict[tuple[Path, str], object] = {}
         self._derived: dict[object, object] = {}
+        self._verified: set[Path] = set()  # files whose bytes were checked against their manifest
 
     def derived(self, key, compute):
         """``compute()``, once per view: a value computed from this view's files that several
@@ -70,8 +71,10 @@ class DataView:
         if want is None:
             raise DataError(f"{path}: not among the outputs its manifest lists")
         data = self._read(path)
-        if hashlib.sha256(data).hexdigest() != want:
-            raise DataError(f"{path}: sha256 does not match its manifest (a damaged or edited copy); restore it from git")
+        if path not in self._verified:
+            if hashlib.sha256(data).hexdigest() != want:
+                raise DataError(f"{path}: sha256 does not match its manifest (a damaged or edited copy); restore it from git")
+            self._verified.add(path)
         return data
 
     def problems(self, folder: str | Path) -> list[str]:
@@ -82,6 +85,8 @@ class DataView:
             from replication.rundir import manifest_problems
 
             self._parsed[key] = manifest_problems(self.dir / folder, read=self._read)
+            if not self._parsed[key]:  # every output's bytes were just hashed and matched
+                self._verified.update(self.dir / folder / name for name in (self.manifest(folder) or {}).get("outputs") or {})
         return self._parsed[key]
 
     def json(self, folder: str | Path, name: str):

@@ -61,9 +61,9 @@ def _seed_mean_ci(values) -> str:
     return f"{fmt(float(np.mean(values)), d)} [{fmt(lo, d)}, {fmt(hi, d)}]"
 
 
-def section(data_dir: Path = Path("data")) -> list[str]:
-    """The REPORT.md section of the study (Markdown lines); ``data_dir``: a data folder or a DataView."""
-    data_dir = view_of(data_dir)
+def section(view: DataView | Path = Path("data")) -> list[str]:
+    """The REPORT.md section of the study (Markdown lines); ``view``: the report's DataView (or a data folder)."""
+    data_dir = view_of(view)
     out = ["## What raises Tr: the mechanism and ablation study", "",
            "Pre-registered in `paper/mechanism.md` (committed before its first run). Counts per 1,000 episodes.", ""]
     rows = step1_rows(data_dir)

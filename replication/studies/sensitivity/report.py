@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from replication.dataview import DataView, view_of
 from replication.paper import reference_counts as paper_reference
 from replication.stats import fmt
 from replication.studies.sensitivity.design import (
@@ -69,10 +70,12 @@ def _ablation_lines(data_dir: Path, t=None) -> list[str]:
     return out + [""]
 
 
-def brief(data_dir: Path = Path("data"), ablation=None) -> list[str]:
+def brief(view: DataView | Path = Path("data"), ablation=None) -> list[str]:
     """The study's answer in two sentences for the top of REPORT.md (empty before the selection):
     where the criterion holds and fails, the selected point, and the ablation reading per point
-    (``ablation``: the ``ablation_table`` if already read)."""
+    (``view``: the report's DataView, or a data folder; ``ablation``: the ``ablation_table`` if
+    already read)."""
+    data_dir = view_of(view)
     chosen = read_chosen()
     if not chosen:
         return []
@@ -92,8 +95,10 @@ def brief(data_dir: Path = Path("data"), ablation=None) -> list[str]:
     return [out, ""]
 
 
-def section(data_dir: Path = Path("data"), ablation=None) -> list[str]:
-    """The REPORT.md section "Which constants decide the headline claims" (markdown lines)."""
+def section(view: DataView | Path = Path("data"), ablation=None) -> list[str]:
+    """The REPORT.md section "Which constants decide the headline claims" (markdown lines; ``view``:
+    the report's DataView, or a data folder)."""
+    data_dir = view_of(view)
     table = screen_table(data_dir)
     results = {r.point: r for r in (screen_results(table) if len(table) else [])}
     done = {(r.point, r.seed) for r in table.itertuples()} if len(table) else set()
