@@ -367,3 +367,14 @@ def test_seed_band_is_the_mean_over_seeds_with_an_interval_around_it():
     P.plot_seeds(ax, curves, "C0", "Tr")
     assert len(ax.lines) == 6 and "mean of 5 seeds" in ax.lines[-1].get_label()
     plt.close(fig)
+
+
+def test_the_claims_command_prints_the_seed_zero_verdicts_and_the_table_across_seeds(built, tiny_data):
+    """``python -m replication study claims verdicts``: the verdict table REPORT.md carries at seed 0,
+    then the summary's table across seeds, from the same data."""
+    proc = run("-m", "replication", "study", "claims", "verdicts", "--data", str(tiny_data))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = (built / "REPORT.md").read_text()
+    seed0 = [line for line in proc.stdout.splitlines() if line.startswith("| [")]
+    assert len(seed0) == len(AC.RULES) and all(line in report for line in seed0)
+    assert "| claim | the paper says |" in proc.stdout
