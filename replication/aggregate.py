@@ -28,6 +28,14 @@ PARTLY = {
 }
 
 
+def in_half_widths(signed: float, ci: tuple[float, float]) -> float:
+    """A signed distance from a threshold (positive on the side where the part holds) in half-widths
+    of the interval ``ci`` (paper/mechanism.md, step 5); +-inf where the interval is a point, 0 at
+    the threshold."""
+    half = (ci[1] - ci[0]) / 2
+    return signed / half if half > 0 else math.copysign(math.inf, signed) if signed else 0.0
+
+
 @dataclass(frozen=True)
 class PartValue:
     """One part of a claim's rule at one seed."""
@@ -65,9 +73,7 @@ class PartAcrossSeeds:
             return None
         inside = self.low <= self.mean <= self.high
         dist = min(abs(self.mean - b) for b in bounds)
-        half = (self.ci[1] - self.ci[0]) / 2
-        signed = dist if inside else -dist
-        return signed / half if half > 0 else math.copysign(math.inf, signed) if signed else 0.0
+        return in_half_widths(dist if inside else -dist, self.ci)
 
     @property
     def seeds_to_flip(self) -> int:

@@ -56,10 +56,14 @@ def bootstrap_ci(log: pd.DataFrame, stat: Stat, resamples: int = BOOTSTRAP_RESAM
         return (np.nan, np.nan)
     idx = np.random.default_rng(seed).integers(0, n, (resamples, n))
     sums = {c: log[c].to_numpy(float)[idx].sum(axis=1) for c in STAT_COLUMNS}
-    vals = np.asarray(stat(sums, n), float)
-    if np.all(np.isnan(vals)):
+    return percentile_interval(np.asarray(stat(sums, n), float), level)
+
+
+def percentile_interval(values: np.ndarray, level: float = CI_LEVEL) -> tuple[float, float]:
+    """The central ``level`` interval of bootstrap ``values`` (NaN ones left out); NaN, NaN if all are NaN."""
+    if np.all(np.isnan(values)):
         return (np.nan, np.nan)
-    lo, hi = np.nanquantile(vals, [(1 - level) / 2, 1 - (1 - level) / 2])
+    lo, hi = np.nanquantile(values, [(1 - level) / 2, 1 - (1 - level) / 2])
     return float(lo), float(hi)
 
 

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replication.aggregate import PartValue, part_across_seeds
+from replication.aggregate import PartValue, in_half_widths, part_across_seeds
+from replication.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, percentile_interval
 from replication.studies.mechanism import design as mechanism_design
 from replication.studies.sensitivity import rules as sensitivity_rules
 from replication.studies.sensitivity.design import ABLATION_TA_T_DROP, ABLATION_TR_FACTOR
@@ -106,9 +107,6 @@ def ablation_verdict(counts: dict[str, dict[int, sensitivity_rules.Counts]]):
 
 
 # ----------------------------------------------------------------- step 5 for steps 1 and 3
-MARGIN_RESAMPLES = 2000
-MARGIN_SEED = 0
-MARGIN_LEVEL = 0.95
 IN_SAMPLE = ("p10", "p11", "p12", "p14", "p18")
 """Step 1's points whose stage-2 runs were in data/ when the prediction was written (paper/mechanism.md,
 amendment of 2026-12-21 (b)): they shaped it; the other reward-only points test it."""
@@ -134,20 +132,16 @@ class Part:
     @property
     def margin(self) -> float:
         """(value - threshold) / half-width of the interval, positive on the side where the part holds."""
-        d = (self.value - self.threshold) * (1 if self.higher_holds else -1)
-        half = (self.hi - self.lo) / 2
-        if not half > 0:
-            return math.copysign(math.inf, d) if d else 0.0
-        return d / half
+        return in_half_widths((self.value - self.threshold) * (1 if self.higher_holds else -1), (self.lo, self.hi))
 
 
 @functools.lru_cache(maxsize=8)
 def _draw_weights(sizes: tuple[int, ...], resamples: int) -> tuple[np.ndarray, ...]:
     """For each of several independent sets of ``sizes[i]`` units, ``resamples`` bootstrap draws as
     unit counts (a (resamples, size) array: how often each unit is drawn), from one random state
-    seeded MARGIN_SEED, drawn set after set. Cached: every interval of the same sizes uses the same
+    seeded BOOTSTRAP_SEED, drawn set after set. Cached: every interval of the same sizes uses the same
     draws, as a fresh random state with the same seed would give."""
-    rng, out = np.random.default_rng(MARGIN_SEED), []
+    rng, out = np.random.default_rng(BOOTSTRAP_SEED), []
     for n in sizes:
         idx = rng.integers(0, n, (resamples, n)) + n * np.arange(resamples)[:, None]
         out.append(np.bincount(idx.ravel(), minlength=n * resamples).reshape(resamples, n).astype(float))
@@ -161,15 +155,8 @@ def _sums(units: dict[str, np.ndarray], weights: np.ndarray) -> dict[str, np.nda
     return {k: sums[:, i] for i, k in enumerate(names)}
 
 
-def _quantiles(values: np.ndarray) -> tuple[float, float]:
-    if np.all(np.isnan(values)):
-        return (math.nan, math.nan)
-    lo, hi = np.nanquantile(values, [(1 - MARGIN_LEVEL) / 2, 1 - (1 - MARGIN_LEVEL) / 2])
-    return float(lo), float(hi)
-
-
 def criterion_parts(zero: dict[str, np.ndarray], three: dict[str, np.ndarray], seed: int, window: str,
-                    resamples: int = MARGIN_RESAMPLES) -> list[Part]:
+                    resamples: int = BOOTSTRAP_RESAMPLES) -> list[Part]:
     """The stage-2 criterion's two parts in one seed and window, with bootstrap intervals.
     ``zero``, ``three``: per unit (an episode, or a block of episodes) of the N_d = 0 and 3 runs,
     arrays "episodes", "T", "Ta", "Tr" (counts per unit)."""
@@ -182,8 +169,8 @@ def criterion_parts(zero: dict[str, np.ndarray], three: dict[str, np.ndarray], s
     tr3 = three["Tr"].sum() / three["episodes"].sum()
     value = tr3 / tr0 if tr0 > 0 else math.inf
     ta_t3 = three["Ta"].sum() / three["T"].sum() if three["T"].sum() else math.nan
-    return [Part("Tr3/Tr0", float(value), sensitivity_rules.TR_RATIO_MIN, True, *_quantiles(ratio), seed, window),
-            Part("Ta/T3", float(ta_t3), sensitivity_rules.TA_T_MAX, False, *_quantiles(ta_t), seed, window)]
+    return [Part("Tr3/Tr0", float(value), sensitivity_rules.TR_RATIO_MIN, True, *percentile_interval(ratio), seed, window),
+            Part("Ta/T3", float(ta_t3), sensitivity_rules.TA_T_MAX, False, *percentile_interval(ta_t), seed, window)]
 
 
 def deciding(parts: list[Part]) -> list[Part]:
@@ -210,27 +197,25 @@ def verdict_fragility(points: list[dict]) -> dict:
     (points within one half-width on the side that would change it), "needed" (points that would
     have to change), "toward" (the verdict they would give) and "fragile"."""
     n, k = len(points), sum(p["agrees"] for p in points)
-    need_up = math.ceil(2 * n / 3) - k if k < math.ceil(2 * n / 3) else n - k  # to partly supported, or to supported
-    need_down = k - (math.ceil(2 * n / 3) - 1) if k >= math.ceil(2 * n / 3) and k < n else (1 if k == n else None)
+    now = _count_verdict(k, n)
+    need_up = next((j for j in range(1, n - k + 1) if _count_verdict(k + j, n) != now), None)
+    need_down = next((j for j in range(1, k + 1) if _count_verdict(k - j, n) != now), None)
     options = []
-    if need_up > 0:
-        costs = sorted(p["flip"] for p in points if not p["agrees"])
-        near = sum(abs(p["margin"]) < 1 for p in points if not p["agrees"])
-        options.append((sum(costs[:need_up]), "up", near, need_up))
-    if need_down:
-        costs = sorted(p["flip"] for p in points if p["agrees"])
-        near = sum(abs(p["margin"]) < 1 for p in points if p["agrees"])
-        options.append((sum(costs[:need_down]), "down", near, need_down))
+    for need, direction, agreeing in ((need_up, "up", False), (need_down, "down", True)):
+        if need:
+            side = [p for p in points if p["agrees"] == agreeing]
+            costs = sorted(p["flip"] for p in side)
+            options.append((sum(costs[:need]), direction, sum(abs(p["margin"]) < 1 for p in side), need))
     cost, direction, near, needed = min(options)
     return {"seeds_to_flip": cost, "direction": direction, "near": near, "needed": needed,
             "toward": _count_verdict(k + needed if direction == "up" else k - needed, n),
             "fragile": bool(cost <= 1 or near >= needed)}
 
 
-def shape_parts(per_seed: dict[int, list[float]], resamples: int = MARGIN_RESAMPLES) -> list[Part]:
+def shape_parts(per_seed: dict[int, list[float]], resamples: int = BOOTSTRAP_RESAMPLES) -> list[Part]:
     """The shape criterion's parts on seed means of Tr by N_d (``per_seed``: N_d 0-4 -> per-seed
     Tr), with bootstrap intervals over seeds (each N_d resampled on its own)."""
-    rng = np.random.default_rng(MARGIN_SEED)
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
     draws = {}
     for nd in range(5):
         v = np.asarray(per_seed[nd], float)
@@ -239,9 +224,9 @@ def shape_parts(per_seed: dict[int, list[float]], resamples: int = MARGIN_RESAMP
     steps = np.min([draws[k + 1] - draws[k] for k in range(3)], axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         share = np.where(draws[3] > draws[0], (draws[1] - draws[0]) / (draws[3] - draws[0]), np.nan)
-    return [Part("(a) smallest step", min(mean[k + 1] - mean[k] for k in range(3)), 0.0, True, *_quantiles(steps)),
-            Part("(b) first deceiver's share", rise_shares(mean)[1], FIRST_SHARE_MAX, False, *_quantiles(share)),
-            Part("(c) Tr3 - Tr4", mean[3] - mean[4], 0.0, True, *_quantiles(draws[3] - draws[4]))]
+    return [Part("(a) smallest step", min(mean[k + 1] - mean[k] for k in range(3)), 0.0, True, *percentile_interval(steps)),
+            Part("(b) first deceiver's share", rise_shares(mean)[1], FIRST_SHARE_MAX, False, *percentile_interval(share)),
+            Part("(c) Tr3 - Tr4", mean[3] - mean[4], 0.0, True, *percentile_interval(draws[3] - draws[4]))]
 
 
 def shape_seeds_holding(per_seed: dict[int, list[float]]) -> list[int]:
