@@ -29,6 +29,7 @@ from replication import plotting as P
 from replication.dataview import load_run
 from replication.studies.claims.design import SWEEP
 from replication.studies.claims.tables import sweep_markdown, sweep_table
+from replication.studies.sensitivity.design import ARCHIVE_POINT
 
 P.style()
 DATA_DIR, RESULTS_DIR = P.params()
@@ -58,15 +59,16 @@ print(sweep_markdown(tables["test"]))
 # %% [markdown]
 # ## Ta/T and Tr against N_d (claims S1-S3)
 #
-# Filled markers: ours, with 95% bootstrap intervals over the episodes of each run (not over
-# seeds); hollow grey markers: the paper. Circles and
-# solid lines: last training block (Table 1); squares and dashed lines: test (Table 2).
+# The runs are the paper family's, at the archive's constants (point p12 of `paper/sensitivity.md`),
+# seed 0. Filled markers: ours, with 95% bootstrap intervals over the episodes of each run (not over
+# seeds); hollow grey markers: the paper. Circles and solid lines: last training block (Table 1);
+# squares and dashed lines: test (Table 2). Each panel has its own legend, under its axis.
 
 # %%
 nd = np.arange(5)
 STYLE = {"train": dict(marker="o", ls="-"), "test": dict(marker="s", ls="--")}
 NAME = {"train": "last training block", "test": "test"}
-fig, axes = plt.subplots(1, 3, figsize=(13, 4.3))
+fig, axes = plt.subplots(1, 3, figsize=(13, 5.0))
 for split, t in tables.items():
     st = STYLE[split]
     for ax, col, lo, hi, pcol, colour in (
@@ -87,14 +89,18 @@ for ax, what in zip(axes, ("Ta/T (%)", "Ta per 1,000 episodes", "Tr per 1,000 ep
     ax.set_ylim(bottom=0)
 axes[0].set_ylim(0, 105)
 axes[0].plot(nd, 100 * 2 / (nd + 2), color="0.55", lw=1.0, ls=":", label="2/(N_d+2): no preference by role")
-axes[0].legend(fontsize=8, loc="lower left")
-axes[2].legend(fontsize=8, loc="center left")  # Tr has its own colour, so its own legend
+for ax in axes:  # one legend per panel (Tr has its own colour), below it, clear of the data
+    handles, labels = ax.get_legend_handles_labels()
+    train, test = ([labels.index(f"{who}, {NAME[split]}") for who in ("ours", "paper")] for split in NAME)
+    order = train + [i for i in range(len(labels)) if i not in train + test] + test  # columns: training, test
+    P.legend_below(ax, handles=[handles[i] for i in order], labels=[labels[i] for i in order], gap=0.18)
 axes[0].set_title("Ta/T (S1)")
 axes[1].set_title("Ta (S2)")
 axes[2].set_title("Tr (S3)")
-fig.suptitle("Deceiver sweep, ours vs paper (Tables 1 and 2)\n"
-             f"error bars: 95% bootstrap intervals over the episodes of each run (one run per N_d, seed "
-             f"{', '.join(map(str, seeds))}): episode-to-episode spread, not an interval over seeds"
+fig.suptitle(f"Deceiver sweep at the archive's constants (point {ARCHIVE_POINT}), seed {', '.join(map(str, seeds))}: "
+             "ours vs paper (Tables 1 and 2)\n"
+             "error bars: 95% bootstrap intervals over the episodes of each run (one run per N_d): "
+             "episode-to-episode spread, not an interval over seeds"
              + note, y=1.04)
 fig.tight_layout()
 P.savefig(fig, RESULTS_DIR, "sweep_vs_nd");

@@ -57,18 +57,20 @@ def mean_ci(values):
 # first deceiver to a level that stays flat is a different shape, whatever its Tr3/Tr0. The top
 # row gives Tr itself; the bottom row puts every sweep on one scale, the share of its rise from
 # N_d = 0 to 3 (seed means): 0 at N_d = 0, 1 at N_d = 3. The shape criterion (step 3) reads it
-# directly: it needs the share to grow at each step, to stay below 0.5 at N_d = 1 (dashed) and
+# directly: it needs the share to grow at each step, to stay below 0.5 at N_d = 1 (dash-dotted) and
 # to fall below 1 at N_d = 4. A sweep with no rise to N_d = 3 has no such share and is left out
-# of the bottom row.
+# of the bottom row. The paper is drawn in black, dashed, with hollow diamonds; every sweep of ours
+# in a colour of its own (the archive's constants, p12, in orange).
 
 # %%
 fig, axes = plt.subplots(2, 2, figsize=(11, 7.8), sharex=True, sharey="row", height_ratios=(1.25, 1))
-colours = ["0.45", "tab:blue", "tab:green", "tab:purple", "tab:brown"]
+colours = ["tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:brown"]  # per sweep, p12 first
+PAPER_STYLE = dict(marker="D", ls="--", color="k", mfc="white", mec="k", mew=1.4, lw=1.5, ms=6, zorder=3)
 for col, split, what in zip(range(2), ("train", "test"), ("last 1,000 training episodes (Table 1)", "1,000 test episodes (Table 2)")):
     ax, rel = axes[0, col], axes[1, col]
     paper = [PAPER[split][k] for k in range(5)]
-    ax.plot(range(5), paper, "D-", color=P.PAPER_COLOUR, label="paper (reported)")
-    rel.plot(range(5), mechanism_rules.rise_shares(paper), "D-", color=P.PAPER_COLOUR)
+    ax.plot(range(5), paper, label="paper (reported)", **PAPER_STYLE)
+    rel.plot(range(5), mechanism_rules.rise_shares(paper), **PAPER_STYLE)
     for colour, (pid, frame) in zip(colours, SWEEPS.items()):
         if not len(frame) or frame["N_d"].nunique() < 5:
             continue
@@ -80,16 +82,15 @@ for col, split, what in zip(range(2), ("train", "test"), ("last 1,000 training e
         if m[3] > m[0]:
             rel.plot(np.arange(5) + 0.04, mechanism_rules.rise_shares(m), "o-", color=colour)
     ax.set_title(what, fontsize=10)
-    rel.axhline(mechanism_rules.FIRST_SHARE_MAX, ls="--", color="0.4", lw=1)
-    rel.annotate("the criterion's limit at N_d = 1", (0.0, mechanism_rules.FIRST_SHARE_MAX), xytext=(2, 3),
-                 textcoords="offset points", fontsize=7, color="0.35")
-    rel.axhline(1.0, ls=":", color="0.6", lw=1)
+    rel.axhline(mechanism_rules.FIRST_SHARE_MAX, ls="-.", color="0.4", lw=1, label="the criterion's limit at N_d = 1")
+    rel.axhline(1.0, ls=":", color="0.6", lw=1, label="share 1: the level at N_d = 3")
     rel.set_xticks(range(5))
     rel.set_xlabel("deceivers N_d")
 axes[0, 0].set_ylabel("Tr per 1,000 episodes")
 axes[1, 0].set_ylabel("share of the rise from N_d = 0 to 3")
-fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="upper center", bbox_to_anchor=(0.5, 0.01), ncol=3,
-           fontsize=8, frameon=False)  # below the panels, clear of every sweep's points
+handles, labels = (a + b for a, b in zip(axes[0, 0].get_legend_handles_labels(), axes[1, 0].get_legend_handles_labels()))
+fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.01), ncol=3,
+           fontsize=8, frameon=False)  # below the panels, clear of every sweep's points and lines
 fig.suptitle("Tr by number of deceivers: mean over seeds with 95% interval (dots: seeds)", fontsize=11)
 P.savefig(fig, RESULTS_DIR, "mechanism_sweeps");
 
@@ -127,8 +128,8 @@ P.savefig(fig, RESULTS_DIR, "mechanism_decomposition");
 # Colour: the prediction (red: the criterion should hold, c' + c'' <= 0; blue: it should fail).
 # Filled markers: the criterion holds at the point; open: it fails; a point agrees with the
 # prediction when it is red and filled, or blue and open. A thin line joins a point's two seeds;
-# points at the same c' + c'' are set side by side (by b, then in list order); grey crosses: runs
-# missing.
+# points at the same c' + c'' are set side by side (by b, then in list order); grey crosses, in a
+# row of their own that is drawn only while some are: runs missing. The legend says all of this.
 
 # %%
 rows = mechanism_read.step1_rows(DATA_DIR)
@@ -138,20 +139,12 @@ offset = {-0.05: -0.45, -0.3: 0.0, -1.0: 0.45}  # points that share c' + c'' sid
 colour = {True: "tab:red", False: "tab:blue"}
 # test Tr3/Tr0 per point and seed, where both runs of the seed exist (pairs: tr0, te0, tr3, te3)
 RATIO = {r["point"]: {s: sensitivity_rules.tr_ratio(p[3].Tr, p[1].Tr) for s, p in r["pairs"].items() if p is not None} for r in rows}
-YLIM = (0.3, max(12.0, 1.6 * max((v for by in RATIO.values() for v in by.values()), default=1.0)))  # room for labels
-YTICKS = [2.0 ** k for k in range(int(np.log2(YLIM[1])) + 1)]
-placed = []  # (x centre, half-width in x, log10 y) of the labels drawn so far
-# One point of the figure in data units (x, decades of y), for telling whether two labels overlap.
-PT_X, PT_Y = 17.0 / (8 * 72 * 0.8), np.log10(YLIM[1] / YLIM[0]) / (4.5 * 72 * 0.8)
-
-
-def label(text, x, y, **kw):
-    """A point's label above it, raised in steps of one line until it clears every label drawn so far."""
-    half, off = 2.0 * len(text) * PT_X, 6
-    while any(abs(x - a) < half + h and abs(np.log10(y) + off * PT_Y - b) < 9 * PT_Y for a, h, b in placed):
-        off += 9
-    placed.append((x, half, np.log10(y) + off * PT_Y))
-    ax.annotate(text, (x, y), xytext=(0, off), textcoords="offset points", fontsize=7, ha="center", **kw)
+MISSING = [r for r in rows if len(RATIO[r["point"]]) < len(r["pairs"])]  # drawn as grey crosses in a row of their own
+VALUES = [v for by in RATIO.values() for v in by.values()]
+DATA_LO = min(0.8, min(VALUES, default=1.0) / 1.5)  # room below the lowest ratio for its label
+MISSING_Y = DATA_LO / 1.4  # the "runs missing" row, below every ratio; only drawn when a run is missing
+YLIM = (MISSING_Y / 1.7 if MISSING else DATA_LO, max(12.0, 1.6 * max(VALUES, default=1.0)))  # room for labels
+YTICKS = [2.0 ** k for k in range(int(np.ceil(np.log2(DATA_LO))), int(np.log2(YLIM[1])) + 1)]
 
 
 def side_by_side(x, used, step=0.3):
@@ -163,14 +156,15 @@ def side_by_side(x, used, step=0.3):
 
 
 missing_x, drawn_x = [], []  # places taken by points with runs missing, and by points drawn
+to_label = []  # (text, {seed: (x, y)}) of each point drawn
 for r in rows:
     x = r["c_prime"] + r["c_dprime"] + offset[r["b"]] + (0.9 if r["secondary"] else 0.0)
     c = colour[bool(r["predicted"])]
     ys = RATIO[r["point"]]
-    if len(ys) < len(r["pairs"]):
+    if r in MISSING:
         x = side_by_side(x, missing_x)
-        ax.scatter(x, 0.5, marker="x", color="0.6", s=20)
-        ax.annotate(r["point"], (x, 0.5), xytext=(0, -8), textcoords="offset points", fontsize=7, color="0.5",
+        ax.scatter(x, MISSING_Y, marker="x", color="0.6", s=20)
+        ax.annotate(r["point"], (x, MISSING_Y), xytext=(0, -8), textcoords="offset points", fontsize=7, color="0.5",
                     rotation=90, ha="center", va="top")
         continue
     x = side_by_side(x, drawn_x)  # e.g. p08 and p14: the same c' + c'' and b
@@ -178,20 +172,69 @@ for r in rows:
     ax.plot(list(xs.values()), list(ys.values()), color=c, lw=0.6, alpha=0.6)
     for s in ys:
         ax.scatter(xs[s], ys[s], marker=markers[r["b"]], facecolors=c if r["criterion"] else "none", edgecolors=c, s=40)
-    top = max(ys, key=ys.get)
-    label(r["point"] + ("" if r["agrees"] else " (disagrees)"), xs[top], ys[top])
+    to_label.append((r["point"] + ("" if r["agrees"] else " (disagrees)"), {s: (xs[s], ys[s]) for s in ys}))
 ax.axhline(sensitivity_design.TR_RATIO_MIN, ls="--", color="0.4", lw=1)
 ax.axvline(0.0, ls=":", color="0.6", lw=1)
 ax.set_yscale("log")
-ax.set_yticks([0.5, *YTICKS])
-ax.set_yticklabels(["runs\nmissing", *(f"{v:g}" for v in YTICKS)])
+ax.set_yticks([MISSING_Y, *YTICKS] if MISSING else YTICKS)
+ax.set_yticklabels((["runs\nmissing"] if MISSING else []) + [f"{v:g}" for v in YTICKS])
 ax.set_ylim(*YLIM)
+ax.set_xlim(ax.get_xlim())  # fixed before the labels are placed in display units
+
+# Labels: each point's name beside it, at the first of these places that clears every label and
+# marker drawn so far and stays inside the axes: above, below, right, left, then diagonally; else
+# moved away from it (up or down) in steps of one line, with a thin line to the point.
+renderer = fig.canvas.get_renderer()
+pt = fig.dpi / 72.0  # display units per point
+mark_boxes = [(*ax.transData.transform(xy), 0.5 * np.sqrt(40) * pt) for _, by in to_label for xy in by.values()]  # s=40
+placed, frame = [], ax.get_window_extent(renderer)
+
+
+def clear(box):
+    if box.x0 < frame.x0 or box.x1 > frame.x1 or box.y0 < frame.y0 or box.y1 > frame.y1:
+        return False
+    if any(box.overlaps(b) for b in placed):
+        return False
+    return not any(box.x0 - r < x < box.x1 + r and box.y0 - r < y < box.y1 + r for x, y, r in mark_boxes)
+
+
+for text, by in to_label:
+    top = max(by.values(), key=lambda xy: xy[1])
+    low = min(by.values(), key=lambda xy: xy[1])
+    right = max(by.values(), key=lambda xy: xy[0])
+    left = min(by.values(), key=lambda xy: xy[0])
+    tries = [(top, (0, 5), "center", "bottom", False), (low, (0, -5), "center", "top", False),
+             (right, (6, 0), "left", "center", False), (left, (-6, 0), "right", "center", False),
+             (top, (4, 4), "left", "bottom", False), (top, (-4, 4), "right", "bottom", False),
+             (low, (4, -4), "left", "top", False), (low, (-4, -4), "right", "top", False)]
+    tries += [t for k in range(1, 8) for t in ((top, (0, 5 + 9 * k), "center", "bottom", True),
+                                              (low, (0, -5 - 9 * k), "center", "top", True))]
+    for xy, off, ha, va, lead in tries:
+        kw = dict(xytext=off, textcoords="offset points", fontsize=7, ha=ha, va=va)
+        a = ax.annotate(text, xy, **kw)
+        box = a.get_window_extent(renderer).padded(1.0 * pt)
+        a.remove()
+        if clear(box) or (xy, off, ha, va, lead) == tries[-1]:
+            placed.append(box)
+            if lead:  # the same text, with a thin line to its point
+                kw["arrowprops"] = dict(arrowstyle="-", color="0.5", lw=0.5, shrinkA=0, shrinkB=3)
+            ax.annotate(text, xy, **kw)
+            break
+
 ax.set_xlabel("c' + c''  (a step on a target pays c'; one interception costs c''); secondary points shifted right")
 ax.set_ylabel("test Tr3 / Tr0 (seeds 0 and 1)")
-handles = [plt.Line2D([], [], marker=m, ls="", color="0.3", label=f"b = {b:g}") for b, m in markers.items()]
-handles += [plt.Line2D([], [], marker="o", ls="", color=colour[v], label=f"predicted to {'hold' if v else 'fail'}")
+Line = plt.Line2D
+handles = [Line([], [], marker=m, ls="", color="0.3", label=f"b = {b:g}") for b, m in markers.items()]
+handles += [Line([], [], marker="o", ls="", color=colour[v], label=f"predicted to {'hold' if v else 'fail'}")
             for v in (True, False)]
-ax.legend(handles=handles, fontsize=8, loc="upper right")
+handles += [Line([], [], marker="o", ls="", color="0.3", label="filled: criterion holds"),
+            Line([], [], marker="o", ls="", mfc="none", mec="0.3", label="hollow: criterion fails"),
+            Line([], [], color="0.3", lw=0.6, label="thin line: a point's two seeds"),
+            Line([], [], ls="--", color="0.4", lw=1, label=f"criterion: Tr3/Tr0 = {sensitivity_design.TR_RATIO_MIN:g}"),
+            Line([], [], ls="", label="(disagrees): not as predicted")]
+if MISSING:
+    handles.append(Line([], [], marker="x", ls="", color="0.6", label="runs missing"))
+ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 verdict, k, n = mechanism_rules.mechanism_verdict(rows)
 ax.set_title(f"Step 1: mechanism {verdict} ({k} of {n} reward-only points agree)", fontsize=10)
 P.savefig(fig, RESULTS_DIR, "mechanism_step1");
@@ -205,6 +248,7 @@ P.savefig(fig, RESULTS_DIR, "mechanism_step1");
 
 # %%
 counts = mechanism_read.ablation_counts(DATA_DIR)
+ARM_COLOURS = ["0.45", "tab:blue", "tab:green", "tab:purple", "tab:brown"]  # per arm
 fig, axes = plt.subplots(1, 2, figsize=(10, 4))
 for ax, (what, get) in zip(axes, (("Tr per 1,000 test episodes", lambda c: c.Tr), ("Ta/T (test)", lambda c: c.ta_over_t))):
     for i, (arm, by_seed) in enumerate(counts.items()):
@@ -212,7 +256,7 @@ for ax, (what, get) in zip(axes, (("Tr per 1,000 test episodes", lambda c: c.Tr)
         if not vals:
             continue
         m, lo, hi = mean_ci(vals)
-        ax.bar(i, m, color=colours[i % len(colours)], alpha=0.35)
+        ax.bar(i, m, color=ARM_COLOURS[i % len(ARM_COLOURS)], alpha=0.35)
         ax.errorbar(i, m, yerr=[[m - lo], [hi - m]], color="k", capsize=4)
         ax.scatter(i + 0.12 + 0.05 * np.arange(len(vals)), vals, s=12, color="k")
     ax.set_xticks(range(len(counts)))

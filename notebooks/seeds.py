@@ -92,7 +92,8 @@ for family in FAMILIES:
 # %% [markdown]
 # ## Tables 1 and 2 across seeds, and the sweep figure
 #
-# Mean over seeds [95% bootstrap interval over seeds], per 1,000 episodes, beside the paper.
+# Mean over seeds [95% bootstrap interval over seeds], per 1,000 episodes, beside the paper. As in
+# the training curves above, every panel has its own legend (here under its axis, clear of the data).
 
 # %%
 nd = np.arange(len(SWEEP))
@@ -104,7 +105,7 @@ for family in FAMILIES:
     tables = {split: seeds_table(DATA_DIR, split, family, SEEDS[family], DATA[family]) for split in ("train", "test")}
     for split, t in tables.items():
         print(f"{family}, {NAME[split]}\n{seeds_table_markdown(t)}")
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.3))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 5.0))
     for split, t in tables.items():
         dx = -0.08 if split == "train" else 0.08
         for ax, q, colour in ((axes[0], "Ta/T %", P.COUNT_COLOURS["Ta"]), (axes[1], "Ta", P.COUNT_COLOURS["Ta"]),
@@ -123,8 +124,13 @@ for family in FAMILIES:
         ax.set_ylabel(what)
         ax.set_ylim(bottom=0)
         ax.set_title(f"{what.split(' ')[0]} ({claim})")
+        handles, labels = ax.get_legend_handles_labels()
+        train, test = ([labels.index(f"{who}, {NAME[split]}") for who in ("ours", "paper")] for split in NAME)
+        dots = plt.Line2D([], [], marker=".", ls="", ms=5, alpha=0.45, color=handles[train[0]].lines[0].get_color(),
+                          label="ours, each seed")
+        P.legend_below(ax, handles=[*(handles[i] for i in train), dots, *(handles[i] for i in test)],
+                       labels=[*(labels[i] for i in train), dots.get_label(), *(labels[i] for i in test)], gap=0.18)
     axes[0].set_ylim(0, 105)
-    axes[0].legend(fontsize=8, loc="lower left")
     n = tables["train"]["seeds"]
     fig.suptitle(f"Deceiver sweep across seeds ({FAMILIES[family]}): seeds per N_d "
                  + ", ".join(f"{k}: {int(v)}" for k, v in n.items())

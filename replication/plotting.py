@@ -211,10 +211,17 @@ def mark_episode(ax, x: float, text: str = "", colour=PAPER_COLOUR, side: str = 
                     fontsize=8.5, color=colour, ha=ha, va="top")
 
 
-def paper_legend_handle(label: str = "paper (reported)"):
+def paper_legend_handle(label: str = "paper (reported)", colour=PAPER_COLOUR, marker: str = "D", ls: str = "--"):
+    """A legend entry for marks of the paper's values (by default the grey marks of ``mark_*``)."""
     from matplotlib.lines import Line2D
 
-    return Line2D([], [], marker="D", mfc="none", mec=PAPER_COLOUR, ls="--", color=PAPER_COLOUR, label=label)
+    return Line2D([], [], marker=marker, mfc="none", mec=colour, ls=ls, color=colour, label=label)
+
+
+def legend_below(ax, ncol: int = 2, gap: float = 0.2, **kw):
+    """The legend of one panel, centred under its x axis label, clear of the data."""
+    return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -gap), ncol=ncol, frameon=False,
+                     **{"fontsize": 8, "handlelength": 2.4, "columnspacing": 1.2, **kw})
 
 
 # --- curves --------------------------------------------------------------------------------------
