@@ -16,7 +16,7 @@
 #   make install-check        install the lock as a stranger would: no pip configuration, PyPI and the
 #                             lock's own indexes only (a local stand-in for the PyTorch CPU index here)
 #   make docker-test          build the Dockerfile with podman and run `make test` inside
-#   make zenodo               regenerate .zenodo.json from CITATION.cff (cffconvert)
+#   make zenodo               regenerate .zenodo.json from CITATION.cff (cffconvert, both licences added)
 #   make release              check a release: CITATION.cff valid, .zenodo.json made from it, licence files,
 #                             and (on a tagged commit) the tag equal to v<CFF version>
 #
@@ -218,17 +218,18 @@ lint-docker: $(HADOLINT)
 docker-test:
 	bash scripts/docker-test.sh
 
-release: $(CFFCONVERT)
+release: venv $(CFFCONVERT)
 	$(CFFCONVERT) --validate -i CITATION.cff
-	$(CFFCONVERT) -f zenodo -i CITATION.cff | diff - .zenodo.json
+	$(VPY) scripts/zenodo_json.py --cffconvert $(CFFCONVERT) | diff - .zenodo.json
 	test -s LICENSE && test -s LICENSE-data
 	version=$$(sed -n 's/^version: *//p' CITATION.cff); \
 	tag=$$(git describe --tags --exact-match 2>/dev/null || true); \
 	if [ -n "$$tag" ] && [ "$$tag" != "v$$version" ]; then echo "tag $$tag is not v$$version (CITATION.cff)"; exit 1; fi; \
 	echo "release checks pass (version $$version$${tag:+, tag $$tag}$${tag:-, commit not tagged})"
 
-zenodo: $(CFFCONVERT)
-	$(CFFCONVERT) -f zenodo -i CITATION.cff > .zenodo.json
+# cffconvert's Zenodo fields, with the two licences and the replicated paper added (scripts/zenodo_json.py).
+zenodo: venv $(CFFCONVERT)
+	$(VPY) scripts/zenodo_json.py --cffconvert $(CFFCONVERT) --out .zenodo.json
 
 # --- cleaning ------------------------------------------------------------------
 # clean leaves .venv, runs/ and data/ alone; distclean also removes .venv.

@@ -53,6 +53,11 @@ class DataView:
             self._raw[path] = path.read_bytes()
         return self._raw[path]
 
+    def unchecked_bytes(self, path: Path) -> bytes:
+        """A file's bytes, read once and not checked: for the files that hold the digests themselves
+        (a manifest, index.json), which the caller checks against the digest one level up."""
+        return self._read(Path(path))
+
     def manifest(self, folder: str | Path) -> dict | None:
         """The manifest of the run in ``folder`` (relative to the data folder), or None if there is none."""
         path = self.dir / folder / MANIFEST

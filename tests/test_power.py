@@ -174,13 +174,13 @@ def test_the_tables_are_built_from_the_ensembles_in_data(tmp_path):
     assert all(f"| {n} |" in text for n in present)
     rows = [line for line in paths[1].read_text().splitlines() if line.startswith("| ensemble-")]
     equivalent = sum(line.endswith("| yes |") for line in rows)
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "reproducibility.md").read_text()
     assert f"on {equivalent} of {len(rows)} curve summaries over the five reference ensembles" in readme, (
-        "README's \"What reproduces where\" must state the equivalence result of results/tables/platform_equivalence.md")
+        "docs/reproducibility.md must state the equivalence result of results/tables/platform_equivalence.md")
     by_fault: dict[str, list[str]] = {}
     for line in paths[2].read_text().splitlines():
         if line.startswith("| ") and "/4 |" in line:
             by_fault.setdefault(line.split(" | ")[0], []).append(line)
     caught = sum(all("| 4/4 |" in line for line in rows) for rows in by_fault.values())
     assert f"of the fault panel's {len(by_fault)} faults, injected into quick runs at 4 seeds each, {caught} are caught at 4 of 4" \
-        in readme, "README must state the power table's result"
+        in readme, "docs/reproducibility.md must state the power table's result"

@@ -17,15 +17,18 @@ def committed_summary() -> str:
 def test_the_readme_carries_the_reports_summary():
     block = SU.readme_block(ROOT / "README.md")
     assert block is not None, "README.md lacks the summary markers"
-    expected = committed_summary().replace("## Summary\n\n", "", 1).strip()
+    expected = committed_summary().strip()
     assert block == expected, ("README.md's summary differs from results/SUMMARY.md: "
                                "run `python -m replication.report.summary --write-readme`")
 
 
 def test_the_report_opens_with_the_summary():
+    from replication.report.build import summary_in_report
+
     report = (ROOT / "results" / "REPORT.md").read_text()
-    assert committed_summary().strip() in report
-    assert report.index("## Summary") < report.index("## Verdicts at seed 0")
+    summary = "\n".join(summary_in_report(committed_summary().splitlines())).strip()
+    assert summary in report
+    assert report.index(summary) < report.index("## Seed-0 detail")
 
 
 @pytest.mark.slow
@@ -43,7 +46,7 @@ def test_every_claim_has_a_short_label():
 def test_write_readme_replaces_only_the_block(tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text(f"top\n\n{SU.BEGIN}\nold\n{SU.END}\n\nbottom\n")
-    SU.write_readme(["## Summary", "", "new line", ""], readme)
+    SU.write_readme(["new line", ""], readme)
     assert readme.read_text() == f"top\n\n{SU.BEGIN}\nnew line\n{SU.END}\n\nbottom\n"
     assert SU.readme_block(readme) == "new line"
 
@@ -56,6 +59,90 @@ def test_the_readme_names_every_platform_that_made_a_run_in_data():
 
     made_on = {platform_id(json.loads((d / "manifest.json").read_text())["numeric_platform"])
                for d in run_folders(ROOT / "data")[0]}
-    readme = (ROOT / "README.md").read_text()
-    assert made_on and not {p for p in made_on if f"`{p}`" not in readme}, \
-        "README.md's 'What reproduces where' must name every platform that made a run in data/"
+    page = (ROOT / "docs" / "reproducibility.md").read_text()
+    assert made_on and not {p for p in made_on if f"`{p}`" not in page}, \
+        "docs/reproducibility.md's 'What reproduces where' must name every platform that made a run in data/"
+
+
+# ---------------------------------------------------------------- the first screen
+README_LINES = (ROOT / "README.md").read_text().splitlines()
+FIRST_SCREEN = "\n".join(README_LINES[:30])
+DEFINED = {  # term -> the words that define it; no use of the term may come before them
+    "Tr": "*Tr* counts", "T": "*T* counts", "Ta": "*Ta* those", "N_d": "*N_d* *deceivers*",
+    "p12": "before any sweep (p12)", "p14": "search selected (p14)",
+    "partly": "*partly*:", "within noise": "*within noise*:", "fragile": "*fragile*", "held-out": "*held-out seeds*:",
+    "c'": "c' = 10 (the attackers' reward",
+}
+
+
+def first_use(text: str, term: str) -> int:
+    import re
+
+    m = re.search(r"(?<![\w'])" + re.escape(term) + r"(?![\w'])", text)
+    return m.start() if m else len(text)
+
+
+def test_the_readme_is_at_most_150_lines():
+    assert len(README_LINES) <= 150, f"README.md has {len(README_LINES)} lines; reference belongs in docs/"
+
+
+def test_the_first_screen_holds_the_verdict_the_reference_and_the_headline_table():
+    assert README_LINES[1].startswith("# ") and ("not as the paper reports" in README_LINES[1].lower()
+                                                 or "yes" in README_LINES[1].lower())
+    assert "Xuan Zuo" in FIRST_SCREEN and "unknown" in FIRST_SCREEN
+    assert "**The verdict.**" in FIRST_SCREEN
+    assert "| Tr, three deceivers with no reward |" in FIRST_SCREEN and "| ratio, N_d = 3 to N_d = 0 |" in FIRST_SCREEN
+    assert "results/html/index.html" in FIRST_SCREEN
+
+
+@pytest.mark.parametrize("term", DEFINED)
+def test_no_term_is_used_before_it_is_defined(term):
+    text = "\n".join(README_LINES)
+    where = text.find(DEFINED[term])
+    assert where >= 0, f"README.md no longer defines {term!r} ({DEFINED[term]!r})"
+    assert first_use(text, term) >= where - 1 - len(term), f"README.md uses {term!r} before it defines it"
+
+
+def test_the_term_check_catches_an_early_use():
+    text = "Tr is high. *Tr* counts contacts."
+    assert first_use(text, "Tr") < text.find("*Tr* counts") - 1 - len("Tr")
+
+
+def markdown_links(path: Path) -> list[str]:
+    import re
+
+    return re.findall(r"\]\(([^)\s]+)\)", path.read_text())
+
+
+def anchors(path: Path) -> set[str]:
+    """GitHub's anchors for a Markdown file's headings (repeats aside)."""
+    import re
+
+    from replication.html_pages import github_slug
+
+    return {github_slug(m) for m in re.findall(r"^#+ (.+)$", path.read_text(), re.M)}
+
+
+def link_problems(page: Path) -> list[str]:
+    """The relative links of a Markdown page whose file, or heading anchor, does not exist."""
+    bad = []
+    for url in markdown_links(page):
+        if url.startswith(("http://", "https://", "mailto:")):
+            continue
+        target, _, anchor = url.partition("#")
+        file = (page.parent / target).resolve() if target else page
+        if not file.exists():
+            bad.append(url)
+        elif anchor and file.suffix == ".md" and anchor not in anchors(file):
+            bad.append(url)
+    return bad
+
+
+@pytest.mark.parametrize("page", [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))], ids=lambda p: p.name)
+def test_every_link_of_the_readme_and_docs_resolves(page):
+    assert not link_problems(page), f"{page.name}: dead links {link_problems(page)}"
+
+
+def test_the_link_check_catches_a_dead_file_and_a_dead_anchor(tmp_path):
+    (tmp_path / "a.md").write_text("# Title here\n\n[ok](#title-here) [gone](b.md) [no anchor](#nowhere)\n")
+    assert link_problems(tmp_path / "a.md") == ["b.md", "#nowhere"]

@@ -1,11 +1,29 @@
 """``python -m replication.report``: the replication report, results/REPORT.md, from data/.
 
-The report is the summary (``replication.report.summary``), then each study of ``replication.studies``
-in the catalogue's order (``STUDIES``: the paper's claims first, then the pre-registered studies):
-first every study's ``brief``, then every study's ``section``; then the reproduction check, the
-mutation panel, the compute table, the runs that trained the same episodes, the figures and where
-our setup differs from the paper. Each study also names the tables it writes into RESULTS/tables/
-(``tables``, where it has any).
+The report gives the answer first and the evidence after it, in this order:
+
+1. the summary (``replication.report.summary``: the same lines as README's, also written to
+   RESULTS/SUMMARY.md), then how the report was built, and the answer point by point;
+2. the studies' sentences for the top (each study's ``brief``, the paper's claims excepted) and the
+   paper's claims judged across seeds, one section per family;
+3. the sections of the pre-registered studies (``replication.studies.catalog.STUDIES``, in the
+   catalogue's order), then what the checks can see (the quick reproduction check, certification's
+   mutation panel);
+4. where the runs come from (every code version and numeric platform in data/:
+   ``replication.report.provenance_table``), the compute table, the runs that trained the same
+   episodes, the figures and where our setup differs from the paper;
+5. last, the seed-0 detail: each claim judged on the seed-0 runs alone (the paper reports one run
+   per setting), with its rule in full, and Tables 1 and 2; the verdicts across seeds supersede
+   its verdicts.
+
+The paper's claims study gives its seed-0 part and its verdicts across seeds in one ``brief`` and
+one ``section``; the builder takes the verdicts across seeds out (it computes them again and
+requires them to be exactly the section's tail) and moves the rest to the end, its headings one
+level down. The report never points the reader to itself: where the lines it takes from elsewhere
+(the summary, which README also carries, and paper/deviations.md) name results/REPORT.md, it says
+"this report" (``without_self_links``), and the summary's links, written for README at the
+repository's root, are made relative to results/ (``summary_in_report``). Each study also names
+the tables it writes into RESULTS/tables/ (``tables``, where it has any).
 
 Every file of data/ is read once, through the one ``replication.dataview.DataView`` made here;
 the studies receive the view, and what several of them compute from it (the claims' loaded runs
@@ -27,9 +45,77 @@ from replication.dataview import DataView
 from replication.overlap import overlap_sentence, overlap_table
 from replication.paper import PAPER_DIR
 from replication.plotting import as_markdown
-from replication.report.summary import summary
+from replication.report.provenance_table import provenance_section
+from replication.report.summary import detail, summary
 from replication.stats import number
 from replication.studies.catalog import STUDIES
+from replication.studies.claims import report as claims
+from replication.studies.claims.design import FAMILIES
+from replication.studies.claims.read import families
+from replication.studies.claims.seeds import across_seeds_section
+
+SEED_ZERO_HEADING = "## Seed-0 detail (superseded by the verdicts across seeds)"
+SEED_ZERO_INTRO = (
+    "Each claim judged on the archive's runs at seed 0 alone, as the paper reports one run per setting: the claim, "
+    "our measurement, its rule and each part of it, then Tables 1 and 2 and the paper's figure numbers beside ours. "
+    "The verdicts across seeds above supersede the verdicts here; this part shows each rule at work on one run. "
+    "The runs it rests on:")
+
+_LINK_TO_REPORT = re.compile(r"\[([^\]]*)\]\((?:\.{1,2}/)?(?:[\w.-]+/)*REPORT\.md(#[^)\s]*)?\)")
+_NAMED_REPORT = re.compile(r"`(?:[\w.-]+/)*REPORT\.md`|(?<![\w/`.-])(?:[\w.-]+/)*REPORT\.md(?![\w`])")
+_LINK = re.compile(r"(\[[^\]]*\]\()([^)\s]+)(\))")
+
+
+def rebased(lines: list[str]) -> list[str]:
+    """Lines written for README.md (at the repository's root) as they read inside results/: each
+    relative link target is made relative to results/ (``results/x`` -> ``x``, ``paper/x`` ->
+    ``../paper/x``); anchors, absolute paths and URLs are left as they are."""
+    def fix(m: re.Match) -> str:
+        target = m[2]
+        if target.startswith(("#", "/")) or re.match(r"[A-Za-z][A-Za-z0-9+.-]*:", target):
+            return m[0]
+        return m[1] + (target[len("results/"):] if target.startswith("results/") else "../" + target) + m[3]
+
+    return [_LINK.sub(fix, line) for line in lines]
+
+
+def summary_in_report(lines: list[str]) -> list[str]:
+    """The summary's lines (``replication.report.summary.summary``, README's block) as REPORT.md
+    carries them: links rebased to results/ and no pointer to the report itself."""
+    return without_self_links(rebased(lines))
+
+
+def without_self_links(lines: list[str]) -> list[str]:
+    """``lines`` with every pointer to REPORT.md made local: a link to it becomes a link to the
+    anchor it names (or its text alone), a path to it the words "this report"."""
+    out = []
+    for line in lines:
+        line = _LINK_TO_REPORT.sub(lambda m: f"[{m[1]}]({m[2]})" if m[2] else m[1], line)
+        out.append(_NAMED_REPORT.sub("this report", line))
+    return out
+
+
+def _demoted(lines: list[str]) -> list[str]:
+    """Markdown lines with every heading one level deeper (a section moved under another)."""
+    return [re.sub(r"^(#+) ", r"#\1 ", line) for line in lines]
+
+
+def _claims_parts(view: DataView) -> tuple[list[str], list[str], list[str]]:
+    """The paper's claims study in three parts: (the warning its brief opens with, if any; the
+    verdicts across seeds, one section per family; the seed-0 detail, from its brief and section)."""
+    seed0, loaded = claims.outcomes(view), families(view)
+    across = [line for family in FAMILIES for line in across_seeds_section(view, family, loaded[family], seed0)]
+    section = claims.section(view)
+    if not across or section[len(section) - len(across):] != across:
+        raise RuntimeError("replication.studies.claims.report.section no longer ends with the verdicts across seeds "
+                           "(across_seeds_section of each family), so the report cannot put them before the seed-0 "
+                           "detail; update replication/report/build.py to the section's new layout")
+    brief = claims.brief(view)
+    k = next((i for i, line in enumerate(brief) if line.strip() and not line.startswith(">")), len(brief))
+    warning, rest = brief[:k], brief[k:]
+    rest = [line.replace("the verdicts across seeds below", "the verdicts across seeds above") for line in rest]
+    detail_lines = [SEED_ZERO_HEADING, "", SEED_ZERO_INTRO, "", *_demoted(rest + section[:len(section) - len(across)])]
+    return warning, across, detail_lines
 
 
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:
@@ -41,15 +127,8 @@ def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, 
     return md
 
 
-def _relative(path: Path, base: Path) -> str:
-    try:
-        return str(path.resolve().relative_to(base.resolve()))
-    except ValueError:
-        return str(path)
-
-
 def generate(data_dir: str | Path = "data", results_dir: str | Path = "results") -> Path:
-    """Write RESULTS/REPORT.md and RESULTS/tables/; return the report's path."""
+    """Write RESULTS/REPORT.md, RESULTS/SUMMARY.md and RESULTS/tables/; return the report's path."""
     data_dir, results_dir = Path(data_dir), Path(results_dir)
     results_dir.mkdir(parents=True, exist_ok=True)
     tables = results_dir / "tables"
@@ -57,19 +136,28 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
     for study in STUDIES:
         for name, frame, index, md in getattr(study, "tables", lambda _: [])(view):
             _write_table(frame, tables, name, index=index, md=md)
-    out = ["# Replication report", ""]
-    out += [f"Built by `python -m replication.report --data {data_dir} --results {results_dir}` from the runs in "
-            f"`{data_dir}/` and the paper's numbers in `paper/reported_tables.csv` and `paper/reported_figures.csv`. "
-            "Each verdict follows the rule printed beside it; the rules are code in `replication/studies/claims/rules.py`.", ""]
+    built = (f"Built by `python -m replication.report --data {data_dir} --results {results_dir}` from the runs in "
+             f"`{data_dir}/` and the paper's numbers in `paper/reported_tables.csv` and `paper/reported_figures.csv`. "
+             "Each verdict follows the rule printed beside it; the rules are code in `replication/studies/claims/rules.py`.")
     brief_lines = summary(view)
     (results_dir / "SUMMARY.md").write_text("\n".join(brief_lines) + "\n")
-    out += brief_lines
-    for study in STUDIES:
+    opening = summary_in_report(brief_lines)
+    if opening and opening[0].startswith("# "):  # the summary opens with the report's title
+        out = [*opening, "", built, ""]
+    else:
+        out = ["# Replication report", "", built, "", *opening]
+    warning, across, seed_zero = _claims_parts(view)
+    out += warning
+    out += detail(view)
+    others = [study for study in STUDIES if study is not claims]
+    for study in others:
         out += study.brief(view)
-    for study in STUDIES:
+    out += across
+    for study in others:
         out += study.section(view)
     out += reproduction_check_section(view, results_dir)
     out += mutation_section(view, results_dir)
+    out += provenance_section(view)
     comp = compute_table(view)
     comp_md = _write_table(comp, tables, "compute", md=as_markdown(comp, "{:,.1f}"))
     out += ["## Compute", "",
@@ -98,17 +186,17 @@ def generate(data_dir: str | Path = "data", results_dir: str | Path = "results")
         out += ["", "(From `paper/deviations.md`; constants in `paper/constants.md`.)", ""]
     else:
         out += ["See the documents in `paper/`.", ""]
+    out += seed_zero
     path = results_dir / "REPORT.md"
-    path.write_text("\n".join(out).rstrip() + "\n")
+    path.write_text("\n".join(without_self_links(out)).rstrip() + "\n")
     return path
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m replication.report", description=__doc__.splitlines()[0])
     p.add_argument("--data", default="data", help="folder of finished runs (default data/)")
-    p.add_argument("--results", default="results", help="where REPORT.md and tables/ go (default results/)")
+    p.add_argument("--results", default="results", help="where REPORT.md, SUMMARY.md and tables/ go (default results/)")
     args = p.parse_args(argv)
     path = generate(args.data, args.results)
     print(path)
     return 0
-

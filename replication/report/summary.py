@@ -1,11 +1,13 @@
-"""The one-screen summary at the top of results/REPORT.md and of README.md, computed from data/.
+"""The summary at the top of README.md and results/REPORT.md, and the answer point by point, from data/.
 
-``summary(data_dir)`` gives Markdown lines: the answer in up to four sentences, each with its number,
-and a table of every claim's verdict at the archive's constants (seeds 0-2), at the constants the
-sensitivity study selected (seeds 0-4) and on the seeds that took no part in that selection, with
-fragile verdicts marked (paper/mechanism.md, step 5). The report writes it to
-results/SUMMARY.md; README.md carries the same block between ``BEGIN``/``END`` markers, checked
-equal by tests/test_readme.py (``python -m replication.report.summary --write-readme`` copies it there).
+``summary(data_dir)`` gives Markdown lines: the first screen (``replication.report.headline``: the
+verdict in plain words, the paper's reference, the headline numbers), then every claim's verdict at
+the archive's constants (seeds 0-2), at the constants the sensitivity study selected (seeds 0-4) and
+on the seeds that took no part in that selection, fragile verdicts marked (paper/mechanism.md, step
+5). The report writes it to results/SUMMARY.md; README.md carries the same block between
+``BEGIN``/``END`` markers, checked equal by tests/test_readme.py (``python -m
+replication.report.summary --write-readme`` copies it there). ``detail(data_dir)`` is the answer
+point by point, each with the rule that decides it, for the report.
 """
 
 from __future__ import annotations
@@ -18,8 +20,9 @@ import numpy as np
 
 from replication import paper as PP
 from replication.dataview import view_of
+from replication.report.headline import first_screen
 from replication.studies.claims.read import SeedRuns, families, seed_zero
-from replication.studies.claims.report import claim_table
+from replication.studies.claims.report import claim_columns, claim_table
 from replication.studies.claims.rules import RULES, across_seeds
 from replication.studies.mechanism import read as mechanism_read
 from replication.studies.mechanism import rules as mechanism_rules
@@ -220,18 +223,32 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
     return ["In progress (`paper/mechanism.md`, `make replicate PLAN=mechanism`): " + "; ".join(parts) + ".", ""]
 
 
+CLAIM_CAPTION = (
+    "Each claim's verdict across seeds, by the rules of `paper/aggregation.md`, fixed before any run at more than "
+    "one seed. *within noise*: the 95% interval over seeds of a part "
+    "that decides the verdict contains its threshold. * marks a *fragile* verdict: a deciding part lies within one "
+    "half-width of that interval from its threshold, or one more seed would change the verdict (`paper/mechanism.md`, "
+    "step 5). *held-out seeds*: seeds that took no part in selecting p14. *not testable*: the claim's runs exist "
+    "there at seed 0 only (its seed-0 verdict is in the report's last part). Full statements: `paper/claims.md`.")
+
+
 def summary(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list[str]:
-    """The summary's Markdown lines; ``loaded``: the runs of data/ already read (else read here)."""
-    data_dir = view_of(data_dir)
-    loaded = families(data_dir) if loaded is None else loaded
-    step1 = mechanism_read.step1_rows(data_dir)  # read once: the answer and the in-progress line both use it
-    return ["## Summary", "", *answer(data_dir, loaded, step1), "", *in_progress(data_dir, step1),
-            "Verdicts across seeds by the pre-registered rules (`paper/aggregation.md`); * marks a fragile verdict (a part "
-            "that decides it lies within one half-width of its 95% interval from its threshold, or one seed would change "
-            "it; `paper/mechanism.md`, step 5). The held-out seeds took no part in selecting p14. \"not testable\" at "
-            "the archive's constants: the claim's runs exist there at seed 0 only (its seed-0 verdict is in the "
-            "report). Full statements: `paper/claims.md`; each rule and its numbers: `results/REPORT.md`.", "",
-            *claim_table(loaded), ""]
+    """The summary's Markdown lines (README's first screen, then the claim table); ``loaded``: the
+    runs of data/ already read (else read here)."""
+    view = view_of(data_dir)
+    loaded = families(view) if loaded is None else loaded
+    cols = claim_columns(loaded)
+    return [*first_screen(view, loaded, cols), "", "## The paper's claims, one by one", "", CLAIM_CAPTION, "",
+            *claim_table(loaded, cols), ""]
+
+
+def detail(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list[str]:
+    """The answer point by point, each with its numbers and the rule that decides it (REPORT.md's
+    section after the summary), and what is still running."""
+    view = view_of(data_dir)
+    loaded = families(view) if loaded is None else loaded
+    step1 = mechanism_read.step1_rows(view)  # read once: the answer and the in-progress line both use it
+    return ["## The answer, point by point", "", *answer(view, loaded, step1), "", *in_progress(view, step1)]
 
 
 def readme_block(readme: Path = README) -> str | None:
@@ -242,7 +259,7 @@ def readme_block(readme: Path = README) -> str | None:
 
 def write_readme(lines: list[str], readme: Path = README) -> None:
     text = readme.read_text()
-    block = BEGIN + "\n" + "\n".join(lines).replace("## Summary\n\n", "", 1).strip() + "\n" + END
+    block = BEGIN + "\n" + "\n".join(lines).strip() + "\n" + END
     if BEGIN in text:
         text = re.sub(re.escape(BEGIN) + r".*?" + re.escape(END), lambda _: block, text, flags=re.S)
     else:

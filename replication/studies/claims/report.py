@@ -92,7 +92,7 @@ def brief(view: DataView) -> list[str]:
     claims = _claims_frame(view)
     out += ["| run | episodes | seed | code version |", "|---|---|---|---|", *_provenance(view), ""]
     out += ["## Verdicts at seed 0, the archive's constants", "",
-            "One run per setting, as the paper reports; the verdicts across seeds below supersede these.", "",
+            "One run per setting, as the paper reports; the verdicts across seeds supersede these.", "",
             "| claim | verdict | data | parts holding |", "|---|---|---|---|"]
     out += [f"| [{r.claim_id}](#{r.claim_id.lower()}) | {r.verdict} | {r.data} | {r.parts_holding} |"
             for r in claims.itertuples()]
@@ -131,8 +131,9 @@ def _cell(r: dict) -> str:
     return r["verdict"] + (" (within noise)" if r["within_noise"] else "") + (" *" if r.get("fragile") else "")
 
 
-def claim_table(loaded: dict[str, dict[int, SeedRuns]]) -> list[str]:
-    """Every claim's verdict in the three readings (Markdown table lines)."""
+def claim_columns(loaded: dict[str, dict[int, SeedRuns]]) -> list[tuple[str, dict]]:
+    """The readings the claim table shows, (column label, ``across_seeds`` results): the archive's
+    constants, the selected point, its held-out seeds; only those with runs at two seeds or more."""
     cols = []
     paper_seeds = list(loaded["paper"])
     if len(paper_seeds) >= 2:
@@ -146,6 +147,13 @@ def claim_table(loaded: dict[str, dict[int, SeedRuns]]) -> list[str]:
         held = [s for s in recon if s not in selection_seeds()]
         if len(held) >= 2:
             cols.append((f"{chosen}, held-out seeds {held[0]}-{held[-1]}", across_seeds({s: data[s] for s in held}, "recon")))
+    return cols
+
+
+def claim_table(loaded: dict[str, dict[int, SeedRuns]], cols: list[tuple[str, dict]] | None = None) -> list[str]:
+    """Every claim's verdict in the three readings (Markdown table lines); ``cols``: ``claim_columns``
+    of ``loaded``, if already computed."""
+    cols = claim_columns(loaded) if cols is None else cols
     if not cols:
         return ["No family has runs at two seeds or more in data/ yet, so no claim is judged across seeds."]
     out = ["| claim | the paper says | " + " | ".join(c for c, _ in cols) + " |", "|---|---|" + "---|" * len(cols)]

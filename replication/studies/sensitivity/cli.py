@@ -88,7 +88,7 @@ def _choose(data: Path) -> int:
     record = {"point": best, "scenario": POINT[best].scenario if best else {}, "date": date.today().isoformat(),
               "rule": "paper/sensitivity.md, Selection", "stage2": verdicts}
     print(f"selected: {best} ({POINT[best].label})" if best else
-          "the paper's pattern holds at no stage-2 point: the seeds study uses the archive's constants")
+          "the stage-2 criterion holds at no stage-2 point: the seeds study uses the archive's constants")
     return _record(CHOSEN, record, ("point", "scenario", "stage2"))
 
 

@@ -82,7 +82,8 @@ def brief(view: DataView | Path = Path("data"), ablation=None) -> list[str]:
     verdicts, held = chosen.get("stage2", {}), points_that_hold(chosen)
     failed = [pid for pid in verdicts if pid not in held]
     out = (f"**Which constants decide the headline claims** (the pre-registered sensitivity study, [below](#which-constants-decide-the-headline-claims)): "  # noqa: E501
-           f"the paper's pattern holds at {', '.join(held) or 'no stage-2 point'}"
+           f"the stage-2 criterion (Tr at N_d = 3 at least twice Tr at N_d = 0, Ta/T at most 0.6) holds at "
+           f"{', '.join(held) or 'no stage-2 point'}"
            + (f" and fails at {', '.join(failed)}" if failed else "") + "; the recon family runs at "
            + (f"**{chosen['point']}** ({POINT[chosen['point']].label})." if chosen.get("point") else "the archive's constants."))
     arms = ablation_arms(ablation_table(data_dir) if ablation is None else ablation)
@@ -164,9 +165,9 @@ def _selection_lines() -> list[str]:
     verdicts, held = chosen.get("stage2", {}), points_that_hold(chosen)
     if chosen.get("point"):
         pid = chosen["point"]
-        return [f"**Selection.** The paper's pattern holds at {', '.join(held)}; the closest to the paper's Tables 1-2 "
+        return [f"**Selection.** The stage-2 criterion holds at {', '.join(held)}; the closest to the paper's Tables 1-2 "
                 f"(distance D {verdicts[pid]['distance']:.2f}) is **{pid}** ({POINT[pid].label}), recorded in "
                 f"`{CHOSEN_FILE}` ({chosen.get('date', 'undated')}) as the constants of the recon family.", ""]
-    return [f"**Selection: none.** The paper's pattern (pre-registered criterion) holds at no stage-2 point "
+    return [f"**Selection: none.** The stage-2 criterion (pre-registered) holds at no stage-2 point "
             f"({', '.join(verdicts)}), within the ranges covered: {ranges_covered()}. The recon family therefore runs "
             f"at the archive's constants (`{CHOSEN_FILE}`, {chosen.get('date', 'undated')}).", ""]
