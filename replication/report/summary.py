@@ -223,6 +223,14 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
     return ["In progress (`paper/mechanism.md`, `make replicate PLAN=mechanism`): " + "; ".join(parts) + ".", ""]
 
 
+TERMS = (
+    "Terms beyond those above. A *point* is one setting of the constants the paper leaves unstated "
+    "(`paper/sensitivity.md` lists p01-p21): *c'* is the attackers' reward per step on a target, *c''* their "
+    "penalty per defender touching them, *b* the weight of their distance to the nearest target. The *stage-2 "
+    f"criterion* (`paper/sensitivity.md`): Tr at N_d = 3 at least {sensitivity_design.TR_RATIO_MIN:g} times Tr at N_d = 0, "
+    f"with Ta/T at N_d = 3 at most {sensitivity_design.TA_T_MAX:g}, at every seed, in training and in test. The "
+    "*shape criterion* (`paper/mechanism.md`, step 3): the paper's graded rise, defined in item 5.")
+
 CLAIM_CAPTION = (
     "Each claim's verdict across seeds, by the rules of `paper/aggregation.md`, fixed before any run at more than "
     "one seed. *within noise*: the 95% interval over seeds of a part "
@@ -248,7 +256,7 @@ def detail(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list[
     view = view_of(data_dir)
     loaded = families(view) if loaded is None else loaded
     step1 = mechanism_read.step1_rows(view)  # read once: the answer and the in-progress line both use it
-    return ["## The answer, point by point", "", *answer(view, loaded, step1), "", *in_progress(view, step1)]
+    return ["## The answer, point by point", "", TERMS, "", *answer(view, loaded, step1), "", *in_progress(view, step1)]
 
 
 def readme_block(readme: Path = README) -> str | None:
