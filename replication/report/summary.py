@@ -23,7 +23,8 @@ from replication.dataview import view_of
 from replication.report.headline import first_screen
 from replication.studies.claims.read import SeedRuns, families, seed_zero
 from replication.studies.claims.report import claim_columns, claim_table
-from replication.studies.claims.rules import RULES, across_seeds
+from replication.studies.claims.rules import RULES
+from replication.studies.claims.seeds import family_verdicts
 from replication.studies.mechanism import read as mechanism_read
 from replication.studies.mechanism import rules as mechanism_rules
 from replication.studies.mechanism.design import ABLATION_POINT as M_POINT
@@ -59,7 +60,7 @@ def answer(data_dir: Path, loaded: Loaded, step1: list[dict] | None = None) -> l
     paper = PP.table_tr()["test"]
     seeds = list(loaded["paper"])
     if len(seeds) >= 2:
-        s3 = across_seeds(loaded["paper"], "paper")["S3"]
+        s3 = family_verdicts(loaded["paper"], "paper")["S3"]
         if s3["verdict"] == "not testable":
             s3 = {"verdict": RULES["S3"].check(seed_zero(loaded, data_dir)).verdict}
             judged = "judged at seed 0, the only seed with every sweep run"
@@ -223,7 +224,7 @@ def in_progress(data_dir: Path, step1: list[dict] | None = None) -> list[str]:
     return ["In progress (`paper/mechanism.md`, `make replicate PLAN=mechanism`): " + "; ".join(parts) + ".", ""]
 
 
-TERMS = (
+ANSWER_TERMS = (
     "Terms beyond those above. A *point* is one setting of the constants the paper leaves unstated "
     "(`paper/sensitivity.md` lists p01-p21): *c'* is the attackers' reward per step on a target, *c''* their "
     "penalty per defender touching them, *b* the weight of their distance to the nearest target. The *stage-2 "
@@ -256,7 +257,7 @@ def detail(data_dir: str | Path = "data", loaded: Loaded | None = None) -> list[
     view = view_of(data_dir)
     loaded = families(view) if loaded is None else loaded
     step1 = mechanism_read.step1_rows(view)  # read once: the answer and the in-progress line both use it
-    return ["## The answer, point by point", "", TERMS, "", *answer(view, loaded, step1), "", *in_progress(view, step1)]
+    return ["## The answer, point by point", "", ANSWER_TERMS, "", *answer(view, loaded, step1), "", *in_progress(view, step1)]
 
 
 def readme_block(readme: Path = README) -> str | None:

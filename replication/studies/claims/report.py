@@ -29,8 +29,8 @@ from replication.plotting import as_markdown
 from replication.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, number
 from replication.studies.claims.design import FAMILIES, SHORT, SWEEP, selection_seeds
 from replication.studies.claims.read import SeedRuns, families, seed_zero_runs
-from replication.studies.claims.rules import RULES, VERDICTS, Outcome, across_seeds, judge_claims
-from replication.studies.claims.seeds import across_seeds_section
+from replication.studies.claims.rules import RULES, VERDICTS, Outcome, judge_claims
+from replication.studies.claims.seeds import across_seeds_section, family_verdicts
 from replication.studies.claims.tables import sweep_markdown, sweep_table
 from replication.studies.sensitivity import design as sensitivity_design
 
@@ -138,15 +138,15 @@ def claim_columns(loaded: dict[str, dict[int, SeedRuns]]) -> list[tuple[str, dic
     paper_seeds = list(loaded["paper"])
     if len(paper_seeds) >= 2:
         cols.append((f"archive's constants (p12), seeds {'-'.join(map(str, (paper_seeds[0], paper_seeds[-1])))}",
-                     across_seeds(loaded["paper"], "paper")))
+                     family_verdicts(loaded["paper"], "paper")))
     data = loaded["recon"]
     recon = list(data)
     chosen = sensitivity_design.read_chosen().get("point") or "selected"
     if len(recon) >= 2:
-        cols.append((f"{chosen}, seeds {recon[0]}-{recon[-1]}", across_seeds(data, "recon")))
+        cols.append((f"{chosen}, seeds {recon[0]}-{recon[-1]}", family_verdicts(data, "recon")))
         held = [s for s in recon if s not in selection_seeds()]
         if len(held) >= 2:
-            cols.append((f"{chosen}, held-out seeds {held[0]}-{held[-1]}", across_seeds({s: data[s] for s in held}, "recon")))
+            cols.append((f"{chosen}, held-out seeds {held[0]}-{held[-1]}", family_verdicts({s: data[s] for s in held}, "recon")))
     return cols
 
 

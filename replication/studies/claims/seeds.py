@@ -18,6 +18,22 @@ from replication.studies.sensitivity import design as sensitivity_design
 from replication.studies.sensitivity import read as sensitivity_read
 from replication.studies.sensitivity import rules as sensitivity_rules
 
+_VERDICTS: dict = {}
+_VERDICTS_KEPT = 8
+
+
+def family_verdicts(data: dict[int, SeedRuns], family: str) -> dict:
+    """``across_seeds(data, family)``, computed once for the same runs: the report's sections, its
+    summary and its headline judge the very objects of one view's ``families``, and a family's
+    verdicts take seconds (bootstraps). The key is the family, the seeds and the identity of each
+    seed's runs; the cache holds those runs, so no other object can take their identity while the
+    entry lives, and keeps the last few entries only."""
+    key = (family, tuple((s, id(r)) for s, r in data.items()))
+    if key not in _VERDICTS:
+        if len(_VERDICTS) >= _VERDICTS_KEPT:
+            _VERDICTS.pop(next(iter(_VERDICTS)))
+        _VERDICTS[key] = (across_seeds(data, family), list(data.values()))
+    return _VERDICTS[key][0]
 
 def _untestable_reason(r: dict) -> str:
     """Why a claim is not testable across seeds (``across_seeds``), for its table row."""
@@ -87,7 +103,7 @@ def held_out_section(data_dir: Path, data: dict[int, SeedRuns], res: dict[str, d
     present = [s for s in held if s in seeds]
     if len(present) < 2:
         return out + ["Claims on the held-out seeds: they need at least two of them in data/."]
-    mine = across_seeds({s: data[s] for s in present}, "recon")
+    mine = family_verdicts({s: data[s] for s in present}, "recon")
     out += [f"Each claim's verdict across the held-out seeds {', '.join(map(str, present))}, beside its verdict across "
             f"seeds {', '.join(map(str, seeds))} (above):", "", "| claim | all seeds | held-out seeds |", "|---|---|---|"]
     differ = []
@@ -124,7 +140,7 @@ def across_seeds_section(data_dir: Path, family: str, data: dict[int, SeedRuns],
     if len(seeds) < 2:
         return out + [f"data/ holds this family's main run at seed {seeds[0]} only; the verdicts across seeds "
                       "(rules in `paper/aggregation.md`) need at least two.", ""]
-    res = across_seeds(data, family)
+    res = family_verdicts(data, family)
     out += [f"Seeds {', '.join(map(str, seeds))}; rules in `paper/aggregation.md` (a part holds if its seed mean "
             "passes and it holds in at least 60% of the seeds; 95% bootstrap interval over seeds). \"seed-0 "
             "report\": the verdict in the section Verdicts (the archive's constants, seed 0).", "",
