@@ -146,3 +146,17 @@ def test_every_link_of_the_readme_and_docs_resolves(page):
 def test_the_link_check_catches_a_dead_file_and_a_dead_anchor(tmp_path):
     (tmp_path / "a.md").write_text("# Title here\n\n[ok](#title-here) [gone](b.md) [no anchor](#nowhere)\n")
     assert link_problems(tmp_path / "a.md") == ["b.md", "#nowhere"]
+
+
+@pytest.mark.slow
+def test_the_first_screen_carries_the_headroom_answer_once_there_is_one(monkeypatch):
+    from replication.dataview import DataView
+    from replication.report import headline
+    from replication.studies.claims.read import families
+
+    view = DataView(ROOT / "data")
+    before = "\n".join(headline.first_screen(view, families(view)))
+    assert "runs in)" in before
+    monkeypatch.setattr(headline.headroom_report, "brief", lambda v: ["at p03 the full arm is above both controls."])
+    after = "\n".join(headline.first_screen(view, families(view)))
+    assert "at p03 the full arm is above both controls." in after and "runs in)" not in after

@@ -18,6 +18,7 @@ from replication.studies.claims.read import SeedRuns, seed_zero
 from replication.studies.claims.report import claim_columns
 from replication.studies.claims.rules import RULES
 from replication.studies.headroom import design as headroom_design
+from replication.studies.headroom import report as headroom_report
 from replication.studies.headroom.read import study_runs
 from replication.studies.mechanism import read as mechanism_read
 from replication.studies.mechanism import rules as mechanism_rules
@@ -173,9 +174,11 @@ def first_screen(view: DataView, loaded: dict[str, dict[int, SeedRuns]], cols: l
         high, _ = highest_test_tr(view)
         need = mechanism_rules.ABLATION_TR_FACTOR * c["none"]
         have, planned = _headroom_status(view)
+        answer = headroom_report.brief(view)
         out[-1] += (f" That test {'could' if need <= high else 'could not'} have gone the other way there (deception "
-                    f"needed Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}); a third pre-registered "
-                    f"study repeats it where Tr has room to rise (`paper/headroom.md`, {have} of {planned} runs in).")
+                    f"needed Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}); "
+                    + (" ".join(answer) if answer else "a third pre-registered study repeats it where Tr has room to rise "
+                       f"(`paper/headroom.md`, {have} of {planned} runs in)."))
     cols = list(rows)
     head = {"paper": "the paper", archive: f"{archive}, the archive's constants"}
     if chosen:

@@ -15,8 +15,9 @@ NAME = "headroom"
 
 
 def brief(view: DataView) -> list[str]:
-    """The study's sentences for the top of REPORT.md: none until its answer is in (part 1 needs
-    every run)."""
+    """The study's answer for the first screen of README.md and REPORT.md (it follows the sentence on
+    the p14 ablation, so it may start in lower case): none until its answer is in (part 1 needs every
+    run)."""
     return []
 
 
