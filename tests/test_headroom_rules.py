@@ -84,3 +84,71 @@ def test_a_study_command_is_named_by_study_and_command():
         with contextlib.redirect_stderr(err):
             assert main(argv) == 2
         assert err.getvalue() == f"error: {message}\n"
+
+
+def test_a_comparison_gives_its_interval_margin_and_seeds_to_flip():
+    clear = H.comparison([23_000, 25_000, 21_000, 24_000, 26_000], [10_000, 11_000, 9_000, 10_500, 11_500])
+    assert clear["above"] and clear["ci"][0] < clear["ratio"] < clear["ci"][1] and clear["margin"] > 1 and not clear["flips"]
+    # Just at the threshold: the margin is within one half-width, and the arm that carries it can flip it.
+    near = H.comparison([13_900, 14_000, 13_800, 14_100, 17_000], [10_000, 10_100, 9_900, 10_050, 9_950])
+    assert near["above"] and abs(near["margin"]) < 1 and ("a", 4) in near["flips"]
+    below = H.comparison([12_000] * 4 + [12_500], [10_000] * 4 + [10_200])
+    assert not below["above"] and below["margin"] < 0
+
+
+def test_the_share_margin_is_positive_below_no_preference_and_the_difference_is_descriptive():
+    low = H.share_below_no_preference([0.30, 0.32, 0.28, 0.31, 0.29], 3)
+    assert H.share_margin(low) > 0
+    high = H.share_below_no_preference([0.45, 0.47, 0.43, 0.46, 0.44], 3)
+    assert H.share_margin(high) < 0 and not high["below"]
+    d = H.welch_difference([0.30, 0.32, 0.28, 0.31, 0.29], [0.22, 0.20, 0.21, 0.23, 0.20])
+    assert d["ci"][0] < d["difference"] < d["ci"][1] and d["difference"] == pytest.approx(0.088)
+
+
+def test_the_report_has_a_table_per_test_once_its_runs_are_in(monkeypatch):
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    levels = {D.sweep_experiment("p03", nd): v for nd, v in enumerate((2_000, 9_000, 12_000, 16_000, 15_000))}
+    levels |= {D.arm_name("none"): 15_000, D.arm_name("still"): 10_000, D.hidden_name(3): 24_000}
+    runs = {name: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2 * f} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for name, v in levels.items()}
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
+    text = "\n".join(R.section(None))
+    for row in ("| p03 | test | (b) first deceiver's share | < 0.5 | (b) was 0.70-0.74",
+                "| p03 | training | (c) Tr3 - Tr4 | > 0 |", "| full over no reward |", "| still over none |",
+                "| Ta/T, hidden roles, N_d = 3, below no preference | < 0.4", "| Tr, hidden over visible roles, N_d = 3 |",
+                "| Ta/T, hidden minus visible roles (descriptive) |"):
+        assert row in text, row
+    assert "p17: not judged yet" in text
+
+
+def test_what_each_test_can_detect_is_what_the_preregistration_states():
+    from pathlib import Path
+
+    from replication.studies.headroom import design as D
+
+    text = " ".join((Path(__file__).resolve().parents[1] / "paper" / "headroom.md").read_text().split())
+    for number in ("1.44", "0.21", "23,200", "27,265", "0.70-0.74", "1.38", "0.024", "0.017"):
+        assert number in text and any(number in v for v in D.DETECTABLE.values()), number
+
+
+@pytest.mark.parametrize("levels, reading, words", [
+    ((30_000, 15_000, 10_000, 2_000), "learned luring", "does not hold where deception could show"),
+    ((16_000, 15_500, 15_000, 2_000), "bodies", "adds nothing beyond their bodies"),
+    ((16_000, 15_500, 8_000, 2_000), "moving bodies, another policy", "neither luring nor bodies alone"),
+])
+def test_the_answer_states_the_reading_in_the_preregistered_words(monkeypatch, levels, reading, words):
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    names = (D.sweep_experiment("p03", 3), D.arm_name("none"), D.arm_name("still"), D.sweep_experiment("p03", 0))
+    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for n, v in zip(names, levels)}
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
+    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    text = " ".join(R.first_screen_answer(None))
+    assert f"reads *{reading}*" in text and words in text
+    assert R.first_screen_answer(None) and not R.brief(None)
+    monkeypatch.setattr(R, "study_runs", lambda view: {k: v for k, v in runs.items() if k != D.arm_name("still")})
+    assert R.first_screen_answer(None) == []

@@ -157,6 +157,6 @@ def test_the_first_screen_carries_the_headroom_answer_once_there_is_one(monkeypa
     view = DataView(ROOT / "data")
     before = "\n".join(headline.first_screen(view, families(view)))
     assert "runs in)" in before
-    monkeypatch.setattr(headline.headroom_report, "brief", lambda v: ["at p03 the full arm is above both controls."])
+    monkeypatch.setattr(headline.headroom_report, "first_screen_answer", lambda v: ["at p03 the full arm is above both controls."])
     after = "\n".join(headline.first_screen(view, families(view)))
     assert "at p03 the full arm is above both controls." in after and "runs in)" not in after

@@ -11,15 +11,13 @@ from __future__ import annotations
 import numpy as np
 
 from replication import paper as PP
-from replication.counts import test_counts
 from replication.dataview import DataView
-from replication.runfiles import TEST_STATS
 from replication.studies.claims.read import SeedRuns, seed_zero
 from replication.studies.claims.report import claim_columns
 from replication.studies.claims.rules import RULES
 from replication.studies.headroom import design as headroom_design
 from replication.studies.headroom import report as headroom_report
-from replication.studies.headroom.read import study_runs
+from replication.studies.headroom.read import highest_test_tr, study_runs
 from replication.studies.mechanism import read as mechanism_read
 from replication.studies.mechanism import rules as mechanism_rules
 from replication.studies.sensitivity import design as sensitivity_design
@@ -50,20 +48,6 @@ def _no_reward_tr(view: DataView, pid: str, seeds) -> tuple[float, list[int]]:
            for s in seeds}
     got = {s: c[1].Tr for s, c in got.items() if c is not None}
     return _mean(got.values()), sorted(got)
-
-
-def highest_test_tr(view: DataView) -> tuple[float, str]:
-    """The highest test Tr per 1,000 episodes of any run of the paper's scene in data/, and its run
-    (folder). The fault runs (data/power/: a changed target radius among them) and the short
-    reference ensembles (data/ensemble/) are left out."""
-    def compute():
-        best = (float("-inf"), "")
-        for folder in view.index():
-            if folder.split("/")[0] not in ("power", "ensemble") and TEST_STATS in view.outputs(folder):
-                best = max(best, (test_counts(view.test_stats(folder)).Tr, folder))
-        return best
-
-    return view.derived(("highest test Tr",), compute)
 
 
 def _first_share(sweep: dict | None) -> float | str:
@@ -174,7 +158,7 @@ def first_screen(view: DataView, loaded: dict[str, dict[int, SeedRuns]], cols: l
         high, _ = highest_test_tr(view)
         need = mechanism_rules.ABLATION_TR_FACTOR * c["none"]
         have, planned = _headroom_status(view)
-        answer = headroom_report.brief(view)
+        answer = headroom_report.first_screen_answer(view)
         out[-1] += (f" That test {'could' if need <= high else 'could not'} have gone the other way there (deception "
                     f"needed Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}); "
                     + (" ".join(answer) if answer else "a third pre-registered study repeats it where Tr has room to rise "

@@ -81,3 +81,13 @@ def plan_order() -> list[tuple[str, int]]:
         runs += [(sweep_experiment(pid, nd), s) for s in STUDY_SEEDS for nd in nds]
     runs += [(sweep_experiment(pid, nd), s) for pid, nd in LAST for s in STUDY_SEEDS]
     return runs
+
+DETECTABLE = {
+    "comparison": "a ratio of 1.44, four times in five (sigma 0.21 of log Tr at p03, N_d = 1-4, seeds 0-1); "
+                  "1.4 x 16,575 = 23,200 lies below the highest test Tr in data/, 27,265",
+    "shape p03": "(b) was 0.70-0.74 at seeds 0-1, against 0.5",
+    "shape p17": "none: sigma 1.38 of log Tr at N_d = 3 (seeds 0-1), so intervals only and no arm comparison",
+    "share": "a mean 0.024 below 0.4, four times in five (sd 0.017 with roles visible, seeds 0-1)",
+}
+"""What each test can detect, as paper/headroom.md states it before the runs (its "Power" section
+and the amendment of 2026-12-21); tests/test_headroom_rules.py checks each number is there."""

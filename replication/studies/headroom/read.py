@@ -5,7 +5,9 @@ manifest)."""
 
 from __future__ import annotations
 
+from replication.counts import test_counts
 from replication.dataview import DataView
+from replication.runfiles import TEST_STATS
 from replication.studies.headroom import design
 from replication.studies.sensitivity.design import FULL_WINDOW
 
@@ -21,3 +23,17 @@ def study_runs(view: DataView) -> dict[str, dict[int, dict]]:
             train, test = got
             out.setdefault(name, {})[seed] = {"test_Tr": test.Tr, "test_Ta_over_T": test.ta_over_t, "train_Tr": train.Tr}
     return out
+
+
+def highest_test_tr(view: DataView) -> tuple[float, str]:
+    """The highest test Tr per 1,000 episodes of any run of the paper's scene in data/, and its run
+    (folder). The fault runs (data/power/: a changed target radius among them) and the short
+    reference ensembles (data/ensemble/) are left out."""
+    def compute():
+        best = (float("-inf"), "")
+        for folder in view.index():
+            if folder.split("/")[0] not in ("power", "ensemble") and TEST_STATS in view.outputs(folder):
+                best = max(best, (test_counts(view.test_stats(folder)).Tr, folder))
+        return best
+
+    return view.derived(("highest test Tr",), compute)

@@ -6,19 +6,63 @@ Its runs are read by ``read.study_runs``, through the one DataView the report bu
 
 from __future__ import annotations
 
+import numpy as np
+
 from replication.dataview import DataView
 from replication.runfiles import BEHAVIOUR
 from replication.studies.headroom import design, rules
-from replication.studies.headroom.read import study_runs
+from replication.studies.headroom.read import highest_test_tr, study_runs
+from replication.studies.mechanism import rules as mechanism_rules
 
 NAME = "headroom"
 
 
 def brief(view: DataView) -> list[str]:
-    """The study's answer for the first screen of README.md and REPORT.md (it follows the sentence on
-    the p14 ablation, so it may start in lower case): none until its answer is in (part 1 needs every
-    run)."""
+    """The study's lines after REPORT's answer point by point: none (its answer is on the first
+    screen, ``first_screen_answer``; its tests are in ``section``)."""
     return []
+
+
+def first_screen_answer(view: DataView) -> list[str]:
+    """The study's answer for the first screen of README.md and REPORT.md, in the words that
+    paper/headroom.md (amendment of 2026-12-21, item 3) fixed before the readings existed; it
+    follows the sentence on the p14 ablation, so it starts in lower case. None until part 2's arms
+    have all five seeds."""
+    runs = study_runs(view)
+    arms = _control_arms(runs)
+    if any(v is None for v in arms.values()):
+        return []
+    got = rules.control_readings(**arms)
+    c = got["comparisons"]
+    need = rules.RATIO * max(float(np.mean(arms["no_reward"])), float(np.mean(arms["still"])))
+    high, _ = highest_test_tr(view)
+    readings = got["readings"]
+    meaning = MEANING[readings[0]] if len(readings) == 1 else (
+        "several pre-registered readings hold at once" if readings else "no pre-registered reading holds")
+    out = [f"at {design.CONTROL_POINT}, where the same question {'can' if need <= high else 'cannot'} be answered "
+           f"(deception there needs Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}), the headroom study "
+           f"reads *{', '.join(readings) or 'no reading'}* (Tr with the deception reward is {c['full>no_reward']['ratio']:.2f} "
+           f"times Tr without it, {c['full>still']['ratio']:.2f} times Tr with still deceivers; still deceivers give "
+           f"{c['still>none']['ratio']:.2f} times Tr without deceivers): {meaning}."]
+    hidden = _values(runs, design.hidden_name(3))
+    if hidden is not None:
+        share = rules.share_below_no_preference(_values(runs, design.hidden_name(3), "test_Ta_over_T"), 3)
+        vs = rules.comparison(hidden, arms["full"])
+        out.append(f"When defenders cannot tell deceivers from attackers (an extension), Ta/T is {share['mean']:.2f} "
+                   f"({'below' if share['below'] else 'not below'} the {share['no_preference']:.1f} that no preference "
+                   f"gives) and Tr is {vs['ratio']:.2f} times Tr with roles visible "
+                   f"({'above' if vs['above'] else 'not above'} it by the pre-registered rule).")
+    return out
+
+
+MEANING = {
+    "learned luring": "the p14 reading (bodies, not deception) does not hold where deception could show; p14's test "
+                      "could not have shown it",
+    "bodies": "where the test could pass, the deceivers' reward adds nothing beyond their bodies, as at p14",
+    "moving bodies, another policy": "the deceivers' movement raises Tr and their reward does not, neither luring nor "
+                                     "bodies alone",
+}
+"""What each part-2 reading means for the p14 ablation, as paper/headroom.md fixed it."""
 
 
 def _values(runs: dict, name: str, key: str = "test_Tr") -> list[float] | None:
@@ -55,51 +99,107 @@ def section(view: DataView) -> list[str]:
         out.append(f"| {name} | {len(got)} of {len(design.STUDY_SEEDS)} | "
                    + ", ".join(f"s{s} {_fmt(v['test_Tr'])}" for s, v in sorted(got.items())) + " |")
     out.append("")
-    out += ["### Part 1: the sweep where Tr has room (shape criterion of paper/mechanism.md, step 3)", ""]
+    out += part1_lines(runs) + part2_lines(runs) + part3_lines(runs)
+    out += behaviour_lines(view)
+    return out
+
+
+def _ci(lo: float, hi: float, fmt: str = "{:.2f}") -> str:
+    return f"[{fmt.format(lo)}, {fmt.format(hi)}]"
+
+
+def _margin(m: float) -> str:
+    return "—" if m != m else f"{m:+.1f}"
+
+
+def _flips(flips: list[tuple[str, int]]) -> str:
+    return ", ".join(f"{arm} seed {design.STUDY_SEEDS[i]}" for arm, i in flips) or "none"
+
+
+def _control_arms(runs: dict) -> dict[str, list[float] | None]:
+    return {"full": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3)),
+            "no_reward": _values(runs, design.arm_name("none")), "still": _values(runs, design.arm_name("still")),
+            "none": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 0))}
+
+
+def part1_lines(runs: dict) -> list[str]:
+    """Part 1's table: each part of the shape criterion at each point, in training and in test, with
+    its 95% interval over seeds, its margin and what the pre-registration said it could detect."""
+    out = ["### Part 1: the sweep where Tr has room (shape criterion of paper/mechanism.md, step 3)", "",
+           "| point | window | part | threshold | stated in advance | value [95% interval] | margin | holds |",
+           "|---|---|---|---|---|---|---|---|"]
+    waiting = []
     for pid, nds in design.SWEEPS.items():
         nds = sorted({*nds, *[k for p, k in design.LAST if p == pid]})
-        means = {}
-        for key in ("train_Tr", "test_Tr"):
-            vals = {nd: _values(runs, design.sweep_experiment(pid, nd), key) for nd in nds}
-            means[key] = {nd: sum(v) / len(v) for nd, v in vals.items() if v is not None}
-        if not all(nd in means["test_Tr"] for nd in range(4)):
-            out.append(f"- {pid}: not judged yet (N_d = 0-3 need all five seeds).")
-            continue
+        per_split = {}
         for key, label in (("train_Tr", "training"), ("test_Tr", "test")):
-            m = means[key]
-            share = rules.first_deceiver_share(m)
-            falls = f"Tr4 {'<' if m[4] < m[3] else '>='} Tr3" if 4 in m else "N_d = 4 not in data/"
-            out.append(f"- {pid}, {label}: Tr by N_d " + ", ".join(_fmt(m[k]) for k in sorted(m))
-                       + f"; rises at each step: {'yes' if m[0] < m[1] < m[2] < m[3] else 'no'}; first deceiver's share "
-                       f"of the rise {share:.2f} (graded if < 0.5); {falls}.")
-    out.append("")
-    arms = {"full": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3)), "no_reward": _values(runs, design.arm_name("none")),
-            "still": _values(runs, design.arm_name("still")), "none": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 0))}
-    out += ["### Part 2: the controls at p03, N_d = 3", ""]
+            vals = {nd: _values(runs, design.sweep_experiment(pid, nd), key) for nd in nds}
+            per_split[label] = {nd: v for nd, v in vals.items() if v is not None}
+        if not all(nd in per_split["test"] for nd in range(4)):
+            waiting.append(pid)
+            continue
+        for label, per_seed in per_split.items():
+            for part in mechanism_rules.shape_parts(per_seed):
+                thr = f"{'>' if part.higher_holds else '<'} {part.threshold:g}"
+                fmt = "{:.2f}" if part.name.startswith("(b)") else "{:,.0f}"
+                out.append(f"| {pid} | {label} | {part.name} | {thr} | {design.DETECTABLE['shape ' + pid]} | "
+                           f"{fmt.format(part.value)} {_ci(part.lo, part.hi, fmt)} | {_margin(part.margin)} | "
+                           f"{'yes' if part.holds else 'no'} |")
+            if 4 not in per_seed:
+                out.append(f"| {pid} | {label} | (c) Tr3 - Tr4 | > 0 | | not run (N_d = 4 is made last) | | |")
+    out = out[:2] if len(waiting) == len(design.SWEEPS) else out + [""]
+    out += [f"- {pid}: not judged yet (N_d = 0-3 need all five seeds)." for pid in waiting]
+    return out + [""]
+
+
+def part2_lines(runs: dict) -> list[str]:
+    """Part 2's table: each comparison of the controls with its threshold, the effect stated in
+    advance, the ratio with its interval, the Welch p, the margin and the seeds that would flip it;
+    then the reading."""
+    arms = _control_arms(runs)
+    out = ["### Part 2: the controls at p03, N_d = 3", ""]
     if any(v is None for v in arms.values()):
-        out += ["Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms.", ""]
-    else:
-        got = rules.control_readings(**arms)
-        flips = rules.seeds_that_flip(arms, lambda **a: rules.control_readings(**a)["readings"])
-        out += ["| comparison | ratio of means | one-sided Welch p | above |", "|---|---|---|---|"]
-        out += [f"| {k.replace('>', ' over ')} | {c['ratio']:.2f} | {c['p']:.3g} | {'yes' if c['above'] else 'no'} |"
-                for k, c in got["comparisons"].items()]
-        out += ["", f"Reading: **{', '.join(got['readings']) or 'no reading'}**; "
-                + (f"one seed changes it: {', '.join(f'{a} seed {i}' for a, i in flips)}." if flips
-                   else "no single seed changes it."), ""]
-    hidden = {nd: _values(runs, design.hidden_name(nd)) for nd in design.HIDDEN_NDS}
-    out += ["### Part 3: hidden roles at p03 (an extension)", ""]
-    if hidden[3] is None or arms["full"] is None:
-        out += ["Not judged yet: it needs all five seeds of hidden roles at N_d = 3 and of the full arm.", ""]
-    else:
-        share = rules.share_below_no_preference(_values(runs, design.hidden_name(3), "test_Ta_over_T"), 3)
-        vs = rules.above(hidden[3], arms["full"])
-        out += [f"- Ta/T with hidden roles at N_d = 3: {share['mean']:.3f} [{share['ci'][0]:.3f}, {share['ci'][1]:.3f}] "
-                f"against {share['no_preference']:.1f} with no preference (one-sided p {share['p']:.3g}): "
-                f"{'below' if share['below'] else 'not below'}.",
-                f"- Tr with hidden roles over Tr with roles visible (N_d = 3): ratio {vs['ratio']:.2f}, p {vs['p']:.3g}: "
-                f"{'above' if vs['above'] else 'not above'}.", ""]
-    out += behaviour_lines(view)
+        return out + ["Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms.", ""]
+    got = rules.control_readings(**arms)
+    flips = rules.seeds_that_flip(arms, lambda **a: rules.control_readings(**a)["readings"])
+    out += [f"Threshold of every comparison: ratio of means >= {rules.RATIO} and one-sided Welch p < {rules.TEST_LEVEL}. "
+            f"Stated in advance, each can detect {design.DETECTABLE['comparison']}.", "",
+            "| comparison | ratio of means [95% interval] | one-sided Welch p | margin | above | seeds to flip |",
+            "|---|---|---|---|---|---|"]
+    for key in got["comparisons"]:
+        a, b = key.split(">")
+        c = rules.comparison(arms[a], arms[b])
+        names = {"a": a, "b": b}
+        out.append(f"| {a.replace('_', ' ')} over {b.replace('_', ' ')} | {c['ratio']:.2f} {_ci(*c['ci'])} | {c['p']:.3g} | "
+                   f"{_margin(c['margin'])} | {'yes' if c['above'] else 'no'} | "
+                   f"{_flips([(names[x], i) for x, i in c['flips']])} |")
+    out += ["", f"Reading: **{', '.join(got['readings']) or 'no reading'}**; "
+            + (f"one seed changes it: {_flips(flips)}." if flips else "no single seed changes it."), ""]
+    return out
+
+
+def part3_lines(runs: dict) -> list[str]:
+    """Part 3's table (an extension): Ta/T with hidden roles against the no-preference share, Tr with
+    hidden roles against the visible-roles arm, and, descriptive, Ta/T hidden against visible."""
+    out = ["### Part 3: hidden roles at p03 (an extension)", ""]
+    hidden = _values(runs, design.hidden_name(3))
+    full = _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3))
+    if hidden is None or full is None:
+        return out + ["Not judged yet: it needs all five seeds of hidden roles at N_d = 3 and of the full arm.", ""]
+    ta_hidden = _values(runs, design.hidden_name(3), "test_Ta_over_T")
+    ta_full = _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3), "test_Ta_over_T")
+    share = rules.share_below_no_preference(ta_hidden, 3)
+    vs = rules.comparison(hidden, full)
+    diff = rules.welch_difference(ta_hidden, ta_full)
+    out += ["| test | threshold | stated in advance | outcome | p | margin | holds |", "|---|---|---|---|---|---|---|",
+            f"| Ta/T, hidden roles, N_d = 3, below no preference | < {share['no_preference']:.1f} (one-sided t, p < "
+            f"{rules.TEST_LEVEL}) | {design.DETECTABLE['share']} | {share['mean']:.3f} {_ci(*share['ci'], '{:.3f}')} | "
+            f"{share['p']:.3g} | {_margin(rules.share_margin(share))} | {'yes' if share['below'] else 'no'} |",
+            f"| Tr, hidden over visible roles, N_d = 3 | ratio >= {rules.RATIO}, p < {rules.TEST_LEVEL} | "
+            f"{design.DETECTABLE['comparison']} | {vs['ratio']:.2f} {_ci(*vs['ci'])} | {vs['p']:.3g} | "
+            f"{_margin(vs['margin'])} | {'yes' if vs['above'] else 'no'} |",
+            f"| Ta/T, hidden minus visible roles (descriptive) | — | — | {diff['difference']:+.3f} "
+            f"{_ci(*diff['ci'], '{:+.3f}')} | | | |", ""]
     return out
 
 

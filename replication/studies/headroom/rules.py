@@ -11,6 +11,9 @@ import math
 import numpy as np
 from scipy import stats
 
+from replication.aggregate import in_half_widths
+from replication.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, percentile_interval
+
 RATIO = 1.4
 """An arm is "above" another if the ratio of their mean test Tr is at least this..."""
 TEST_LEVEL = 0.05
@@ -87,3 +90,44 @@ def share_below_no_preference(ta_share, nd: int) -> dict:
     return {"mean": float(x.mean()), "ci": (float(x.mean() - half), float(x.mean() + half)), "no_preference": ref,
             "p": float(res.pvalue), "below": bool(res.pvalue < TEST_LEVEL)}
 
+
+
+def ratio_interval(a, b, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """95% percentile bootstrap interval of mean(a) / mean(b), each arm's seeds resampled on their own."""
+    rng = np.random.default_rng(seed)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    ma = a[rng.integers(0, len(a), (resamples, len(a)))].mean(axis=1)
+    mb = b[rng.integers(0, len(b), (resamples, len(b)))].mean(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return percentile_interval(np.where(mb > 0, ma / mb, np.nan))
+
+
+def comparison(a, b) -> dict:
+    """``above(a, b)`` with what the table per test shows (paper/headroom.md, amendment of
+    2026-12-21): the ratio's 95% interval, its margin (log ratio - log RATIO in half-widths of the
+    interval on the log scale, positive where the ratio part holds) and the seeds whose removal alone
+    changes whether ``a`` is above ``b``."""
+    out = above(a, b)
+    lo, hi = ratio_interval(a, b)
+    out["ci"] = (lo, hi)
+    logs = (math.log(lo), math.log(hi)) if lo > 0 and hi > 0 and math.isfinite(hi) else (math.nan, math.nan)
+    out["margin"] = in_half_widths(math.log(out["ratio"]) - math.log(RATIO), logs) if out["ratio"] > 0 else -math.inf
+    out["flips"] = seeds_that_flip({"a": list(a), "b": list(b)}, lambda a, b: above(a, b)["above"])
+    return out
+
+
+def welch_difference(a, b, level: float = 0.95) -> dict:
+    """mean(a) - mean(b) with its two-sided Welch interval: descriptive, it decides nothing."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    se = math.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1)) if se > 0 else math.inf
+    half = float(stats.t.ppf(0.5 + level / 2, df)) * se if se > 0 else 0.0
+    d = float(a.mean() - b.mean())
+    return {"difference": d, "ci": (d - half, d + half)}
+
+
+def share_margin(share: dict) -> float:
+    """The margin of ``share_below_no_preference``: (no-preference share - mean) in half-widths of the
+    mean's 95% interval, positive where the mean lies below."""
+    return in_half_widths(share["no_preference"] - share["mean"], share["ci"])

@@ -214,19 +214,22 @@ def verdict_fragility(points: list[dict]) -> dict:
 
 def shape_parts(per_seed: dict[int, list[float]], resamples: int = BOOTSTRAP_RESAMPLES) -> list[Part]:
     """The shape criterion's parts on seed means of Tr by N_d (``per_seed``: N_d 0-4 -> per-seed
-    Tr), with bootstrap intervals over seeds (each N_d resampled on its own)."""
+    Tr), with bootstrap intervals over seeds (each N_d resampled on its own); part (c) only where
+    ``per_seed`` has N_d = 4."""
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     draws = {}
-    for nd in range(5):
+    for nd in sorted(per_seed):
         v = np.asarray(per_seed[nd], float)
         draws[nd] = v[rng.integers(0, len(v), (resamples, len(v)))].mean(axis=1)
-    mean = {nd: float(np.mean(per_seed[nd])) for nd in range(5)}
+    mean = {nd: float(np.mean(v)) for nd, v in per_seed.items()}
     steps = np.min([draws[k + 1] - draws[k] for k in range(3)], axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         share = np.where(draws[3] > draws[0], (draws[1] - draws[0]) / (draws[3] - draws[0]), np.nan)
-    return [Part("(a) smallest step", min(mean[k + 1] - mean[k] for k in range(3)), 0.0, True, *percentile_interval(steps)),
-            Part("(b) first deceiver's share", rise_shares(mean)[1], FIRST_SHARE_MAX, False, *percentile_interval(share)),
-            Part("(c) Tr3 - Tr4", mean[3] - mean[4], 0.0, True, *percentile_interval(draws[3] - draws[4]))]
+    parts = [Part("(a) smallest step", min(mean[k + 1] - mean[k] for k in range(3)), 0.0, True, *percentile_interval(steps)),
+             Part("(b) first deceiver's share", rise_shares(mean)[1], FIRST_SHARE_MAX, False, *percentile_interval(share))]
+    if 4 in per_seed:
+        parts.append(Part("(c) Tr3 - Tr4", mean[3] - mean[4], 0.0, True, *percentile_interval(draws[3] - draws[4])))
+    return parts
 
 
 def shape_seeds_holding(per_seed: dict[int, list[float]]) -> list[int]:
