@@ -92,7 +92,7 @@ def test_a_comparison_gives_its_interval_margin_and_seeds_to_flip():
     # Just at the threshold: the margin is within one half-width, and the arm that carries it can flip it.
     near = H.comparison([13_900, 14_000, 13_800, 14_100, 17_000], [10_000, 10_100, 9_900, 10_050, 9_950])
     assert near["above"] and abs(near["margin"]) < 1 and ("a", 4) in near["flips"]
-    below = H.comparison([12_000] * 4 + [12_500], [10_000] * 4 + [10_200])
+    below = H.comparison([12_000, 12_300, 11_800, 12_100, 12_500], [10_000, 10_200, 9_800, 10_100, 9_900])
     assert not below["above"] and below["margin"] < 0
 
 
