@@ -160,3 +160,13 @@ def test_the_first_screen_carries_the_headroom_answer_once_there_is_one(monkeypa
     monkeypatch.setattr(headline.headroom_report, "first_screen_answer", lambda v: ["at p03 the full arm is above both controls."])
     after = "\n".join(headline.first_screen(view, families(view)))
     assert "at p03 the full arm is above both controls." in after and "runs in)" not in after
+
+
+def test_the_verdicts_words_follow_the_numbers():
+    from replication.report import headline as H
+
+    assert [H._change(r) for r in (0.5, 0.95, 1.2, 2.0)] == ["falls", "stays flat", "stays flat", "rises only 2.0-fold"]
+    assert [H._as_much(r) for r in (0.7, 0.99, 1.3)] == ["more", "as much", "less"]
+    assert H._seeds([0, 1, 2]) == "seeds 0-2" and H._seeds([0]) == "seed 0"
+    assert H.verdict_counts({"a": {"verdict": "reproduced"}, "b": {"verdict": "partly"}, "c": {"verdict": "reproduced"}}) \
+        == "2 reproduced, 1 partly"

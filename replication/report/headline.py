@@ -129,7 +129,7 @@ def first_screen(view: DataView, loaded: dict[str, dict[int, SeedRuns]], cols: l
     chosen = next((k for k in rows if k not in ("paper", archive)), None)
     a, p = rows[archive], rows["paper"]
     claims = dict(claim_columns(loaded) if cols is None else cols)
-    s3 = next(iter(claims.values()))["S3"]["verdict"] if claims else "not testable"
+    s3 = next((r["S3"]["verdict"] for label, r in claims.items() if label.startswith("archive's")), "not testable")
     judged = ""
     if s3 == "not testable":
         s3 = RULES["S3"].check(seed_zero(loaded, view)).verdict
