@@ -16,14 +16,14 @@ The report gives the answer first and the evidence after it, in this order:
    per setting), with its rule in full, and Tables 1 and 2; the verdicts across seeds supersede
    its verdicts.
 
-The paper's claims study gives its seed-0 part and its verdicts across seeds in one ``brief`` and
-one ``section``; the builder takes the verdicts across seeds out (it computes them again and
-requires them to be exactly the section's tail) and moves the rest to the end, its headings one
-level down. The report never points the reader to itself: where the lines it takes from elsewhere
-(the summary, which README also carries, and paper/deviations.md) name results/REPORT.md, it says
-"this report" (``without_self_links``), and the summary's links, written for README at the
-repository's root, are made relative to results/ (``summary_in_report``). Each study also names
-the tables it writes into RESULTS/tables/ (``tables``, where it has any).
+The paper's claims study gives its seed-0 part (``brief`` and ``seed_zero_section``) and its
+verdicts across seeds (``across_seeds_sections``) apart, so the builder puts the verdicts across
+seeds first and the seed-0 part at the end, its headings one level down. The report never points
+the reader to itself: where the lines it takes from elsewhere (the summary, which README also
+carries, and paper/deviations.md) name results/REPORT.md, it says "this report"
+(``without_self_links``), and the summary's links, written for README at the repository's root,
+are made relative to results/ (``summary_in_report``). Each study also names the tables it writes
+into RESULTS/tables/ (``tables``, where it has any).
 
 Every file of data/ is read once, through the one ``replication.dataview.DataView`` made here;
 the studies receive the view, and what several of them compute from it (the claims' loaded runs
@@ -50,9 +50,6 @@ from replication.report.summary import detail, summary
 from replication.stats import number
 from replication.studies.catalog import STUDIES
 from replication.studies.claims import report as claims
-from replication.studies.claims.design import FAMILIES
-from replication.studies.claims.read import families
-from replication.studies.claims.seeds import across_seeds_section
 
 SEED_ZERO_HEADING = "## Seed-0 detail (superseded by the verdicts across seeds)"
 SEED_ZERO_INTRO = (
@@ -103,19 +100,11 @@ def _demoted(lines: list[str]) -> list[str]:
 def _claims_parts(view: DataView) -> tuple[list[str], list[str], list[str]]:
     """The paper's claims study in three parts: (the warning its brief opens with, if any; the
     verdicts across seeds, one section per family; the seed-0 detail, from its brief and section)."""
-    seed0, loaded = claims.outcomes(view), families(view)
-    across = [line for family in FAMILIES for line in across_seeds_section(view, family, loaded[family], seed0)]
-    section = claims.section(view)
-    if not across or section[len(section) - len(across):] != across:
-        raise RuntimeError("replication.studies.claims.report.section no longer ends with the verdicts across seeds "
-                           "(across_seeds_section of each family), so the report cannot put them before the seed-0 "
-                           "detail; update replication/report/build.py to the section's new layout")
     brief = claims.brief(view)
     k = next((i for i, line in enumerate(brief) if line.strip() and not line.startswith(">")), len(brief))
     warning, rest = brief[:k], brief[k:]
-    rest = [line.replace("the verdicts across seeds below", "the verdicts across seeds above") for line in rest]
-    detail_lines = [SEED_ZERO_HEADING, "", SEED_ZERO_INTRO, "", *_demoted(rest + section[:len(section) - len(across)])]
-    return warning, across, detail_lines
+    detail_lines = [SEED_ZERO_HEADING, "", SEED_ZERO_INTRO, "", *_demoted(rest + claims.seed_zero_section(view))]
+    return warning, claims.across_seeds_sections(view), detail_lines
 
 
 def _write_table(df: pd.DataFrame, tables: Path, name: str, index: bool = True, md: str | None = None) -> str:

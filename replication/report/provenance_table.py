@@ -44,11 +44,6 @@ SHOWN_COMMITS = 3
 """Commits named per row; the rest are counted."""
 
 
-def _bytes(view: DataView, path) -> bytes:
-    """A file's bytes from the view's one cached read (the bytes its parsed manifest came from)."""
-    return view.unchecked_bytes(path)
-
-
 def verified_manifests(view: DataView) -> dict[str, dict]:
     """Run id -> manifest of every run data/index.json lists, each checked against the sha256 the
     index records for it (DataError if one differs or is missing)."""
@@ -58,7 +53,7 @@ def verified_manifests(view: DataView) -> dict[str, dict]:
         manifest = view.manifest(rid)
         if manifest is None:
             raise DataError(f"{path}: missing, though {view.dir / INDEX} lists the run")
-        if hashlib.sha256(_bytes(view, path)).hexdigest() != want:
+        if hashlib.sha256(view.unchecked_bytes(path)).hexdigest() != want:
             raise DataError(f"{path}: its sha256 differs from the one {view.dir / INDEX} records (an edited or "
                             "damaged copy); restore it from git")
         out[rid] = manifest
@@ -71,7 +66,7 @@ def verified_certificates(view: DataView) -> dict | None:
     if not path.exists():
         return None
     try:
-        cert = json.loads(_bytes(view, path))
+        cert = json.loads(view.unchecked_bytes(path))
     except ValueError as err:
         raise DataError(f"{path}: not JSON ({err})") from None
     if not isinstance(cert, dict) or cert.get(DIGEST_KEY) != certificates_digest(cert):

@@ -103,6 +103,11 @@ def brief(view: DataView) -> list[str]:
 def section(view: DataView) -> list[str]:
     """Each claim at seed 0 in full, Tables 1 and 2, the figure readings, and the verdicts across
     seeds of each family."""
+    return seed_zero_section(view) + across_seeds_sections(view)
+
+
+def seed_zero_section(view: DataView) -> list[str]:
+    """Each claim at seed 0 in full, Tables 1 and 2, and the figure readings."""
     statements, seed0 = paper_statements(), outcomes(view)
     out = ["## Claims", ""]
     for cid, o in seed0.items():
@@ -119,10 +124,13 @@ def section(view: DataView) -> list[str]:
     readings = _readings(view)
     if not readings.empty:
         out += ["## The paper's figure numbers beside ours", "", as_markdown(readings.set_index("claim_id"), number)]
-    loaded = families(view)
-    for family in FAMILIES:
-        out += across_seeds_section(view, family, loaded[family], seed0)
     return out
+
+
+def across_seeds_sections(view: DataView) -> list[str]:
+    """The verdicts across seeds, one section per family, each beside the seed-0 verdicts."""
+    seed0, loaded = outcomes(view), families(view)
+    return [line for family in FAMILIES for line in across_seeds_section(view, family, loaded[family], seed0)]
 
 
 def _cell(r: dict) -> str:
