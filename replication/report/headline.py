@@ -15,9 +15,8 @@ from replication.dataview import DataView
 from replication.studies.claims.read import SeedRuns, seed_zero
 from replication.studies.claims.report import claim_columns
 from replication.studies.claims.rules import RULES
-from replication.studies.headroom import design as headroom_design
 from replication.studies.headroom import report as headroom_report
-from replication.studies.headroom.read import highest_test_tr, study_runs
+from replication.studies.headroom.read import highest_test_tr, progress, study_runs
 from replication.studies.mechanism import read as mechanism_read
 from replication.studies.mechanism import rules as mechanism_rules
 from replication.studies.sensitivity import design as sensitivity_design
@@ -116,11 +115,6 @@ def verdict_counts(results: dict) -> str:
     return ", ".join(f"{k} {v}" for v, k in n.items() if k)
 
 
-def _headroom_status(view: DataView) -> tuple[int, int]:
-    runs = study_runs(view)
-    return sum(len(v) for v in runs.values()), len(headroom_design.experiments()) * len(headroom_design.STUDY_SEEDS)
-
-
 def first_screen(view: DataView, loaded: dict[str, dict[int, SeedRuns]], cols: list | None = None) -> list[str]:
     """README's and REPORT's opening lines (Markdown), from the title to the line on checking it;
     ``cols``: ``claims.report.claim_columns(loaded)``, if already computed."""
@@ -157,7 +151,7 @@ def first_screen(view: DataView, loaded: dict[str, dict[int, SeedRuns]], cols: l
                     f"{_as_much(ratio)} (ratio {ratio:.2f})" + (f": *{ab}* by the pre-registered rule." if ab else "."))
         high, _ = highest_test_tr(view)
         need = mechanism_rules.ABLATION_TR_FACTOR * c["none"]
-        have, planned = _headroom_status(view)
+        have, planned = progress(study_runs(view))
         answer = headroom_report.first_screen_answer(view)
         out[-1] += (f" That test {'could' if need <= high else 'could not'} have gone the other way there (deception "
                     f"needed Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}); "

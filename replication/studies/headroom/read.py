@@ -25,6 +25,11 @@ def study_runs(view: DataView) -> dict[str, dict[int, dict]]:
     return out
 
 
+def progress(runs: dict[str, dict[int, dict]]) -> tuple[int, int]:
+    """(runs data/ holds, runs the study plans) for ``study_runs``'s result."""
+    return sum(len(v) for v in runs.values()), len(design.experiments()) * len(design.STUDY_SEEDS)
+
+
 def highest_test_tr(view: DataView) -> tuple[float, str]:
     """The highest test Tr per 1,000 episodes of any run of the paper's scene in data/, and its run
     (folder). The fault runs (data/power/: a changed target radius among them) and the short

@@ -11,7 +11,7 @@ import numpy as np
 from replication.dataview import DataView
 from replication.runfiles import BEHAVIOUR
 from replication.studies.headroom import design, rules
-from replication.studies.headroom.read import highest_test_tr, study_runs
+from replication.studies.headroom.read import highest_test_tr, progress, study_runs
 from replication.studies.mechanism import rules as mechanism_rules
 
 NAME = "headroom"
@@ -83,8 +83,7 @@ def _fmt(x: float) -> str:
 
 def section(view: DataView) -> list[str]:
     runs = study_runs(view)
-    planned = sum(len(design.STUDY_SEEDS) for _ in design.experiments())
-    have = sum(len(v) for v in runs.values())
+    have, planned = progress(runs)
     out = ["## The headroom study: deception where Tr has room to rise", "",
            "Pre-registered in `paper/headroom.md` before any of its runs: the deceiver sweep at p03 and p17 at seeds 0-4, "
            "the controls at p03 with N_d = 3 (deceivers without reward, still deceivers, evading deceivers), and hidden "
