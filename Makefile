@@ -70,7 +70,7 @@ RUFF := $(TOOLS)/bin/ruff
 # folder where there is one, otherwise from the index's page of torch wheels.
 TORCH_INDEX := https://download.pytorch.org/whl/cpu
 TORCH_FIND_LINKS ?= $(if $(wildcard /opt/wheels/torch-*.whl),/opt/wheels,$(TORCH_INDEX)/torch/)
-UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --python-version 3.11.2 \
+UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --no-strip-extras --python-version 3.11.2 \
 	--find-links $(TORCH_FIND_LINKS) --custom-compile-command "make lock" $(LOCK_FLAGS) $(REQS)
 # uv cannot write an index it did not read (and offline it cannot read this one), so the line
 # goes in after the lock's two header lines.

@@ -4,12 +4,15 @@ URL, and `make` stops in one line, before creating anything, under a Python othe
 The install itself, from PyPI and that index with this machine's pip configuration off, is
 `make install-check` (scripts/install-check.sh), which CI runs."""
 
+import importlib.metadata
 import re
 import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
 
 REPO = Path(__file__).resolve().parents[1]
 LOCK = REPO / "environment.lock"
@@ -69,3 +72,43 @@ def test_make_names_a_missing_interpreter(tmp_path):
     assert proc.returncode != 0
     assert "no-such-python3.11 is not a working Python" in proc.stderr
     assert not (tmp_path / "v").exists()
+
+
+def _locked_extras(text: str) -> dict[str, set[str]]:
+    """{normalized name: the extras its pin carries} for every `name[extra,...]==version` line."""
+    pins = {}
+    for m in re.finditer(r"^([A-Za-z0-9_.\-]+)(?:\[([^\]]*)\])?==", text, flags=re.M):
+        pins[canonicalize_name(m.group(1))] = {e.strip() for e in (m.group(2) or "").split(",") if e.strip()}
+    return pins
+
+
+def missing_extras(text: str) -> list[str]:
+    """Each extra that an installed, locked package requires of another locked package but the
+    lock's pin of that package does not carry. pip 23 (Python 3.11's ensurepip) in --require-hashes
+    mode treats `urllib3[socks]` (selenium's requirement) as a second, unpinned requirement unless
+    the lock pins `urllib3[socks]==...`, and stops a fresh install; a venv that already holds the
+    package never meets the case."""
+    pins = _locked_extras(text)
+    missing = []
+    for dist in importlib.metadata.distributions():
+        if canonicalize_name(dist.metadata["Name"]) not in pins:
+            continue
+        for spec in dist.requires or []:
+            req = Requirement(spec)
+            name = canonicalize_name(req.name)
+            if not req.extras or name not in pins:
+                continue
+            if req.marker is not None and not req.marker.evaluate({"extra": ""}):
+                continue
+            for extra in sorted(req.extras - pins[name]):
+                missing.append(f"{dist.metadata['Name']} needs {req.name}[{extra}]")
+    return sorted(set(missing))
+
+
+def test_the_lock_pins_every_extra_its_packages_require():
+    """`make lock` compiles with --no-strip-extras, so that a fresh `pip install --require-hashes -r
+    environment.lock` does not stop at a requirement with an extra."""
+    text = LOCK.read_text()
+    assert missing_extras(text) == []
+    stripped = re.sub(r"^([A-Za-z0-9_.\-]+)\[[^\]]*\]==", r"\1==", text, flags=re.M)
+    assert "selenium needs urllib3[socks]" in missing_extras(stripped), "the check must see a stripped lock"
