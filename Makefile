@@ -75,6 +75,8 @@ UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --no-strip-extras --pyt
 # uv cannot write an index it did not read (and offline it cannot read this one), so the line
 # goes in after the lock's two header lines.
 ADD_INDEX = sed -i '2a --extra-index-url $(TORCH_INDEX)' 
+# Then each pin with extras gets a twin without them, which pip 23 needs (scripts/lock_base_pins.py).
+BASE_PINS = $(PYTHON) scripts/lock_base_pins.py
 .PHONY: help python-check venv deps lab lint test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check install-check \
 	lint-docker docker-test zenodo release clean distclean
 
@@ -194,6 +196,7 @@ lock: $(UV_DEP)
 	sed -i '/^--extra-index-url /d' "$$tmp/lock" 2>/dev/null || true; \
 	$(UV_COMPILE) -o "$$tmp/lock"; \
 	$(ADD_INDEX) "$$tmp/lock"; \
+	$(BASE_PINS) "$$tmp/lock"; \
 	cp "$$tmp/lock" $(LOCK)
 
 lock-check: $(UV_DEP)
@@ -202,6 +205,7 @@ lock-check: $(UV_DEP)
 	sed -i '/^--extra-index-url /d' "$$tmp/lock"; \
 	$(UV_COMPILE) -o "$$tmp/lock"; \
 	$(ADD_INDEX) "$$tmp/lock"; \
+	$(BASE_PINS) "$$tmp/lock"; \
 	diff -u $(LOCK) "$$tmp/lock"; \
 	echo "$(LOCK) is current with $(REQS)"
 

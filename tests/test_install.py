@@ -75,10 +75,10 @@ def test_make_names_a_missing_interpreter(tmp_path):
 
 
 def _locked_extras(text: str) -> dict[str, set[str]]:
-    """{normalized name: the extras its pin carries} for every `name[extra,...]==version` line."""
+    """{normalized name: the extras its pins carry} over every `name[extra,...]==version` line."""
     pins = {}
     for m in re.finditer(r"^([A-Za-z0-9_.\-]+)(?:\[([^\]]*)\])?==", text, flags=re.M):
-        pins[canonicalize_name(m.group(1))] = {e.strip() for e in (m.group(2) or "").split(",") if e.strip()}
+        pins.setdefault(canonicalize_name(m.group(1)), set()).update(e.strip() for e in (m.group(2) or "").split(",") if e.strip())
     return pins
 
 
@@ -105,10 +105,24 @@ def missing_extras(text: str) -> list[str]:
     return sorted(set(missing))
 
 
+def pins_without_twin(text: str) -> list[str]:
+    """Each `name[extras]==version` pin with no plain `name==version` pin of the same hashes beside it."""
+    blocks = {}
+    for m in re.finditer(r"^([A-Za-z0-9_.\-]+(?:\[[^\]]*\])?==\S+) \\\n((?:    --hash=\S+(?: \\)?\n)+)", text, flags=re.M):
+        blocks.setdefault(m.group(1), set()).update(re.findall(r"sha256:[0-9a-f]+", m.group(2)))
+    return sorted(pin for pin, hashes in blocks.items()
+                  if "[" in pin and blocks.get(re.sub(r"\[[^\]]*\]", "", pin)) != hashes)
+
+
 def test_the_lock_pins_every_extra_its_packages_require():
-    """`make lock` compiles with --no-strip-extras, so that a fresh `pip install --require-hashes -r
-    environment.lock` does not stop at a requirement with an extra."""
+    """`make lock` compiles with --no-strip-extras and gives each pin with extras a plain twin
+    (scripts/lock_base_pins.py), so that a fresh `pip install --require-hashes -r environment.lock`
+    stops neither at selenium's `urllib3[socks]` nor at requests' plain `urllib3`."""
     text = LOCK.read_text()
     assert missing_extras(text) == []
+    assert pins_without_twin(text) == []
+    assert "urllib3[socks]==2.8.0" in text
     stripped = re.sub(r"^([A-Za-z0-9_.\-]+)\[[^\]]*\]==", r"\1==", text, flags=re.M)
     assert "selenium needs urllib3[socks]" in missing_extras(stripped), "the check must see a stripped lock"
+    twinless = re.sub(r"^urllib3==2\.8\.0 \\\n(    --hash=\S+(?: \\)?\n)+", "", text, flags=re.M)
+    assert pins_without_twin(twinless) == ["urllib3[socks]==2.8.0"], "the check must see a pin without its twin"
