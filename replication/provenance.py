@@ -123,14 +123,16 @@ _HEX64, _HEX40 = re.compile(r"[0-9a-f]{64}"), re.compile(r"[0-9a-f]{40}")
 _DATE = re.compile(r"\d{4}-\d{2}-\d{2}")
 
 
-def certificate_problems(path: Path | None = None) -> list[str]:
+def certificate_problems(path: Path | None = None, data: bytes | None = None) -> list[str]:
     """What makes a certificates file (default: this checkout's data/certified.json) unusable: it
-    cannot be read, is not JSON, or lacks the structure replication.fingerprint writes (the keys
-    code_versions, platforms and reference_commit; sha256 digests as 64 hex digits, commits as
-    40). One line per problem, each naming the file; empty if the file is sound."""
+    cannot be read, is not JSON, its digest is not that of the rest, or it lacks the structure
+    replication.fingerprint writes (the keys code_versions, platforms and reference_commit; sha256
+    digests as 64 hex digits, commits as 40). ``data``: the file's bytes where the caller has read
+    them already (``path`` then only names it). One line per problem, each naming the file; empty
+    if the file is sound."""
     path = Path(path) if path is not None else REPO_DIR / CERTIFICATES
     try:
-        cert = json.loads(path.read_text())
+        cert = json.loads(data if data is not None else path.read_bytes())
     except FileNotFoundError:
         return [f"{path}: missing (it records the certified code versions)"]
     except (OSError, UnicodeDecodeError, ValueError) as err:

@@ -174,3 +174,14 @@ def test_the_reader_refuses_an_edited_certified_json(tiny):
     path.write_text(json_text(cert))
     with pytest.raises(DataError, match="certified.json"):
         PT.provenance_frame(DataView(tiny))
+
+
+def test_the_reader_refuses_a_certified_json_of_the_wrong_shape(tiny):
+    """Its digest recomputed after the edit, so only the structure check can see it."""
+    path = tiny / "certified.json"
+    cert = json.loads(path.read_text())
+    del cert[DIGEST_KEY]
+    cert["code_versions"]["a" * 64]["fingerprint"] = "not a digest"
+    path.write_text(json_text({**cert, DIGEST_KEY: certificates_digest(cert)}))
+    with pytest.raises(DataError, match="certified.json.*fingerprint"):
+        PT.provenance_frame(DataView(tiny))

@@ -23,7 +23,7 @@ import pandas as pd
 from replication.compute import COMPUTE_GROUPS, compute_group
 from replication.dataview import DataError, DataView
 from replication.numerics import platform_id, short_label
-from replication.provenance import DIGEST_KEY, certificates_digest
+from replication.provenance import certificate_problems
 from replication.runfiles import CERTIFIED, INDEX, MANIFEST
 
 PROVENANCE_HEADING = "## Where the runs come from: code versions and numeric platforms"
@@ -61,18 +61,16 @@ def verified_manifests(view: DataView) -> dict[str, dict]:
 
 
 def verified_certificates(view: DataView) -> dict | None:
-    """The data folder's certified.json, checked against its own digest, or None if it has none."""
+    """The data folder's certified.json, checked against its own digest and for the structure
+    certify writes (provenance.certificate_problems), or None if it has none."""
     path = view.dir / CERTIFIED
     if not path.exists():
         return None
-    try:
-        cert = json.loads(view.unchecked_bytes(path))
-    except ValueError as err:
-        raise DataError(f"{path}: not JSON ({err})") from None
-    if not isinstance(cert, dict) or cert.get(DIGEST_KEY) != certificates_digest(cert):
-        raise DataError(f"{path}: edited or damaged (its {DIGEST_KEY!r} is not the sha256 of the rest; only "
-                        "`python -m replication certify` writes it)")
-    return cert
+    data = view.unchecked_bytes(path)
+    problems = certificate_problems(path, data)
+    if problems:
+        raise DataError("; ".join(problems))
+    return json.loads(data)
 
 
 def manifest_platform(manifest: dict) -> tuple[str, str]:
