@@ -1,6 +1,7 @@
 """The headroom study's behaviour measures (paper/headroom.md, part 4), from a replay that must give
 the published test log byte for byte."""
 
+import gzip
 import json
 import shutil
 
@@ -96,4 +97,47 @@ def test_a_run_made_on_another_platform_waits_for_one_of_its_own(tested_run, tmp
     manifest["numeric_platform"]["cpu_vendor"] = "SomeOtherVendor"
     (folder / runfiles.MANIFEST).write_text(json.dumps(manifest))
     rec = B.update(data, progress=False)
-    assert rec["runs"] == {} and list(rec["not_replayed"]) == [f"headroom/{arm_name('none')}-s1"]
+    key = f"headroom/{arm_name('none')}-s1"
+    assert list(rec["not_replayed"]) == [key]
+    # the published files still give the logged measures, and nothing a replay would give
+    assert rec["runs"][key]["contacts_attackers"] == B.logged_measures(tested_run)["contacts_attackers"]
+    assert not set(B.REPLAYED) & set(rec["runs"][key]) and "replayed_on" not in rec["runs"][key]
+    assert B.update(data, progress=False) == rec  # nothing new: the same record, the run still waiting
+
+
+def test_a_run_not_replayed_is_replayed_on_a_machine_of_its_platform(tested_run, tmp_path, monkeypatch):
+    """The same manifest, read first where the run's platform is not this machine's, then where it is."""
+    from replication.studies.headroom import behaviour as B
+    from replication.studies.headroom.design import arm_name
+
+    data = tmp_path / "data"
+    folder = data / "headroom" / f"{arm_name('none')}-s1"
+    shutil.copytree(tested_run, folder)
+    key = f"headroom/{arm_name('none')}-s1"
+    real = B.platform_id
+    monkeypatch.setattr(B, "platform_id", lambda *p: real(*p) if p else "x86_64-another-machine")
+    assert list(B.update(data, progress=False)["not_replayed"]) == [key]
+    monkeypatch.setattr(B, "platform_id", real)
+    rec = B.update(data, progress=False)
+    assert rec["not_replayed"] == {} and rec["runs"][key] == {"source": B.source_digest(folder), **B.measures(tested_run),
+                                                             "replayed_on": real(), "code_version": rec["runs"][key]["code_version"]}
+
+
+def test_the_logged_measures_are_those_the_replay_reproduces(tested_run):
+    """A replayed run's logged measures are the published files' and the replay's alike: the replay
+    must give the published test log byte for byte."""
+    from replication.studies.headroom import behaviour as B
+
+    logged = B.logged_measures(tested_run)
+    assert set(logged) & set(B.REPLAYED) == set() and set(B.measures(tested_run)) == set(logged) | set(B.REPLAYED)
+
+
+def test_a_test_reach_file_that_fails_its_digest_is_refused(tested_run, tmp_path):
+    from replication.studies.headroom import behaviour as B
+
+    copy = tmp_path / "run"
+    shutil.copytree(tested_run, copy)
+    text = gzip.decompress((copy / runfiles.TEST_REACH).read_bytes()).replace(b"\n0,", b"\n9,", 1)
+    (copy / runfiles.TEST_REACH).write_bytes(gzip.compress(text))
+    with pytest.raises(rundir.RunFileError, match="test_reach.*sha256 does not match"):
+        B.logged_measures(copy)

@@ -5,22 +5,28 @@ holds and writes ``data/headroom-behaviour.json`` (each run's measures beside it
 sha256, the platform that replayed it, and the file's own sha256); REPORT reads that file, so a
 reader on another numeric platform, where the replay cannot reproduce, still reads the measures.
 
-The run's test episodes are played again with its published policy from its own test stream,
-batch by batch as ``replication.rollout.play`` plays them; the replayed per-episode log must equal
-the published ``test_episodes.csv.gz`` byte for byte (else ``ReplayMismatch``: another numeric
-platform or other code), so the measures describe the episodes the published numbers count.
-
-Measures (means over the test episodes' defender-steps unless said otherwise; world units):
-- ``near_target``: share of defender-steps within ``NEAR`` of a target's centre;
+Two kinds of measure. The *logged* ones come from the run's published per-episode files
+(``test_episodes.csv.gz``, ``test_reach.csv.gz``, each checked against the manifest's sha256), so
+every run has them wherever it is read:
 - ``contacts_attackers``, ``contacts_deceivers``: defender contacts with attackers (Ta) and with
   deceivers (T - Ta), per 1,000 episodes;
-- ``dist_attacker``, ``dist_deceiver``: distance from a defender to its nearest attacker and to its
-  nearest deceiver (None without deceivers);
 - ``reach_share``, ``dwell``, ``Tr_per_1000``: replication.metrics.decompose_tr of the episodes.
+
+The *replayed* ones need the positions, which no published file holds: the run's test episodes are
+played again with its published policy from its own test stream, batch by batch as
+``replication.rollout.play`` plays them, and the replayed per-episode log must equal the published
+one byte for byte (else ``ReplayMismatch``: another numeric platform or other code), so they
+describe the episodes the published numbers count. Means over the test episodes' defender-steps,
+in world units:
+- ``near_target``: share of defender-steps within ``NEAR`` of a target's centre;
+- ``dist_attacker``, ``dist_deceiver``: distance from a defender to its nearest attacker and to its
+  nearest deceiver (None without deceivers).
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import sys
 from pathlib import Path
@@ -49,18 +55,43 @@ class ReplayMismatch(RuntimeError):
     """The replayed test episodes differ from the published test log."""
 
 
-def measures(run_dir: Path) -> dict:
-    """The part-4 measures of a tested run (module docstring); ReplayMismatch if the replay
-    differs from the published test log, RunFileError if the run's files fail their digests."""
+REPLAYED = ("near_target", "dist_attacker", "dist_deceiver")
+"""The measures that only a replay on the run's own numeric platform gives."""
+
+
+def _published_bytes(run_dir: Path, manifest: dict, name: str) -> bytes:
+    data = (run_dir / name).read_bytes()
+    if hashlib.sha256(data).hexdigest() != manifest["outputs"][name]["sha256"]:
+        raise rundir.RunFileError(f"{run_dir / name}: sha256 does not match the manifest (file changed or corrupt)")
+    return data
+
+
+def logged_measures(run_dir: Path) -> dict:
+    """The measures the run's published test files give (module docstring); RunFileError if a file
+    fails its digest."""
+    run_dir = Path(run_dir)
+    manifest = rundir.read_json(run_dir / runfiles.MANIFEST, "manifest")
+    log = pd.read_csv(io.BytesIO(_published_bytes(run_dir, manifest, runfiles.TEST_LOG)), compression="gzip")
+    reach = pd.read_csv(io.BytesIO(_published_bytes(run_dir, manifest, runfiles.TEST_REACH)), compression="gzip")
+    episodes = len(log)
+    tr = decompose_tr(reach)
+    T, Ta = int(log["T"].sum()), int(log["Ta"].sum())
+    return {"episodes": episodes, "contacts_attackers": 1000 * Ta / episodes,
+            "contacts_deceivers": 1000 * (T - Ta) / episodes,
+            "reach_share": tr["reach_share"], "dwell": tr["dwell"], "Tr_per_1000": tr["Tr_per_1000"]}
+
+
+def replayed_measures(run_dir: Path) -> dict:
+    """The measures of REPLAYED, from a replay of the run's test episodes (module docstring);
+    ReplayMismatch if the replay differs from the published test log, RunFileError if the run's
+    files fail their digests."""
     run_dir = Path(run_dir)
     cfg, policy = rundir.open_run(run_dir)  # checks config and policy against the manifest
     manifest = rundir.read_json(run_dir / runfiles.MANIFEST, "manifest")
-    published = run_dir / runfiles.TEST_LOG
-    if rundir.sha256_file(published) != manifest["outputs"][runfiles.TEST_LOG]["sha256"]:
-        raise rundir.RunFileError(f"{published}: sha256 does not match the manifest (file changed or corrupt)")
+    published = _published_bytes(run_dir, manifest, runfiles.TEST_LOG)
     episodes = manifest["test"]["episodes"]
     rng = np.random.default_rng(seed_streams(cfg.seed)["test"])
-    parts, reach = [], []
+    parts = []
     near = dist_a = dist_d = steps = 0.0
     done = 0
     while done < episodes:
@@ -80,18 +111,17 @@ def measures(run_dir: Path) -> dict:
                 dist_d += float(dist[:, :D, D + nA:env.n_agents].min(axis=2).sum())
             steps += E * D
         parts.append(pd.DataFrame(stats.columns()))
-        reach.append(pd.DataFrame(stats.reach()))
         done += E
-    log = pd.concat(parts, ignore_index=True)
-    if gzip_bytes(frame_csv_bytes(log)) != published.read_bytes():
+    if gzip_bytes(frame_csv_bytes(pd.concat(parts, ignore_index=True))) != published:
         raise ReplayMismatch(f"{run_dir}: the replayed test episodes differ from {runfiles.TEST_LOG} (another numeric platform "
-                             "or other code); its behaviour measures can be computed only where the run reproduces")
-    tr = decompose_tr(pd.concat(reach, ignore_index=True))
-    T, Ta = int(log["T"].sum()), int(log["Ta"].sum())
-    return {"episodes": episodes, "near_target": near / steps,
-            "contacts_attackers": 1000 * Ta / episodes, "contacts_deceivers": 1000 * (T - Ta) / episodes,
-            "dist_attacker": dist_a / steps, "dist_deceiver": (dist_d / steps) if cfg.scenario.n_deceivers else None,
-            "reach_share": tr["reach_share"], "dwell": tr["dwell"], "Tr_per_1000": tr["Tr_per_1000"]}
+                             "or other code); its replayed measures can be computed only where the run reproduces")
+    return {"near_target": near / steps, "dist_attacker": dist_a / steps,
+            "dist_deceiver": (dist_d / steps) if cfg.scenario.n_deceivers else None}
+
+
+def measures(run_dir: Path) -> dict:
+    """Every part-4 measure of a tested run: the logged ones and the replayed ones."""
+    return {**logged_measures(run_dir), **replayed_measures(run_dir)}
 
 
 # ----------------------------------------------------------------- the study's file of measures
@@ -111,8 +141,11 @@ def source_digest(run_dir: Path) -> str:
 
 def update(data_dir: Path, progress: bool = True) -> dict:
     """Measure every run of the study that data/ holds and the file lacks (or holds for another copy of
-    the run), and write data/headroom-behaviour.json. Entries keyed by run folder, each with its
-    source manifest's sha256; the platform and code version that replayed them are recorded."""
+    the run, or without the replayed measures where this machine can now replay it), and write
+    data/headroom-behaviour.json. Entries keyed by run folder, each with its source manifest's sha256
+    and the logged measures; a run made on this numeric platform also gets the replayed ones, with
+    the platform and code version that replayed it. ``not_replayed``: the runs still without them,
+    each with the platform that made it."""
     from tqdm import tqdm
 
 
@@ -129,20 +162,22 @@ def update(data_dir: Path, progress: bool = True) -> dict:
     here = platform_id()
     todo, elsewhere = [], {}
     for f in folders:
-        if record["runs"].get(f, {}).get("source") == source_digest(data_dir / f):
-            continue
+        entry = record["runs"].get(f, {})
         made = platform_id(json.loads((data_dir / f / runfiles.MANIFEST).read_text())["numeric_platform"])
-        if made == here:
-            todo.append(f)
-        else:  # the replay could not reproduce the run here: it waits for a machine of its platform
+        if entry.get("source") == source_digest(data_dir / f) and ("near_target" in entry or made != here):
+            if made != here and "near_target" not in entry:
+                elsewhere[f] = made
+            continue
+        todo.append(f)
+        if made != here:  # a replay could not reproduce the run here: those measures wait for a machine of its platform
             elsewhere[f] = made
-    record["not_replayed"] = dict(sorted({**{k: v for k, v in record.get("not_replayed", {}).items()
-                                               if k not in record["runs"]}, **elsewhere}.items()))
     for folder in tqdm(todo, desc="behaviour", unit="run", disable=not progress):
-        record["runs"][folder] = {"source": source_digest(data_dir / folder), **measures(data_dir / folder),
-                                  "replayed_on": platform_id(), "code_version": code_version()}
+        entry = {"source": source_digest(data_dir / folder), **logged_measures(data_dir / folder)}
+        if folder not in elsewhere:
+            entry.update(replayed_measures(data_dir / folder), replayed_on=here, code_version=code_version())
+        record["runs"][folder] = entry
     record["runs"] = dict(sorted(record["runs"].items()))
-    record["not_replayed"] = {k: v for k, v in record["not_replayed"].items() if k not in record["runs"]}
+    record["not_replayed"] = dict(sorted(elsewhere.items()))
     record["command"] = BEHAVIOUR_COMMAND
     record["what"] = "paper/headroom.md, part 4: what the defenders do in each run's test episodes (replayed)"
     return write_sealed(path, record)
@@ -161,8 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ReplayMismatch, rundir.RunFileError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"{Path(args.data) / BEHAVIOUR}: {len(rec['runs'])} runs measured; {len(rec['not_replayed'])} made on "
-          "another numeric platform wait for a machine of theirs (listed under not_replayed)")
+    print(f"{Path(args.data) / BEHAVIOUR}: {len(rec['runs'])} runs measured; for {len(rec['not_replayed'])}, made on "
+          "another numeric platform, the replayed measures wait for a machine of theirs (listed under not_replayed)")
     return 0
 
 

@@ -210,7 +210,7 @@ MEASURES = (("near_target", "near a target", "{:.2f}"), ("contacts_attackers", "
 
 def behaviour_lines(view: DataView) -> list[str]:
     """Part 4: the seed means of each experiment's behaviour measures, from data/headroom-behaviour.json."""
-    from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND, NEAR
+    from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND, NEAR, REPLAYED
 
     out = ["### Part 4: what the defenders do (test episodes)", ""]
     record = view.sealed(BEHAVIOUR, BEHAVIOUR_COMMAND) if view is not None else None
@@ -218,7 +218,10 @@ def behaviour_lines(view: DataView) -> list[str]:
         return out + [f"No measures yet (`{BEHAVIOUR_COMMAND}` writes data/{BEHAVIOUR}).", ""]
     out += [f"Means over the seeds measured; near a target: the share of defender-steps within {NEAR} of a target; "
             "contacts per 1,000 episodes; distances in world units; reach share and dwell as in the mechanism study's "
-            "step 2.", "", "| experiment | seeds | " + " | ".join(m[1] for m in MEASURES) + " |",
+            "step 2. Contacts, reach share and dwell come from each run's published test files; the share near a target "
+            "and the distances from a replay of its test episodes, which reproduces them only on the numeric platform "
+            "that made the run (*replayed*: the seeds that have those).", "",
+            "| experiment | seeds (replayed) | " + " | ".join(m[1] for m in MEASURES) + " |",
             "|---" * (len(MEASURES) + 2) + "|"]
     for name, *_ in design.experiments():
         got = [record["runs"][f] for f in (view.folder(name, s) for s in design.STUDY_SEEDS) if f in record["runs"]]
@@ -228,8 +231,9 @@ def behaviour_lines(view: DataView) -> list[str]:
         for key, _, fmt in MEASURES:
             vals = [g[key] for g in got if g.get(key) is not None]
             cells.append(fmt.format(sum(vals) / len(vals)) if vals else "—")
-        out.append(f"| {name} | {len(got)} | " + " | ".join(cells) + " |")
+        replayed = sum(1 for g in got if REPLAYED[0] in g)
+        out.append(f"| {name} | {len(got)} ({replayed}) | " + " | ".join(cells) + " |")
     if record.get("not_replayed"):
-        out += ["", f"Not measured: {len(record['not_replayed'])} runs made on another numeric platform, where alone a "
+        out += ["", f"Not replayed: {len(record['not_replayed'])} runs made on another numeric platform, where alone a "
                 "replay reproduces their test episodes: " + ", ".join(sorted(record["not_replayed"])) + "."]
     return out + [""]
