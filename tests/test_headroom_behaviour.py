@@ -141,3 +141,20 @@ def test_a_test_reach_file_that_fails_its_digest_is_refused(tested_run, tmp_path
     (copy / runfiles.TEST_REACH).write_bytes(gzip.compress(text))
     with pytest.raises(rundir.RunFileError, match="test_reach.*sha256 does not match"):
         B.logged_measures(copy)
+
+
+def test_the_committed_measures_cover_every_study_run_in_data():
+    """data/headroom-behaviour.json is rebuilt when a run of the study lands (its sources are the
+    manifests in data/), and REPORT names any run it lacks."""
+    from replication.dataview import DataView
+    from replication.provenance import REPO_DIR
+    from replication.studies.headroom import behaviour as B
+    from replication.studies.headroom.report import behaviour_lines
+
+    data = REPO_DIR / "data"
+    record = B.read_file(data / BEHAVIOUR)
+    assert B.unmeasured(data, record) == []
+    assert set(record["runs"]) == set(B.study_folders(data))
+    stale = {**record, "runs": dict(list(record["runs"].items())[1:])}  # one run's entry gone
+    assert B.unmeasured(data, stale) == [next(iter(record["runs"]))]
+    assert not any("Not measured yet" in line for line in behaviour_lines(DataView(data)))

@@ -139,6 +139,18 @@ def source_digest(run_dir: Path) -> str:
     return rundir.sha256_file(Path(run_dir) / runfiles.MANIFEST)
 
 
+def study_folders(data_dir: Path) -> list[str]:
+    """The run folders (relative to data/) of the study's tested runs that data/ holds."""
+    return [folder for name, *_ in design.experiments() for seed in design.STUDY_SEEDS
+            if rundir.is_tested(Path(data_dir) / (folder := Run(name, seed).folder))]
+
+
+def unmeasured(data_dir: Path, record: dict) -> list[str]:
+    """The study's runs in data/ that ``record`` (the file's content) lacks or holds for another copy."""
+    return [f for f in study_folders(data_dir)
+            if record.get("runs", {}).get(f, {}).get("source") != source_digest(Path(data_dir) / f)]
+
+
 def update(data_dir: Path, progress: bool = True) -> dict:
     """Measure every run of the study that data/ holds and the file lacks (or holds for another copy of
     the run, or without the replayed measures where this machine can now replay it), and write
@@ -148,17 +160,10 @@ def update(data_dir: Path, progress: bool = True) -> dict:
     each with the platform that made it."""
     from tqdm import tqdm
 
-
     data_dir = Path(data_dir)
     path = data_dir / BEHAVIOUR
     record = read_file(path) if path.exists() else {"runs": {}}
-    folders = []
-    for name, *_ in design.experiments():
-        for seed in design.STUDY_SEEDS:
-
-            folder = Run(name, seed).folder
-            if rundir.is_tested(data_dir / folder):
-                folders.append(folder)
+    folders = study_folders(data_dir)
     here = platform_id()
     todo, elsewhere = [], {}
     for f in folders:

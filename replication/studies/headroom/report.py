@@ -210,7 +210,7 @@ MEASURES = (("near_target", "near a target", "{:.2f}"), ("contacts_attackers", "
 
 def behaviour_lines(view: DataView) -> list[str]:
     """Part 4: the seed means of each experiment's behaviour measures, from data/headroom-behaviour.json."""
-    from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND, NEAR, REPLAYED
+    from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND, NEAR, REPLAYED, unmeasured
 
     out = ["### Part 4: what the defenders do (test episodes)", ""]
     record = view.sealed(BEHAVIOUR, BEHAVIOUR_COMMAND) if view is not None else None
@@ -233,6 +233,10 @@ def behaviour_lines(view: DataView) -> list[str]:
             cells.append(fmt.format(sum(vals) / len(vals)) if vals else "—")
         replayed = sum(1 for g in got if REPLAYED[0] in g)
         out.append(f"| {name} | {len(got)} ({replayed}) | " + " | ".join(cells) + " |")
+    missing = unmeasured(view.dir, record)
+    if missing:
+        out += ["", f"Not measured yet: {len(missing)} of the study's runs in data/ (`{BEHAVIOUR_COMMAND}` adds them): "
+                + ", ".join(missing) + "."]
     if record.get("not_replayed"):
         out += ["", f"Not replayed: {len(record['not_replayed'])} runs made on another numeric platform, where alone a "
                 "replay reproduces their test episodes: " + ", ".join(sorted(record["not_replayed"])) + "."]
