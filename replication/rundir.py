@@ -325,6 +325,18 @@ def write_policy(run_dir: Path, learner: Learner) -> None:
     atomic_write_bytes(Path(run_dir) / POLICY, learner.policy_bytes())
 
 
+def published_bytes(run_dir: Path, name: str, manifest: dict) -> bytes:
+    """The bytes of the run's published file ``name``, checked against the sha256 that ``manifest``
+    (the run's, already read) lists for it (RunFileError if missing or different)."""
+    path = Path(run_dir) / name
+    if not path.exists():
+        raise RunFileError(f"{path}: missing (listed in the manifest)")
+    data = path.read_bytes()
+    if hashlib.sha256(data).hexdigest() != ((manifest.get("outputs") or {}).get(name) or {}).get("sha256"):
+        raise RunFileError(f"{path}: sha256 does not match the manifest (file changed or corrupt)")
+    return data
+
+
 def open_run(run_dir: Path) -> tuple[RunConfig, Policy]:
     """A finished run's configuration and policies, after checking every file the manifest lists
     against its sha256 and the configuration against the policy's shapes (RunFileError otherwise)."""
@@ -338,11 +350,7 @@ def open_run(run_dir: Path) -> tuple[RunConfig, Policy]:
     if not isinstance(outputs, dict) or not all(isinstance(outputs.get(n), dict) for n in (POLICY, CONFIG)):
         raise RunFileError(f"{d / MANIFEST}: corrupt manifest (no outputs listing {POLICY} and {CONFIG} with their sha256)")
     for name in (CONFIG, POLICY):
-        path = d / name
-        if not path.exists():
-            raise RunFileError(f"{path}: missing (listed in the manifest)")
-        if sha256_file(path) != outputs[name].get("sha256"):
-            raise RunFileError(f"{path}: sha256 does not match the manifest (file changed or corrupt)")
+        published_bytes(d, name, manifest)
     cfg = read_config(d)
     try:
         policy = Policy(d / POLICY)

@@ -153,8 +153,9 @@ def test_the_committed_measures_cover_every_study_run_in_data():
 
     data = REPO_DIR / "data"
     record = B.read_file(data / BEHAVIOUR)
-    assert B.unmeasured(data, record) == []
+    sources = {f: B.source_digest(data / f) for f in B.study_folders(data)}
+    assert B.unmeasured(record, sources) == []
     assert set(record["runs"]) == set(B.study_folders(data))
     stale = {**record, "runs": dict(list(record["runs"].items())[1:])}  # one run's entry gone
-    assert B.unmeasured(data, stale) == [next(iter(record["runs"]))]
+    assert B.unmeasured(stale, sources) == [next(iter(record["runs"]))]
     assert not any("Not measured yet" in line for line in behaviour_lines(DataView(data)))

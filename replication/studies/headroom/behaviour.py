@@ -25,7 +25,6 @@ in world units:
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import sys
@@ -59,20 +58,13 @@ REPLAYED = ("near_target", "dist_attacker", "dist_deceiver")
 """The measures that only a replay on the run's own numeric platform gives."""
 
 
-def _published_bytes(run_dir: Path, manifest: dict, name: str) -> bytes:
-    data = (run_dir / name).read_bytes()
-    if hashlib.sha256(data).hexdigest() != manifest["outputs"][name]["sha256"]:
-        raise rundir.RunFileError(f"{run_dir / name}: sha256 does not match the manifest (file changed or corrupt)")
-    return data
-
-
 def logged_measures(run_dir: Path) -> dict:
     """The measures the run's published test files give (module docstring); RunFileError if a file
     fails its digest."""
     run_dir = Path(run_dir)
     manifest = rundir.read_json(run_dir / runfiles.MANIFEST, "manifest")
-    log = pd.read_csv(io.BytesIO(_published_bytes(run_dir, manifest, runfiles.TEST_LOG)), compression="gzip")
-    reach = pd.read_csv(io.BytesIO(_published_bytes(run_dir, manifest, runfiles.TEST_REACH)), compression="gzip")
+    log = pd.read_csv(io.BytesIO(rundir.published_bytes(run_dir, runfiles.TEST_LOG, manifest)), compression="gzip")
+    reach = pd.read_csv(io.BytesIO(rundir.published_bytes(run_dir, runfiles.TEST_REACH, manifest)), compression="gzip")
     episodes = len(log)
     tr = decompose_tr(reach)
     T, Ta = int(log["T"].sum()), int(log["Ta"].sum())
@@ -88,7 +80,7 @@ def replayed_measures(run_dir: Path) -> dict:
     run_dir = Path(run_dir)
     cfg, policy = rundir.open_run(run_dir)  # checks config and policy against the manifest
     manifest = rundir.read_json(run_dir / runfiles.MANIFEST, "manifest")
-    published = _published_bytes(run_dir, manifest, runfiles.TEST_LOG)
+    published = rundir.published_bytes(run_dir, runfiles.TEST_LOG, manifest)
     episodes = manifest["test"]["episodes"]
     rng = np.random.default_rng(seed_streams(cfg.seed)["test"])
     parts = []
@@ -145,10 +137,10 @@ def study_folders(data_dir: Path) -> list[str]:
             if rundir.is_tested(Path(data_dir) / (folder := Run(name, seed).folder))]
 
 
-def unmeasured(data_dir: Path, record: dict) -> list[str]:
-    """The study's runs in data/ that ``record`` (the file's content) lacks or holds for another copy."""
-    return [f for f in study_folders(data_dir)
-            if record.get("runs", {}).get(f, {}).get("source") != source_digest(Path(data_dir) / f)]
+def unmeasured(record: dict, sources: dict[str, str]) -> list[str]:
+    """The runs of ``sources`` (run folder -> sha256 of its manifest) that ``record`` (the file's
+    content) lacks or holds for another copy."""
+    return [f for f, digest in sources.items() if record.get("runs", {}).get(f, {}).get("source") != digest]
 
 
 def update(data_dir: Path, progress: bool = True) -> dict:
@@ -163,13 +155,14 @@ def update(data_dir: Path, progress: bool = True) -> dict:
     data_dir = Path(data_dir)
     path = data_dir / BEHAVIOUR
     record = read_file(path) if path.exists() else {"runs": {}}
-    folders = study_folders(data_dir)
+    sources = {f: source_digest(data_dir / f) for f in study_folders(data_dir)}
+    stale = set(unmeasured(record, sources))
     here = platform_id()
     todo, elsewhere = [], {}
-    for f in folders:
+    for f in sources:
         entry = record["runs"].get(f, {})
         made = platform_id(json.loads((data_dir / f / runfiles.MANIFEST).read_text())["numeric_platform"])
-        if entry.get("source") == source_digest(data_dir / f) and ("near_target" in entry or made != here):
+        if f not in stale and ("near_target" in entry or made != here):
             if made != here and "near_target" not in entry:
                 elsewhere[f] = made
             continue

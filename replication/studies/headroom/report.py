@@ -6,10 +6,12 @@ Its runs are read by ``read.study_runs``, through the one DataView the report bu
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from replication.dataview import DataView
-from replication.runfiles import BEHAVIOUR
+from replication.runfiles import BEHAVIOUR, MANIFEST
 from replication.studies.headroom import design, rules
 from replication.studies.headroom.read import highest_test_tr, progress, study_runs
 from replication.studies.mechanism import rules as mechanism_rules
@@ -99,7 +101,7 @@ def section(view: DataView) -> list[str]:
                    + ", ".join(f"s{s} {_fmt(v['test_Tr'])}" for s, v in sorted(got.items())) + " |")
     out.append("")
     out += part1_lines(runs) + part2_lines(runs) + part3_lines(runs)
-    out += behaviour_lines(view)
+    out += behaviour_lines(view, runs)
     return out
 
 
@@ -208,8 +210,9 @@ MEASURES = (("near_target", "near a target", "{:.2f}"), ("contacts_attackers", "
             ("dwell", "dwell", "{:.1f}"))
 
 
-def behaviour_lines(view: DataView) -> list[str]:
-    """Part 4: the seed means of each experiment's behaviour measures, from data/headroom-behaviour.json."""
+def behaviour_lines(view: DataView, runs: dict | None = None) -> list[str]:
+    """Part 4: the seed means of each experiment's behaviour measures, from data/headroom-behaviour.json;
+    ``runs``: ``study_runs(view)``, if already computed (its runs are the study's in data/)."""
     from replication.studies.headroom.behaviour import BEHAVIOUR_COMMAND, NEAR, REPLAYED, unmeasured
 
     out = ["### Part 4: what the defenders do (test episodes)", ""]
@@ -233,7 +236,10 @@ def behaviour_lines(view: DataView) -> list[str]:
             cells.append(fmt.format(sum(vals) / len(vals)) if vals else "—")
         replayed = sum(1 for g in got if REPLAYED[0] in g)
         out.append(f"| {name} | {len(got)} ({replayed}) | " + " | ".join(cells) + " |")
-    missing = unmeasured(view.dir, record)
+    sources = {f: hashlib.sha256(view.unchecked_bytes(view.dir / f / MANIFEST)).hexdigest()
+               for f in (view.folder(name, seed) for name, seeds in (study_runs(view) if runs is None else runs).items()
+                         for seed in seeds)}
+    missing = unmeasured(record, sources)
     if missing:
         out += ["", f"Not measured yet: {len(missing)} of the study's runs in data/ (`{BEHAVIOUR_COMMAND}` adds them): "
                 + ", ".join(missing) + "."]
