@@ -121,6 +121,40 @@ def test_the_report_has_a_table_per_test_once_its_runs_are_in(monkeypatch):
                 "| Ta/T, hidden minus visible roles (descriptive) |"):
         assert row in text, row
     assert "p17: not judged yet" in text
+    assert "- p03: the shape criterion, on the means over seeds 0, 1, 2, 3, 4: in training **holds**, in test **holds**." in text
+    assert "| p03 | test | (a) smallest step | > 0 | not stated | 3,000 [" in text and "| yes | 5/5 | none |" in text
+    assert "| Tr, hidden over visible roles, N_d = 3 |" in text and text.count("| seeds to flip |") == 3
+    # Ta/T with hidden roles just below 0.4 (p = 0.032): leaving out seed 1, 2 or 4 alone makes it not below.
+    runs[D.hidden_name(3)] = {s: {**v, "test_Ta_over_T": ta} for (s, v), ta in
+                              zip(runs[D.hidden_name(3)].items(), (0.30, 0.36, 0.38, 0.39, 0.37))}
+    text = "\n".join(R.section(None))
+    assert "| yes | hidden seed 1, hidden seed 2, hidden seed 4 |" in text
+
+
+def test_seeds_holding_and_seeds_to_flip_of_the_shape_criterion():
+    # Seed means by N_d: 2,000, 10,140, 12,000, 16,000, 15,300: (b) is 8,140 / 14,000 = 0.58, failing;
+    # without N_d = 1's seed 2 (15,000) it is 6,925 / 14,000 = 0.49, holding. No other run moves a part.
+    per_seed = {0: [2000, 1900, 2100, 2050, 1950], 1: [9000, 8000, 15000, 9500, 9200],
+                2: [12000, 11000, 13000, 12500, 11500], 3: [16000, 15000, 17000, 16500, 15500],
+                4: [15000, 14000, 16000, 17000, 14500]}
+    assert H.shape_seeds_to_flip(per_seed) == [[], [(1, 2)], []]
+    # Own sweeps: (a) fails at seed 2 only (15,000 then 13,000); (b) holds at seeds 0 (exactly 0.5) and
+    # 1 (0.47); (c) fails at seed 3 only (17,000 > 16,500).
+    assert H.shape_seeds_holding(per_seed) == [4, 2, 4]
+    assert H.shape_seeds_holding({nd: v for nd, v in per_seed.items() if nd < 4}) == [4, 2]
+    # With two seeds at an N_d, none of them is left out.
+    assert H.shape_seeds_to_flip({nd: v[:2] for nd, v in per_seed.items()}) == [[], [], []]
+
+
+def test_the_shape_verdict_waits_for_n_d_4_only_where_a_and_b_hold():
+    from replication.studies.headroom import report as R
+    from replication.studies.mechanism import rules as M
+
+    rising = {0: [1_000, 1_100], 1: [3_000, 3_200], 2: [6_000, 6_100], 3: [9_000, 9_500]}
+    assert R.shape_verdict(M.shape_parts(rising)).startswith("not judged")
+    assert R.shape_verdict(M.shape_parts({**rising, 4: [8_000, 8_500]})) == "holds"
+    assert R.shape_verdict(M.shape_parts({**rising, 4: [9_900, 9_800]})) == "fails"
+    assert R.shape_verdict(M.shape_parts({**rising, 1: [8_000, 8_000]})) == "fails"  # (b): 0.84 of the rise
 
 
 def test_what_each_test_can_detect_is_what_the_preregistration_states():
@@ -152,3 +186,25 @@ def test_the_answer_states_the_reading_in_the_preregistered_words(monkeypatch, l
     assert R.first_screen_answer(None) and not R.brief(None)
     monkeypatch.setattr(R, "study_runs", lambda view: {k: v for k, v in runs.items() if k != D.arm_name("still")})
     assert R.first_screen_answer(None) == []
+
+
+def test_the_answer_states_part_1_once_it_is_judged(monkeypatch):
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    levels = {D.sweep_experiment("p03", nd): v for nd, v in enumerate((2_000, 9_000, 12_000, 16_000, 15_000))}
+    levels |= {D.arm_name("none"): 15_000, D.arm_name("still"): 10_000}
+    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for n, v in levels.items()}
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
+    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    text = " ".join(R.first_screen_answer(None))
+    assert ("On five seeds at p03, the graded rise that the paper reports (the shape criterion) **holds** in test: "
+            "the first deceiver gives 50% [") in text
+    assert ("(it must be below 50%; the paper: 19%). That test could have gone either way there: (b)'s threshold is a "
+            "share, which any rising sweep can meet, and Tr at N_d = 3, 16,000, is 59% of the highest of any run.") in text
+    assert "at p17" not in text  # p17 is not judged
+    runs[D.sweep_experiment("p03", 1)] = {s: {**v, "test_Tr": 14_000.0} for s, v in runs[D.sweep_experiment("p03", 1)].items()}
+    assert "**fails** in test: the first deceiver gives 86% [" in " ".join(R.first_screen_answer(None))
+    del runs[D.sweep_experiment("p03", 2)]
+    assert "On five seeds" not in " ".join(R.first_screen_answer(None))

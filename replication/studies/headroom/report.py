@@ -10,6 +10,7 @@ import hashlib
 
 import numpy as np
 
+from replication import paper as PP
 from replication.dataview import DataView
 from replication.runfiles import BEHAVIOUR, MANIFEST
 from replication.studies.headroom import design, rules
@@ -28,8 +29,9 @@ def brief(view: DataView) -> list[str]:
 def first_screen_answer(view: DataView) -> list[str]:
     """The study's answer for the first screen of README.md and REPORT.md, in the words that
     paper/headroom.md (amendment of 2026-12-21, item 3) fixed before the readings existed; it
-    follows the sentence on the p14 ablation, so it starts in lower case. None until part 2's arms
-    have all five seeds."""
+    follows the sentence on the p14 ablation, so it starts in lower case; part 1's sentence
+    (``part1_answer``, amendment of 2026-12-22 (b)) comes last. None until part 2's arms have all
+    five seeds."""
     runs = study_runs(view)
     arms = _control_arms(runs)
     if any(v is None for v in arms.values()):
@@ -54,6 +56,28 @@ def first_screen_answer(view: DataView) -> list[str]:
                    f"({'below' if share['below'] else 'not below'} the {share['no_preference']:.1f} that no preference "
                    f"gives) and Tr is {vs['ratio']:.2f} times Tr with roles visible "
                    f"({'above' if vs['above'] else 'not above'} it by the pre-registered rule).")
+    return out + part1_answer(runs, view)
+
+
+def part1_answer(runs: dict, view: DataView) -> list[str]:
+    """Part 1's sentence for the first screen (paper/headroom.md, amendment of 2026-12-22 (b), item
+    4): the shape criterion at each point where it is judged, in test, with part (b) beside the
+    paper's share, and whether the test could have gone either way there."""
+    out = []
+    for pid in design.SWEEPS:
+        judged = part1_judged(runs, pid)
+        if judged is None or judged["test"]["verdict"].startswith("not judged"):
+            continue
+        j = judged["test"]
+        b = next(p for p in j["parts"] if p.name.startswith("(b)"))
+        tr3 = float(np.mean(j["per_seed"][3]))
+        high, _ = highest_test_tr(view)
+        out.append(f"On five seeds at {pid}, the graded rise that the paper reports (the shape criterion) "
+                   f"**{j['verdict']}** in test: the first deceiver gives {b.value:.0%} {_ci(b.lo, b.hi, '{:.0%}')} of "
+                   f"the rise to N_d = 3 (it must be below {b.threshold:.0%}; the paper: "
+                   f"{mechanism_rules.shape(PP.table_tr()['test'])['first_share']:.0%}). That test could have gone either way "
+                   f"there: (b)'s threshold is a share, which any rising sweep can meet, and Tr at N_d = 3, "
+                   f"{_fmt(tr3)}, is {tr3 / high:.0%} of the highest of any run.")
     return out
 
 
@@ -123,34 +147,75 @@ def _control_arms(runs: dict) -> dict[str, list[float] | None]:
             "none": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 0))}
 
 
+def _flip_runs(flips: list[tuple[int, int]]) -> str:
+    return ", ".join(f"N_d {nd} seed {design.STUDY_SEEDS[i]}" for nd, i in flips) or "none"
+
+
+def shape_verdict(parts) -> str:
+    """Part 1's verdict at one point and window (paper/headroom.md, amendment of 2026-12-22 (b),
+    item 2): the shape criterion holds where (a), (b) and (c) all hold; without N_d = 4 it fails if
+    (a) or (b) fails and is otherwise not judged."""
+    if not all(p.holds for p in parts):
+        return "fails"
+    return "holds" if len(parts) == 3 else "not judged ((a) and (b) hold; (c) waits for N_d = 4)"
+
+
+def part1_judged(runs: dict, pid: str) -> dict | None:
+    """Part 1 at one point: per window ("training", "test"), its per-seed Tr by N_d, the shape
+    criterion's parts on seed means, seeds holding, seeds to flip and the verdict; None until N_d =
+    0-3 have all five seeds."""
+    nds = sorted({*design.SWEEPS[pid], *[k for p, k in design.LAST if p == pid]})
+    out = {}
+    for key, label in (("train_Tr", "training"), ("test_Tr", "test")):
+        vals = {nd: _values(runs, design.sweep_experiment(pid, nd), key) for nd in nds}
+        per_seed = {nd: v for nd, v in vals.items() if v is not None}
+        if not all(nd in per_seed for nd in range(4)):
+            return None
+        parts = mechanism_rules.shape_parts(per_seed)
+        out[label] = {"per_seed": per_seed, "parts": parts, "holding": rules.shape_seeds_holding(per_seed),
+                      "flips": rules.shape_seeds_to_flip(per_seed), "verdict": shape_verdict(parts)}
+    return out
+
+
+def _stated(pid: str, part: str) -> str:
+    """What paper/headroom.md stated in advance for one part of part 1 at one point."""
+    if pid == design.CONTROL_POINT and not part.startswith("(b)"):
+        return "not stated"
+    return design.DETECTABLE["shape " + pid]
+
+
 def part1_lines(runs: dict) -> list[str]:
     """Part 1's table: each part of the shape criterion at each point, in training and in test, with
-    its 95% interval over seeds, its margin and what the pre-registration said it could detect."""
+    its 95% interval over seeds, its margin, what the pre-registration said it could detect, the
+    seeds holding and the seeds to flip; then the verdict per point and window."""
     out = ["### Part 1: the sweep where Tr has room (shape criterion of paper/mechanism.md, step 3)", "",
-           "| point | window | part | threshold | stated in advance | value [95% interval] | margin | holds |",
-           "|---|---|---|---|---|---|---|---|"]
-    waiting = []
-    for pid, nds in design.SWEEPS.items():
-        nds = sorted({*nds, *[k for p, k in design.LAST if p == pid]})
-        per_split = {}
-        for key, label in (("train_Tr", "training"), ("test_Tr", "test")):
-            vals = {nd: _values(runs, design.sweep_experiment(pid, nd), key) for nd in nds}
-            per_split[label] = {nd: v for nd, v in vals.items() if v is not None}
-        if not all(nd in per_split["test"] for nd in range(4)):
+           "| point | window | part | threshold | stated in advance | value [95% interval] | margin | holds | seeds holding "
+           "| seeds to flip |", "|---|---|---|---|---|---|---|---|---|---|"]
+    waiting, verdicts = [], []
+    for pid in design.SWEEPS:
+        judged = part1_judged(runs, pid)
+        if judged is None:
             waiting.append(pid)
             continue
-        for label, per_seed in per_split.items():
-            for part in mechanism_rules.shape_parts(per_seed):
+        for label, j in judged.items():
+            n = len(j["per_seed"][0])
+            for part, holding, flips in zip(j["parts"], j["holding"], j["flips"]):
                 thr = f"{'>' if part.higher_holds else '<'} {part.threshold:g}"
                 fmt = "{:.2f}" if part.name.startswith("(b)") else "{:,.0f}"
-                out.append(f"| {pid} | {label} | {part.name} | {thr} | {design.DETECTABLE['shape ' + pid]} | "
+                out.append(f"| {pid} | {label} | {part.name} | {thr} | {_stated(pid, part.name)} | "
                            f"{fmt.format(part.value)} {_ci(part.lo, part.hi, fmt)} | {_margin(part.margin)} | "
-                           f"{'yes' if part.holds else 'no'} |")
-            if 4 not in per_seed:
-                out.append(f"| {pid} | {label} | (c) Tr3 - Tr4 | > 0 | | not run (N_d = 4 is made last) | | |")
+                           f"{'yes' if part.holds else 'no'} | {holding}/{n} | {_flip_runs(flips)} |")
+            if 4 not in j["per_seed"]:
+                out.append(f"| {pid} | {label} | (c) Tr3 - Tr4 | > 0 | | not run (N_d = 4 is made last) | | | | |")
+        verdicts.append(f"- {pid}: the shape criterion, on the means over seeds {_seed_list()}: in training "
+                        f"**{judged['training']['verdict']}**, in test **{judged['test']['verdict']}**.")
     out = out[:2] if len(waiting) == len(design.SWEEPS) else out + [""]
-    out += [f"- {pid}: not judged yet (N_d = 0-3 need all five seeds)." for pid in waiting]
+    out += verdicts + [f"- {pid}: not judged yet (N_d = 0-3 need all five seeds)." for pid in waiting]
     return out + [""]
+
+
+def _seed_list() -> str:
+    return ", ".join(str(s) for s in design.STUDY_SEEDS)
 
 
 def part2_lines(runs: dict) -> list[str]:
@@ -192,15 +257,19 @@ def part3_lines(runs: dict) -> list[str]:
     share = rules.share_below_no_preference(ta_hidden, 3)
     vs = rules.comparison(hidden, full)
     diff = rules.welch_difference(ta_hidden, ta_full)
-    out += ["| test | threshold | stated in advance | outcome | p | margin | holds |", "|---|---|---|---|---|---|---|",
+    share_flips = rules.seeds_that_flip({"hidden": ta_hidden}, lambda hidden: rules.share_below_no_preference(hidden, 3)["below"])
+    names = {"a": "hidden", "b": "visible"}
+    out += ["| test | threshold | stated in advance | outcome | p | margin | holds | seeds to flip |",
+            "|---|---|---|---|---|---|---|---|",
             f"| Ta/T, hidden roles, N_d = 3, below no preference | < {share['no_preference']:.1f} (one-sided t, p < "
             f"{rules.TEST_LEVEL}) | {design.DETECTABLE['share']} | {share['mean']:.3f} {_ci(*share['ci'], '{:.3f}')} | "
-            f"{share['p']:.3g} | {_margin(rules.share_margin(share))} | {'yes' if share['below'] else 'no'} |",
+            f"{share['p']:.3g} | {_margin(rules.share_margin(share))} | {'yes' if share['below'] else 'no'} | "
+            f"{_flips(share_flips)} |",
             f"| Tr, hidden over visible roles, N_d = 3 | ratio >= {rules.RATIO}, p < {rules.TEST_LEVEL} | "
             f"{design.DETECTABLE['comparison']} | {vs['ratio']:.2f} {_ci(*vs['ci'])} | {vs['p']:.3g} | "
-            f"{_margin(vs['margin'])} | {'yes' if vs['above'] else 'no'} |",
+            f"{_margin(vs['margin'])} | {'yes' if vs['above'] else 'no'} | {_flips([(names[x], i) for x, i in vs['flips']])} |",
             f"| Ta/T, hidden minus visible roles (descriptive) | — | — | {diff['difference']:+.3f} "
-            f"{_ci(*diff['ci'], '{:+.3f}')} | | | |", ""]
+            f"{_ci(*diff['ci'], '{:+.3f}')} | | | | |", ""]
     return out
 
 

@@ -13,6 +13,7 @@ from scipy import stats
 
 from replication.aggregate import in_half_widths
 from replication.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, percentile_interval
+from replication.studies.mechanism import rules as mechanism_rules
 
 RATIO = 1.4
 """An arm is "above" another if the ratio of their mean test Tr is at least this..."""
@@ -77,6 +78,34 @@ def seeds_that_flip(arms: dict[str, list[float]], decide) -> list[tuple[str, int
             fewer = {**arms, name: [v for k, v in enumerate(values) if k != i]}
             if decide(**fewer) != base:
                 out.append((name, i))
+    return out
+
+
+def _shape_holds(per_seed: dict[int, list[float]]) -> list[bool]:
+    """Whether each part of the shape criterion holds on seed means (``mechanism_rules.shape_parts``,
+    in its order; no interval is needed, so one resample is drawn)."""
+    return [p.holds for p in mechanism_rules.shape_parts(per_seed, resamples=1)]
+
+
+def shape_seeds_holding(per_seed: dict[int, list[float]]) -> list[int]:
+    """Part 1: per part of the shape criterion, how many seeds' own sweeps (seed i at every N_d of
+    ``per_seed``: N_d -> per-seed Tr, in seed order) meet it (paper/headroom.md, amendment of
+    2026-12-22 (b), item 1)."""
+    n = min(len(v) for v in per_seed.values())
+    own = [_shape_holds({nd: [v[i]] for nd, v in per_seed.items()}) for i in range(n)]
+    return [sum(part) for part in zip(*own)]
+
+
+def shape_seeds_to_flip(per_seed: dict[int, list[float]]) -> list[list[tuple[int, int]]]:
+    """Part 1: per part of the shape criterion, the runs (N_d, seed index) whose leaving out alone
+    changes whether the part holds on seed means; an N_d keeps at least two seeds (paper/headroom.md,
+    amendment of 2026-12-22 (b), item 1)."""
+    arms = {f"nd{nd}": list(v) for nd, v in per_seed.items()}
+    out = []
+    for j in range(len(_shape_holds(per_seed))):
+        def part_holds(**a):
+            return _shape_holds({int(k[2:]): v for k, v in a.items()})[j]
+        out.append([(int(name[2:]), i) for name, i in seeds_that_flip(arms, part_holds)])
     return out
 
 
