@@ -160,6 +160,19 @@ def test_the_first_screen_carries_the_headroom_answer_once_there_is_one(monkeypa
     monkeypatch.setattr(headline.headroom_report, "first_screen_answer", lambda v: ["at p03 the full arm is above both controls."])
     after = "\n".join(headline.first_screen(view, families(view)))
     assert "at p03 the full arm is above both controls." in after and "runs in)" not in after
+    assert "where Tr has room" not in after and "still deceivers (bodies" not in after
+    column = {"tr0": 2_000.0, "tr3": 16_000.0, "first": 0.7, "none": 17_000.0, "still": 12_000.0,
+              "seeds": [0, 1, 2, 3, 4], "first_seeds": [0, 1, 2, 3, 4], "none_seeds": [0, 1, 2, 3, 4],
+              "still_seeds": [0, 1, 2, 3, 4]}
+    monkeypatch.setattr(headline.headroom_report, "headline_column", lambda v: column)
+    lines = headline.first_screen(view, families(view))
+    header = next(x for x in lines if x.startswith("| test episodes, Tr per 1,000 |"))
+    assert header.endswith("| p03, where Tr has room (headroom study) |")
+    assert "| ratio, N_d = 3 to N_d = 0 |" in "\n".join(lines) and any(x.endswith("| 8.0 (seeds 0-4) |") for x in lines)
+    still = next(x for x in lines if x.startswith("| Tr, three still deceivers"))
+    assert still.endswith("| – | – | – | 12,000 (seeds 0-4) |")
+    assert "| p14, selected by the sensitivity study |" in header  # the headroom point does not displace the chosen one
+    assert "(p14), Tr rises" in "\n".join(lines)
 
 
 def test_the_verdicts_words_follow_the_numbers():

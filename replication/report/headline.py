@@ -15,6 +15,7 @@ from replication.dataview import DataView
 from replication.studies.claims.read import SeedRuns, seed_zero
 from replication.studies.claims.report import claim_columns
 from replication.studies.claims.rules import RULES
+from replication.studies.headroom import design as headroom_design
 from replication.studies.headroom import report as headroom_report
 from replication.studies.headroom.read import highest_test_tr, progress, study_runs
 from replication.studies.mechanism import read as mechanism_read
@@ -58,9 +59,10 @@ def _first_share(sweep: dict | None) -> float | str:
 
 
 def headline_rows(view: DataView, loaded: dict[str, dict[int, SeedRuns]]) -> dict:
-    """The headline numbers by column ("paper", "p12", the selected point): Tr at N_d = 0 and 3 in
-    test, their ratio, the first deceiver's share of the rise to N_d = 3, Tr with deceivers that have
-    no reward, and the seeds each rests on."""
+    """The headline numbers by column ("paper", "p12", the selected point, and the headroom study's
+    point once its controls are in): Tr at N_d = 0 and 3 in test, their ratio, the first deceiver's
+    share of the rise to N_d = 3, Tr with deceivers that have no reward (and, at the headroom point,
+    with still deceivers), and the seeds each rests on."""
     paper = PP.table_tr()["test"]
     cols = {"paper": {"tr0": paper[0], "tr3": paper[3], "first": mechanism_rules.shape(paper)["first_share"],
                       "none": float("nan"), "seeds": "one run each"}}
@@ -81,6 +83,9 @@ def headline_rows(view: DataView, loaded: dict[str, dict[int, SeedRuns]]) -> dic
                         "first": _first_share(sweep),
                         "none": _mean(c.Tr for c in ab["none"].values()), "none_seeds": sorted(ab["none"]),
                         "seeds": list(mechanism_read.sweep_seeds(chosen)), "first_seeds": list(mechanism_read.sweep_seeds(chosen))}
+    headroom = headroom_report.headline_column(view)
+    if headroom:
+        cols[headroom_design.CONTROL_POINT] = headroom
     for c in cols.values():
         c["ratio"] = c["tr3"] / max(c["tr0"], 1.0)
     return cols
@@ -120,7 +125,7 @@ def first_screen(view: DataView, loaded: dict[str, dict[int, SeedRuns]], cols: l
     ``cols``: ``claims.report.claim_columns(loaded)``, if already computed."""
     rows = headline_rows(view, loaded)
     archive = sensitivity_design.ARCHIVE_POINT
-    chosen = next((k for k in rows if k not in ("paper", archive)), None)
+    chosen = next((k for k in rows if k not in ("paper", archive, headroom_design.CONTROL_POINT)), None)
     a, p = rows[archive], rows["paper"]
     claims = dict(claim_columns(loaded) if cols is None else cols)
     s3 = next((r["S3"]["verdict"] for label, r in claims.items() if label.startswith("archive's")), "not testable")
@@ -161,6 +166,8 @@ def first_screen(view: DataView, loaded: dict[str, dict[int, SeedRuns]], cols: l
     head = {"paper": "the paper", archive: f"{archive}, the archive's constants"}
     if chosen:
         head[chosen] = f"{chosen}, selected by the sensitivity study"
+    if headroom_design.CONTROL_POINT in rows:
+        head[headroom_design.CONTROL_POINT] = f"{headroom_design.CONTROL_POINT}, where Tr has room (headroom study)"
     out += ["", "| test episodes, Tr per 1,000 | " + " | ".join(head[k] for k in cols) + " |",
             "|---|" + "---:|" * len(cols)]
     table = [("Tr, no deceivers (N_d = 0)", "tr0", "count", "seeds"),
@@ -168,10 +175,12 @@ def first_screen(view: DataView, loaded: dict[str, dict[int, SeedRuns]], cols: l
              ("ratio, N_d = 3 to N_d = 0", "ratio", "ratio", "seeds"),
              ("first deceiver's share of the rise to N_d = 3", "first", "share", "first_seeds"),
              ("Tr, three deceivers with no reward", "none", "count", "none_seeds")]
+    if headroom_design.CONTROL_POINT in rows:
+        table.append(("Tr, three still deceivers (bodies that do not move)", "still", "count", "still_seeds"))
     for label, key, kind, seeds_key in table:
         cells = []
         for k in cols:
-            cell = _fmt(rows[k][key], kind)
+            cell = _fmt(rows[k].get(key, float("nan")), kind)
             if cell != DASH and k != "paper":
                 cell += f" ({_seeds(rows[k].get(seeds_key, rows[k]['seeds']))})"
             cells.append(cell)

@@ -31,9 +31,10 @@ def progress(runs: dict[str, dict[int, dict]]) -> tuple[int, int]:
 
 
 def highest_test_tr(view: DataView) -> tuple[float, str]:
-    """The highest test Tr per 1,000 episodes of any run of the paper's scene in data/, and its run
-    (folder). The fault runs (data/power/: a changed target radius among them) and the short
-    reference ensembles (data/ensemble/) are left out."""
+    """The highest test Tr per 1,000 episodes of any run in data/ whose world has the paper's geometry
+    and physics, and its run (folder). Every study's scene options (N_d, rewards, still deceivers,
+    hidden roles) keep those; the fault runs (data/power/: a changed target radius among them) do
+    not, and they and the short reference ensembles (data/ensemble/) are left out."""
     def compute():
         best = (float("-inf"), "")
         for folder in view.index():

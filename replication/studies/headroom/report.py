@@ -81,6 +81,24 @@ def part1_answer(runs: dict, view: DataView) -> list[str]:
     return out
 
 
+def headline_column(view: DataView) -> dict | None:
+    """The first screen's column for CONTROL_POINT (paper/headroom.md, amendment of 2026-12-22 (c)),
+    in the keys of ``report.headline.headline_rows``: test Tr at N_d = 0 and 3, the first deceiver's
+    share of the rise (once N_d = 1-2 have five seeds too), Tr with deceivers that have no reward and
+    with still deceivers, and the seeds each rests on. None until part 2's arms have all five seeds."""
+    runs = study_runs(view)
+    arms = _control_arms(runs)
+    if any(v is None for v in arms.values()):
+        return None
+    seeds = list(design.STUDY_SEEDS)
+    judged = part1_judged(runs, design.CONTROL_POINT)
+    first = (float("nan") if judged is None else
+             next(p.value for p in judged["test"]["parts"] if p.name.startswith("(b)")))
+    return {"tr0": float(np.mean(arms["none"])), "tr3": float(np.mean(arms["full"])), "first": first,
+            "none": float(np.mean(arms["no_reward"])), "still": float(np.mean(arms["still"])),
+            "seeds": seeds, "first_seeds": seeds, "none_seeds": seeds, "still_seeds": seeds}
+
+
 MEANING = {
     "learned luring": "the p14 reading (bodies, not deception) does not hold where deception could show; p14's test "
                       "could not have shown it",
