@@ -241,7 +241,11 @@ def part2_lines(runs: dict) -> list[str]:
     advance, the ratio with its interval, the Welch p, the margin and the seeds that would flip it;
     then the reading."""
     arms = _control_arms(runs)
-    out = ["### Part 2: the controls at p03, N_d = 3", ""]
+    others = [p for p in design.SWEEPS if p != design.CONTROL_POINT]
+    out = ["### Part 2: the controls at p03, N_d = 3", "",
+           f"The controls run at {design.CONTROL_POINT} alone, so no reading is named at {', '.join(others)}: its seeds "
+           "differ too much for an arm comparison (sigma 1.38 of log Tr at N_d = 3, seeds 0-1; a ratio of about 11 "
+           "would be needed; paper/headroom.md, \"Power\"). Its sweep is part 1's.", ""]
     if any(v is None for v in arms.values()):
         return out + ["Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms.", ""]
     got = rules.control_readings(**arms)
