@@ -86,41 +86,81 @@ def test_the_studys_file_of_measures_is_made_once_per_run_and_checked(tested_run
         B.read_file(data / BEHAVIOUR)
 
 
-def test_a_run_made_on_another_platform_waits_for_one_of_its_own(tested_run, tmp_path):
-    from replication.studies.headroom import behaviour as B
+def _study_copy(tested_run, data, vendor=None, foreign_log=None):
+    """The tested run as the study's no-reward arm at seed 1 under ``data``; its manifest says
+    ``vendor`` made it, and its test log is ``foreign_log``'s (with that digest recorded), if given."""
     from replication.studies.headroom.design import arm_name
 
-    data = tmp_path / "data"
     folder = data / "headroom" / f"{arm_name('none')}-s1"
     shutil.copytree(tested_run, folder)
     manifest = json.loads((folder / runfiles.MANIFEST).read_text())
-    manifest["numeric_platform"]["cpu_vendor"] = "SomeOtherVendor"
+    if vendor:
+        manifest["numeric_platform"]["cpu_vendor"] = vendor
+    if foreign_log:
+        shutil.copy(foreign_log / runfiles.TEST_LOG, folder / runfiles.TEST_LOG)
+        manifest["outputs"][runfiles.TEST_LOG]["sha256"] = rundir.sha256_file(folder / runfiles.TEST_LOG)
     (folder / runfiles.MANIFEST).write_text(json.dumps(manifest))
-    rec = B.update(data, progress=False)
-    key = f"headroom/{arm_name('none')}-s1"
-    assert list(rec["not_replayed"]) == [key]
-    # the published files still give the logged measures, and nothing a replay would give
-    assert rec["runs"][key]["contacts_attackers"] == B.logged_measures(tested_run)["contacts_attackers"]
-    assert not set(B.REPLAYED) & set(rec["runs"][key]) and "replayed_on" not in rec["runs"][key]
-    assert B.update(data, progress=False) == rec  # nothing new: the same record, the run still waiting
+    return folder, f"headroom/{arm_name('none')}-s1"
 
 
-def test_a_run_not_replayed_is_replayed_on_a_machine_of_its_platform(tested_run, tmp_path, monkeypatch):
-    """The same manifest, read first where the run's platform is not this machine's, then where it is."""
+@pytest.fixture(scope="module")
+def other_run(tmp_path_factory):
+    from replication.fingerprint import run_recipe
+
+    out = tmp_path_factory.mktemp("behaviour") / "sweep-nd0"
+    run_recipe("sweep-nd0", out)
+    return out
+
+
+def test_a_run_from_another_platform_is_replayed_where_its_replay_gives_its_test_log(tested_run, tmp_path):
+    """The platform's name is not what decides (paper/headroom.md, amendment of 2026-12-22 (d)): a run
+    said to be made elsewhere whose replay here gives its test log byte for byte is measured here."""
     from replication.studies.headroom import behaviour as B
-    from replication.studies.headroom.design import arm_name
 
     data = tmp_path / "data"
-    folder = data / "headroom" / f"{arm_name('none')}-s1"
-    shutil.copytree(tested_run, folder)
-    key = f"headroom/{arm_name('none')}-s1"
-    real = B.platform_id
-    monkeypatch.setattr(B, "platform_id", lambda *p: real(*p) if p else "x86_64-another-machine")
+    folder, key = _study_copy(tested_run, data, vendor="SomeOtherVendor")
+    rec = B.update(data, progress=False)
+    assert rec["not_replayed"] == {} and rec["runs"][key]["replayed_on"] == B.platform_id()
+    assert rec["runs"][key] == {"source": B.source_digest(folder), **B.measures(tested_run),
+                                "replayed_on": B.platform_id(), "code_version": rec["runs"][key]["code_version"]}
+
+
+def test_a_run_whose_replay_differs_waits_if_made_elsewhere_and_is_an_error_if_made_here(tested_run, other_run, tmp_path):
+    from replication.studies.headroom import behaviour as B
+
+    data = tmp_path / "elsewhere"
+    folder, key = _study_copy(tested_run, data, vendor="SomeOtherVendor", foreign_log=other_run)
+    rec = B.update(data, progress=False)
+    made = B.platform_id(json.loads((folder / runfiles.MANIFEST).read_text())["numeric_platform"])
+    assert rec["not_replayed"] == {key: {"made_on": made, "tried_on": B.platform_id()}}
+    # the published files still give the logged measures, and nothing a replay would give
+    assert rec["runs"][key]["contacts_attackers"] == B.logged_measures(folder)["contacts_attackers"]
+    assert not set(B.REPLAYED) & set(rec["runs"][key]) and "replayed_on" not in rec["runs"][key]
+    assert B.update(data, progress=False) == rec  # tried again, still waiting: the same record
+    here = tmp_path / "here"
+    _study_copy(tested_run, here, foreign_log=other_run)
+    with pytest.raises(ReplayMismatch, match="differ from"):
+        B.update(here, progress=False)
+
+
+def test_a_run_not_replayed_is_replayed_once_a_replay_reproduces_it(tested_run, tmp_path, monkeypatch):
+    """The same manifest, tried first where its replay differs, then where it reproduces."""
+    from replication.studies.headroom import behaviour as B
+
+    data = tmp_path / "data"
+    folder, key = _study_copy(tested_run, data, vendor="SomeOtherVendor")
+    real = B.replayed_measures
+
+    def differs(run_dir):
+        raise ReplayMismatch(f"{run_dir}: the replayed test episodes differ from {runfiles.TEST_LOG}")
+
+    monkeypatch.setattr(B, "replayed_measures", differs)
     assert list(B.update(data, progress=False)["not_replayed"]) == [key]
-    monkeypatch.setattr(B, "platform_id", real)
+    monkeypatch.setattr(B, "replayed_measures", real)
     rec = B.update(data, progress=False)
     assert rec["not_replayed"] == {} and rec["runs"][key] == {"source": B.source_digest(folder), **B.measures(tested_run),
-                                                             "replayed_on": real(), "code_version": rec["runs"][key]["code_version"]}
+                                                             "replayed_on": B.platform_id(),
+                                                             "code_version": rec["runs"][key]["code_version"]}
 
 
 def test_the_logged_measures_are_those_the_replay_reproduces(tested_run):
@@ -159,3 +199,11 @@ def test_the_committed_measures_cover_every_study_run_in_data():
     stale = {**record, "runs": dict(list(record["runs"].items())[1:])}  # one run's entry gone
     assert B.unmeasured(stale, sources) == [next(iter(record["runs"]))]
     assert not any("Not measured yet" in line for line in behaviour_lines(DataView(data)))
+    # every run still waiting is named, with where it was made and where its replay was tried
+    waiting = [line for line in behaviour_lines(DataView(data)) if line.startswith("Not replayed: ")]
+    assert len(waiting) == (1 if record["not_replayed"] else 0)
+    for folder, w in record["not_replayed"].items():
+        assert folder in waiting[0] and f"made on `{w['made_on']}`, whose replay on `{w['tried_on']}`" in waiting[0]
+    # a run with replayed measures has them all, and says where it was replayed
+    for folder, entry in record["runs"].items():
+        assert (folder in record["not_replayed"]) == ("replayed_on" not in entry) == (not set(B.REPLAYED) <= set(entry))

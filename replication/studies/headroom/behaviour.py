@@ -16,7 +16,8 @@ The *replayed* ones need the positions, which no published file holds: the run's
 played again with its published policy from its own test stream, batch by batch as
 ``replication.rollout.play`` plays them, and the replayed per-episode log must equal the published
 one byte for byte (else ``ReplayMismatch``: another numeric platform or other code), so they
-describe the episodes the published numbers count. Means over the test episodes' defender-steps,
+describe the episodes the published numbers count. The run's own numeric platform reproduces
+them; another may (paper/headroom.md, amendment of 2026-12-22 (d)): the byte check decides. Means over the test episodes' defender-steps,
 in world units:
 - ``near_target``: share of defender-steps within ``NEAR`` of a target's centre;
 - ``dist_attacker``, ``dist_deceiver``: distance from a defender to its nearest attacker and to its
@@ -55,7 +56,7 @@ class ReplayMismatch(RuntimeError):
 
 
 REPLAYED = ("near_target", "dist_attacker", "dist_deceiver")
-"""The measures that only a replay on the run's own numeric platform gives."""
+"""The measures that only a replay gives, where it reproduces the published test log."""
 
 
 def logged_measures(run_dir: Path) -> dict:
@@ -145,11 +146,12 @@ def unmeasured(record: dict, sources: dict[str, str]) -> list[str]:
 
 def update(data_dir: Path, progress: bool = True) -> dict:
     """Measure every run of the study that data/ holds and the file lacks (or holds for another copy of
-    the run, or without the replayed measures where this machine can now replay it), and write
-    data/headroom-behaviour.json. Entries keyed by run folder, each with its source manifest's sha256
-    and the logged measures; a run made on this numeric platform also gets the replayed ones, with
-    the platform and code version that replayed it. ``not_replayed``: the runs still without them,
-    each with the platform that made it."""
+    the run, or without the replayed measures), and write data/headroom-behaviour.json. Entries keyed
+    by run folder, each with its source manifest's sha256 and the logged measures, and the replayed
+    ones, with the platform and code version that replayed it, where the replay here gives the
+    published test log byte for byte (paper/headroom.md, amendment of 2026-12-22 (d)). A replay that
+    differs leaves a run made on another numeric platform in ``not_replayed`` (with the platform that
+    made it and the one that tried), and is a ReplayMismatch for a run made on this one."""
     from tqdm import tqdm
 
     data_dir = Path(data_dir)
@@ -158,21 +160,17 @@ def update(data_dir: Path, progress: bool = True) -> dict:
     sources = {f: source_digest(data_dir / f) for f in study_folders(data_dir)}
     stale = set(unmeasured(record, sources))
     here = platform_id()
-    todo, elsewhere = [], {}
-    for f in sources:
-        entry = record["runs"].get(f, {})
-        made = platform_id(json.loads((data_dir / f / runfiles.MANIFEST).read_text())["numeric_platform"])
-        if f not in stale and ("near_target" in entry or made != here):
-            if made != here and "near_target" not in entry:
-                elsewhere[f] = made
-            continue
-        todo.append(f)
-        if made != here:  # a replay could not reproduce the run here: those measures wait for a machine of its platform
-            elsewhere[f] = made
+    todo = [f for f in sources if f in stale or REPLAYED[0] not in record["runs"][f]]
+    elsewhere = {}
     for folder in tqdm(todo, desc="behaviour", unit="run", disable=not progress):
-        entry = {"source": source_digest(data_dir / folder), **logged_measures(data_dir / folder)}
-        if folder not in elsewhere:
+        made = platform_id(json.loads((data_dir / folder / runfiles.MANIFEST).read_text())["numeric_platform"])
+        entry = {"source": sources[folder], **logged_measures(data_dir / folder)}
+        try:
             entry.update(replayed_measures(data_dir / folder), replayed_on=here, code_version=code_version())
+        except ReplayMismatch:
+            if made == here:
+                raise
+            elsewhere[folder] = {"made_on": made, "tried_on": here}  # waits for a machine whose replay reproduces it
         record["runs"][folder] = entry
     record["runs"] = dict(sorted(record["runs"].items()))
     record["not_replayed"] = dict(sorted(elsewhere.items()))
@@ -195,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"{Path(args.data) / BEHAVIOUR}: {len(rec['runs'])} runs measured; for {len(rec['not_replayed'])}, made on "
-          "another numeric platform, the replayed measures wait for a machine of theirs (listed under not_replayed)")
+          "another numeric platform whose replay here differs, the replayed measures wait for a machine that reproduces "
+          "them (listed under not_replayed)")
     return 0
 
 

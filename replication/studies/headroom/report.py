@@ -313,8 +313,8 @@ def behaviour_lines(view: DataView, runs: dict | None = None) -> list[str]:
     out += [f"Means over the seeds measured; near a target: the share of defender-steps within {NEAR} of a target; "
             "contacts per 1,000 episodes; distances in world units; reach share and dwell as in the mechanism study's "
             "step 2. Contacts, reach share and dwell come from each run's published test files; the share near a target "
-            "and the distances from a replay of its test episodes, which reproduces them only on the numeric platform "
-            "that made the run (*replayed*: the seeds that have those).", "",
+            "and the distances from a replay of its test episodes, kept only where it gives the published test log "
+            "byte for byte (*replayed*: the seeds that have those).", "",
             "| experiment | seeds (replayed) | " + " | ".join(m[1] for m in MEASURES) + " |",
             "|---" * (len(MEASURES) + 2) + "|"]
     for name, *_ in design.experiments():
@@ -335,6 +335,10 @@ def behaviour_lines(view: DataView, runs: dict | None = None) -> list[str]:
         out += ["", f"Not measured yet: {len(missing)} of the study's runs in data/ (`{BEHAVIOUR_COMMAND}` adds them): "
                 + ", ".join(missing) + "."]
     if record.get("not_replayed"):
-        out += ["", f"Not replayed: {len(record['not_replayed'])} runs made on another numeric platform, where alone a "
-                "replay reproduces their test episodes: " + ", ".join(sorted(record["not_replayed"])) + "."]
+        groups: dict[tuple[str, str], list[str]] = {}
+        for f, w in sorted(record["not_replayed"].items()):
+            groups.setdefault((w["made_on"], w["tried_on"]), []).append(f)
+        out += ["", "Not replayed: " + "; ".join(
+            f"{len(fs)} runs made on `{made}`, whose replay on `{tried}` did not give their test episodes byte for byte "
+            f"({', '.join(fs)})" for (made, tried), fs in groups.items()) + "."]
     return out + [""]
