@@ -138,10 +138,12 @@ def test_seeds_holding_and_seeds_to_flip_of_the_shape_criterion():
                 2: [12000, 11000, 13000, 12500, 11500], 3: [16000, 15000, 17000, 16500, 15500],
                 4: [15000, 14000, 16000, 17000, 14500]}
     assert H.shape_seeds_to_flip(per_seed) == [[], [(1, 2)], []]
-    # Own sweeps: (a) fails at seed 2 only (15,000 then 13,000); (b) holds at seeds 0 (exactly 0.5) and
-    # 1 (0.47); (c) fails at seed 3 only (17,000 > 16,500).
-    assert H.shape_seeds_holding(per_seed) == [4, 2, 4]
-    assert H.shape_seeds_holding({nd: v for nd, v in per_seed.items() if nd < 4}) == [4, 2]
+    # Own sweeps: (a) fails at seed 2 only (15,000 then 13,000); (b) holds at seed 1 only (0.47; seed 0's
+    # share is exactly 0.5, not below it); (c) fails at seed 3 only (17,000 > 16,500).
+    from replication.studies.mechanism.rules import shape_seeds_holding
+
+    assert shape_seeds_holding(per_seed) == [4, 1, 4]
+    assert shape_seeds_holding({nd: v for nd, v in per_seed.items() if nd < 4}) == [4, 1]
     # With two seeds at an N_d, none of them is left out.
     assert H.shape_seeds_to_flip({nd: v[:2] for nd, v in per_seed.items()}) == [[], [], []]
 

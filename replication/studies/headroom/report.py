@@ -190,7 +190,7 @@ def part1_judged(runs: dict, pid: str) -> dict | None:
         if not all(nd in per_seed for nd in range(4)):
             return None
         parts = mechanism_rules.shape_parts(per_seed)
-        out[label] = {"per_seed": per_seed, "parts": parts, "holding": rules.shape_seeds_holding(per_seed),
+        out[label] = {"per_seed": per_seed, "parts": parts, "holding": mechanism_rules.shape_seeds_holding(per_seed),
                       "flips": rules.shape_seeds_to_flip(per_seed), "verdict": shape_verdict(parts)}
     return out
 

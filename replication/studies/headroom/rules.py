@@ -87,15 +87,6 @@ def _shape_holds(per_seed: dict[int, list[float]]) -> list[bool]:
     return [p.holds for p in mechanism_rules.shape_parts(per_seed, resamples=1)]
 
 
-def shape_seeds_holding(per_seed: dict[int, list[float]]) -> list[int]:
-    """Part 1: per part of the shape criterion, how many seeds' own sweeps (seed i at every N_d of
-    ``per_seed``: N_d -> per-seed Tr, in seed order) meet it (paper/headroom.md, amendment of
-    2026-12-22 (b), item 1)."""
-    n = min(len(v) for v in per_seed.values())
-    own = [_shape_holds({nd: [v[i]] for nd, v in per_seed.items()}) for i in range(n)]
-    return [sum(part) for part in zip(*own)]
-
-
 def shape_seeds_to_flip(per_seed: dict[int, list[float]]) -> list[list[tuple[int, int]]]:
     """Part 1: per part of the shape criterion, the runs (N_d, seed index) whose leaving out alone
     changes whether the part holds on seed means; an N_d keeps at least two seeds (paper/headroom.md,

@@ -233,7 +233,9 @@ def shape_parts(per_seed: dict[int, list[float]], resamples: int = BOOTSTRAP_RES
 
 
 def shape_seeds_holding(per_seed: dict[int, list[float]]) -> list[int]:
-    """Per part (a), (b), (c): the number of seeds whose own sweep meets it."""
+    """Per part (a), (b) and, where ``per_seed`` has N_d = 4, (c): the number of seeds whose own sweep
+    (seed i at every N_d) meets it."""
     n = len(per_seed[0])
-    sweeps = [shape({nd: per_seed[nd][i] for nd in range(5)}) for i in range(n)]
-    return [sum(s["rises"] for s in sweeps), sum(s["graded"] for s in sweeps), sum(s["falls_at_4"] for s in sweeps)]
+    sweeps = [shape({4: math.nan, **{nd: per_seed[nd][i] for nd in per_seed}}) for i in range(n)]
+    counts = [sum(s["rises"] for s in sweeps), sum(s["graded"] for s in sweeps), sum(s["falls_at_4"] for s in sweeps)]
+    return counts if 4 in per_seed else counts[:2]
