@@ -185,6 +185,8 @@ def test_the_answer_states_the_reading_in_the_preregistered_words(monkeypatch, l
     monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
     text = " ".join(R.first_screen_answer(None))
     assert f"reads *{reading}*" in text and words in text
+    # p03 is defined where the first screen first names it (tests/test_readme.py's term check)
+    assert text.startswith("at p03 (reward constants of that search at which Tr without deceivers is 2,000), where")
     assert R.first_screen_answer(None) and not R.brief(None)
     monkeypatch.setattr(R, "study_runs", lambda view: {k: v for k, v in runs.items() if k != D.arm_name("still")})
     assert R.first_screen_answer(None) == []

@@ -72,6 +72,8 @@ DEFINED = {  # term -> the words that define it; no use of the term may come bef
     "p12": "before any sweep (p12)", "p14": "search selected (p14)",
     "partly": "*partly*:", "within noise": "*within noise*:", "fragile": "*fragile*", "held-out": "*held-out seeds*:",
     "c'": "c' = 10 (the attackers' reward",
+    # the headroom study's answer defines p03 on the first screen; until it exists, the studies list does
+    "p03": ("at p03 (reward constants of that search", "room\n   to rise (p03 and p17)"),
 }
 
 
@@ -98,8 +100,10 @@ def test_the_first_screen_holds_the_verdict_the_reference_and_the_headline_table
 @pytest.mark.parametrize("term", DEFINED)
 def test_no_term_is_used_before_it_is_defined(term):
     text = "\n".join(README_LINES)
-    where = text.find(DEFINED[term])
-    assert where >= 0, f"README.md no longer defines {term!r} ({DEFINED[term]!r})"
+    found = [i for d in (DEFINED[term] if isinstance(DEFINED[term], tuple) else (DEFINED[term],))
+             if (i := text.find(d)) >= 0]
+    assert found, f"README.md no longer defines {term!r} ({DEFINED[term]!r})"
+    where = min(found)
     assert first_use(text, term) >= where - 1 - len(term), f"README.md uses {term!r} before it defines it"
 
 

@@ -43,7 +43,8 @@ def first_screen_answer(view: DataView) -> list[str]:
     readings = got["readings"]
     meaning = MEANING[readings[0]] if len(readings) == 1 else (
         "several pre-registered readings hold at once" if readings else "no pre-registered reading holds")
-    out = [f"at {design.CONTROL_POINT}, where the same question {'can' if need <= high else 'cannot'} be answered "
+    out = [f"at {design.CONTROL_POINT} (reward constants of that search at which Tr without deceivers is "
+           f"{_fmt(float(np.mean(arms['none'])))}), where the same question {'can' if need <= high else 'cannot'} be answered "
            f"(deception there needs Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}), the headroom study "
            f"reads *{', '.join(readings) or 'no reading'}* (Tr with the deception reward is {c['full>no_reward']['ratio']:.2f} "
            f"times Tr without it, {c['full>still']['ratio']:.2f} times Tr with still deceivers; still deceivers give "
