@@ -69,7 +69,9 @@ def test_the_report_judges_each_part_once_its_runs_are_in(monkeypatch):
     assert "Reading: **learned luring**; no single seed changes it." in text
     assert "p03: not judged yet" in text and "Part 3" in text and "Not judged yet: it needs all five seeds of hidden" in text
     monkeypatch.setattr(R, "study_runs", lambda view: {k: v for k, v in runs.items() if k != D.arm_name("still")})
-    assert "Not judged yet: it needs all five seeds of the full" in "\n".join(R.section(None))
+    assert ("Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms; missing: "
+            f"{D.arm_name('still')} seeds 0, 1, 2, 3, 4.") in "\n".join(R.section(None))
+    assert f"missing: {D.hidden_name(3)} seeds 0, 1, 2, 3, 4." in text  # part 3: the full arm is in, hidden roles are not
 
 
 def test_a_study_command_is_named_by_study_and_command():

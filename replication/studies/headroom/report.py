@@ -160,10 +160,21 @@ def _flips(flips: list[tuple[str, int]]) -> str:
     return ", ".join(f"{arm} seed {design.STUDY_SEEDS[i]}" for arm, i in flips) or "none"
 
 
+def _control_names() -> dict[str, str]:
+    """Part 2's arms: role -> experiment."""
+    return {"full": design.sweep_experiment(design.CONTROL_POINT, 3), "no_reward": design.arm_name("none"),
+            "still": design.arm_name("still"), "none": design.sweep_experiment(design.CONTROL_POINT, 0)}
+
+
 def _control_arms(runs: dict) -> dict[str, list[float] | None]:
-    return {"full": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3)),
-            "no_reward": _values(runs, design.arm_name("none")), "still": _values(runs, design.arm_name("still")),
-            "none": _values(runs, design.sweep_experiment(design.CONTROL_POINT, 0))}
+    return {role: _values(runs, name) for role, name in _control_names().items()}
+
+
+def _missing(runs: dict, names) -> str:
+    """The seeds that data/ lacks of the experiments ``names``, in words."""
+    gaps = [(n, [s for s in design.STUDY_SEEDS if s not in runs.get(n, {})]) for n in
+            (names.values() if isinstance(names, dict) else names)]
+    return "; ".join(f"{n} seed{'s' if len(g) > 1 else ''} {', '.join(map(str, g))}" for n, g in gaps if g) or "none"
 
 
 def _flip_runs(flips: list[tuple[int, int]]) -> str:
@@ -248,7 +259,8 @@ def part2_lines(runs: dict) -> list[str]:
            "differ too much for an arm comparison (sigma 1.38 of log Tr at N_d = 3, seeds 0-1; a ratio of about 11 "
            "would be needed; paper/headroom.md, \"Power\"). Its sweep is part 1's.", ""]
     if any(v is None for v in arms.values()):
-        return out + ["Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms.", ""]
+        return out + ["Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms; "
+                      f"missing: {_missing(runs, _control_names())}.", ""]
     got = rules.control_readings(**arms)
     flips = rules.seeds_that_flip(arms, lambda **a: rules.control_readings(**a)["readings"])
     out += [f"Threshold of every comparison: ratio of means >= {rules.RATIO} and one-sided Welch p < {rules.TEST_LEVEL}. "
@@ -274,7 +286,8 @@ def part3_lines(runs: dict) -> list[str]:
     hidden = _values(runs, design.hidden_name(3))
     full = _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3))
     if hidden is None or full is None:
-        return out + ["Not judged yet: it needs all five seeds of hidden roles at N_d = 3 and of the full arm.", ""]
+        return out + ["Not judged yet: it needs all five seeds of hidden roles at N_d = 3 and of the full arm; missing: "
+                      f"{_missing(runs, [design.hidden_name(3), design.sweep_experiment(design.CONTROL_POINT, 3)])}.", ""]
     ta_hidden = _values(runs, design.hidden_name(3), "test_Ta_over_T")
     ta_full = _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3), "test_Ta_over_T")
     share = rules.share_below_no_preference(ta_hidden, 3)
