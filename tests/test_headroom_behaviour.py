@@ -21,6 +21,32 @@ def tested_run(tmp_path_factory):
     return out
 
 
+def _study_copy(tested_run, data, vendor=None, foreign_log=None):
+    """The tested run as the study's no-reward arm at seed 1 under ``data``; its manifest says
+    ``vendor`` made it, and its test log is ``foreign_log``'s (with that digest recorded), if given."""
+    from replication.studies.headroom.design import arm_name
+
+    folder = data / "headroom" / f"{arm_name('none')}-s1"
+    shutil.copytree(tested_run, folder)
+    manifest = json.loads((folder / runfiles.MANIFEST).read_text())
+    if vendor:
+        manifest["numeric_platform"]["cpu_vendor"] = vendor
+    if foreign_log:
+        shutil.copy(foreign_log / runfiles.TEST_LOG, folder / runfiles.TEST_LOG)
+        manifest["outputs"][runfiles.TEST_LOG]["sha256"] = rundir.sha256_file(folder / runfiles.TEST_LOG)
+    (folder / runfiles.MANIFEST).write_text(json.dumps(manifest))
+    return folder, f"headroom/{arm_name('none')}-s1"
+
+
+@pytest.fixture(scope="module")
+def other_run(tmp_path_factory):
+    from replication.fingerprint import run_recipe
+
+    out = tmp_path_factory.mktemp("behaviour") / "sweep-nd0"
+    run_recipe("sweep-nd0", out)
+    return out
+
+
 def test_measures_agree_with_the_published_test_statistics(tested_run):
     m = measures(tested_run)
     stats = json.loads((tested_run / runfiles.TEST_STATS).read_text())
@@ -32,18 +58,9 @@ def test_measures_agree_with_the_published_test_statistics(tested_run):
     assert 0 <= m["near_target"] <= 1 and m["dist_attacker"] > 0 and m["dist_deceiver"] > 0
 
 
-def test_the_replay_must_reproduce_the_published_test_log(tested_run, tmp_path):
-    copy = tmp_path / "run"
-    shutil.copytree(tested_run, copy)
-    rows = rundir.read_json(copy / runfiles.MANIFEST, "manifest")
+def test_the_replay_must_reproduce_the_published_test_log(tested_run, other_run, tmp_path):
     # a test log that is not this policy's (another run's, with its digest recorded): the replay refuses it
-    other = tmp_path / "other"
-    from replication.fingerprint import run_recipe
-
-    run_recipe("sweep-nd0", other)
-    shutil.copy(other / runfiles.TEST_LOG, copy / runfiles.TEST_LOG)
-    rows["outputs"][runfiles.TEST_LOG]["sha256"] = rundir.sha256_file(copy / runfiles.TEST_LOG)
-    (copy / runfiles.MANIFEST).write_text(json.dumps(rows))
+    copy, _ = _study_copy(tested_run, tmp_path, foreign_log=other_run)
     with pytest.raises(ReplayMismatch, match="differ from"):
         measures(copy)
 
@@ -84,32 +101,6 @@ def test_the_studys_file_of_measures_is_made_once_per_run_and_checked(tested_run
     (data / BEHAVIOUR).write_text(text)
     with pytest.raises(ValueError, match="sha256 does not match"):
         B.read_file(data / BEHAVIOUR)
-
-
-def _study_copy(tested_run, data, vendor=None, foreign_log=None):
-    """The tested run as the study's no-reward arm at seed 1 under ``data``; its manifest says
-    ``vendor`` made it, and its test log is ``foreign_log``'s (with that digest recorded), if given."""
-    from replication.studies.headroom.design import arm_name
-
-    folder = data / "headroom" / f"{arm_name('none')}-s1"
-    shutil.copytree(tested_run, folder)
-    manifest = json.loads((folder / runfiles.MANIFEST).read_text())
-    if vendor:
-        manifest["numeric_platform"]["cpu_vendor"] = vendor
-    if foreign_log:
-        shutil.copy(foreign_log / runfiles.TEST_LOG, folder / runfiles.TEST_LOG)
-        manifest["outputs"][runfiles.TEST_LOG]["sha256"] = rundir.sha256_file(folder / runfiles.TEST_LOG)
-    (folder / runfiles.MANIFEST).write_text(json.dumps(manifest))
-    return folder, f"headroom/{arm_name('none')}-s1"
-
-
-@pytest.fixture(scope="module")
-def other_run(tmp_path_factory):
-    from replication.fingerprint import run_recipe
-
-    out = tmp_path_factory.mktemp("behaviour") / "sweep-nd0"
-    run_recipe("sweep-nd0", out)
-    return out
 
 
 def test_a_run_from_another_platform_is_replayed_where_its_replay_gives_its_test_log(tested_run, tmp_path):

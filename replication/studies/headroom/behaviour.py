@@ -17,8 +17,8 @@ played again with its published policy from its own test stream, batch by batch 
 ``replication.rollout.play`` plays them, and the replayed per-episode log must equal the published
 one byte for byte (else ``ReplayMismatch``: another numeric platform or other code), so they
 describe the episodes the published numbers count. The run's own numeric platform reproduces
-them; another may (paper/headroom.md, amendment of 2026-12-22 (d)): the byte check decides. Means over the test episodes' defender-steps,
-in world units:
+them; another may (paper/headroom.md, amendment of 2026-12-22 (d)): the byte check decides.
+Means over the test episodes' defender-steps, in world units:
 - ``near_target``: share of defender-steps within ``NEAR`` of a target's centre;
 - ``dist_attacker``, ``dist_deceiver``: distance from a defender to its nearest attacker and to its
   nearest deceiver (None without deceivers).

@@ -65,6 +65,7 @@ def part1_answer(runs: dict, view: DataView) -> list[str]:
     4): the shape criterion at each point where it is judged, in test, with part (b) beside the
     paper's share, and whether the test could have gone either way there."""
     out = []
+    high, _ = highest_test_tr(view)
     for pid in design.SWEEPS:
         judged = part1_judged(runs, pid)
         if judged is None or judged["test"]["verdict"].startswith("not judged"):
@@ -72,7 +73,6 @@ def part1_answer(runs: dict, view: DataView) -> list[str]:
         j = judged["test"]
         b = next(p for p in j["parts"] if p.name.startswith("(b)"))
         tr3 = float(np.mean(j["per_seed"][3]))
-        high, _ = highest_test_tr(view)
         out.append(f"On five seeds at {pid}, the graded rise that the paper reports (the shape criterion) "
                    f"**{j['verdict']}** in test: the first deceiver gives {b.value:.0%} {_ci(b.lo, b.hi, '{:.0%}')} of "
                    f"the rise to N_d = 3 (it must be below {b.threshold:.0%}; the paper: "
@@ -172,8 +172,7 @@ def _control_arms(runs: dict) -> dict[str, list[float] | None]:
 
 def _missing(runs: dict, names) -> str:
     """The seeds that data/ lacks of the experiments ``names``, in words."""
-    gaps = [(n, [s for s in design.STUDY_SEEDS if s not in runs.get(n, {})]) for n in
-            (names.values() if isinstance(names, dict) else names)]
+    gaps = [(n, [s for s in design.STUDY_SEEDS if s not in runs.get(n, {})]) for n in names]
     return "; ".join(f"{n} seed{'s' if len(g) > 1 else ''} {', '.join(map(str, g))}" for n, g in gaps if g) or "none"
 
 
@@ -260,7 +259,7 @@ def part2_lines(runs: dict) -> list[str]:
            "would be needed; paper/headroom.md, \"Power\"). Its sweep is part 1's.", ""]
     if any(v is None for v in arms.values()):
         return out + ["Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms; "
-                      f"missing: {_missing(runs, _control_names())}.", ""]
+                      f"missing: {_missing(runs, _control_names().values())}.", ""]
     got = rules.control_readings(**arms)
     flips = rules.seeds_that_flip(arms, lambda **a: rules.control_readings(**a)["readings"])
     out += [f"Threshold of every comparison: ratio of means >= {rules.RATIO} and one-sided Welch p < {rules.TEST_LEVEL}. "
