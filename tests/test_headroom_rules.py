@@ -214,3 +214,68 @@ def test_the_answer_states_part_1_once_it_is_judged(monkeypatch):
     assert "**fails** in test: the first deceiver gives 86% [" in " ".join(R.first_screen_answer(None))
     del runs[D.sweep_experiment("p03", 2)]
     assert "On five seeds" not in " ".join(R.first_screen_answer(None))
+
+
+def test_two_readings_at_once_are_named_apart_and_said_in_their_conditions(monkeypatch):
+    """Bodies and moving bodies can hold together (full not above still or no reward; still above
+    none; no reward above still). The reading "moving bodies, another policy" holds a comma, so the
+    two are named apart, and the sentence says what the four comparisons found."""
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    levels = {D.sweep_experiment("p03", 3): 16_000, D.arm_name("none"): 18_000, D.arm_name("still"): 12_000,
+              D.sweep_experiment("p03", 0): 2_000}
+    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for n, v in levels.items()}
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
+    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    text = " ".join(R.first_screen_answer(None))
+    assert "reads *bodies* and *moving bodies, another policy*" in text
+    assert ("two pre-registered readings hold at once: still deceivers raise Tr above no deceivers, deceivers that "
+            "move without the reward raise it above still ones, and the deception reward raises it above neither") in text
+    part2 = "\n".join(R.part2_lines(runs))
+    assert "Readings: **bodies** and **moving bodies, another policy** (both hold); no single seed changes them." in part2
+
+
+def test_the_hidden_roles_sentence_sets_ta_over_t_beside_the_visible_arm(monkeypatch):
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    levels = {D.sweep_experiment("p03", 3): (16_000, 0.20), D.arm_name("none"): (15_000, 0.2),
+              D.arm_name("still"): (10_000, 0.2), D.sweep_experiment("p03", 0): (2_000, 0.0),
+              D.hidden_name(3): (7_000, 0.25)}
+    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": t * f} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for n, (v, t) in levels.items()}
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
+    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    text = " ".join(R.first_screen_answer(None))
+    assert ("Ta/T is 0.25 (below the 0.4 that no preference gives; 0.20 with roles visible, a difference of +0.05 "
+            "[") in text
+    assert "descriptive" in text
+
+
+def test_seeds_to_flip_name_the_arm_as_its_table_row_does():
+    from replication.studies.headroom import report as R
+
+    assert R._flips([("no_reward", 4), ("still", 1)]) == "no reward seed 4, still seed 1"
+
+
+def test_the_reading_has_the_defenders_measures_beside_it():
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    levels = {D.sweep_experiment("p03", 3): 30_000, D.arm_name("none"): 15_000, D.arm_name("still"): 10_000,
+              D.sweep_experiment("p03", 0): 2_000}
+    runs = {name: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.4} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for name, v in levels.items()}
+    means = {D.sweep_experiment("p03", 3): {"near_target": 0.11, "contacts_deceivers": 9_000.0, "dist_deceiver": 0.3},
+             D.arm_name("none"): {"near_target": 0.22, "contacts_deceivers": 4_000.0, "dist_deceiver": 0.5},
+             D.arm_name("still"): {"near_target": 0.33, "contacts_deceivers": 1_000.0, "dist_deceiver": 0.9},
+             D.sweep_experiment("p03", 0): {"near_target": 0.44}}
+    text = " ".join(R.beside_reading(runs, means))
+    assert "Beside part 2's reading at p03 (*learned luring*)" in text
+    assert "near a target is 0.11 (full), 0.22 (no reward), 0.33 (still), 0.44 (N_d = 0)" in text
+    assert "contacts with deceivers per 1,000 episodes 9,000 (full), 4,000 (no reward), 1,000 (still)" in text
+    assert "nearest deceiver 0.30 (full), 0.50 (no reward), 0.90 (still)" in text
+    del runs[D.arm_name("still")][4]
+    assert R.beside_reading(runs, means) == []

@@ -41,21 +41,23 @@ def first_screen_answer(view: DataView) -> list[str]:
     need = rules.RATIO * max(float(np.mean(arms["no_reward"])), float(np.mean(arms["still"])))
     high, _ = highest_test_tr(view)
     readings = got["readings"]
-    meaning = MEANING[readings[0]] if len(readings) == 1 else (
-        "several pre-registered readings hold at once" if readings else "no pre-registered reading holds")
+    meaning = MEANING[readings[0]] if len(readings) == 1 else (BOTH if readings else "no pre-registered reading holds")
     out = [f"at {design.CONTROL_POINT} (reward constants of that search at which Tr without deceivers is "
            f"{_fmt(float(np.mean(arms['none'])))}), where the same question {'can' if need <= high else 'cannot'} be answered "
            f"(deception there needs Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}), the headroom study "
-           f"reads *{', '.join(readings) or 'no reading'}* (Tr with the deception reward is {c['full>no_reward']['ratio']:.2f} "
+           f"reads {_named(readings, '*')} (Tr with the deception reward is {c['full>no_reward']['ratio']:.2f} "
            f"times Tr without it, {c['full>still']['ratio']:.2f} times Tr with still deceivers; still deceivers give "
            f"{c['still>none']['ratio']:.2f} times Tr without deceivers): {meaning}."]
     hidden = _values(runs, design.hidden_name(3))
     if hidden is not None:
         share = rules.share_below_no_preference(_values(runs, design.hidden_name(3), "test_Ta_over_T"), 3)
         vs = rules.comparison(hidden, arms["full"])
+        ta_full = _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3), "test_Ta_over_T")
+        diff = rules.welch_difference(_values(runs, design.hidden_name(3), "test_Ta_over_T"), ta_full)
         out.append(f"When defenders cannot tell deceivers from attackers (an extension), Ta/T is {share['mean']:.2f} "
                    f"({'below' if share['below'] else 'not below'} the {share['no_preference']:.1f} that no preference "
-                   f"gives) and Tr is {vs['ratio']:.2f} times Tr with roles visible "
+                   f"gives; {float(np.mean(ta_full)):.2f} with roles visible, a difference of {diff['difference']:+.2f} "
+                   f"{_ci(*diff['ci'], '{:+.2f}')}, descriptive) and Tr is {vs['ratio']:.2f} times Tr with roles visible "
                    f"({'above' if vs['above'] else 'not above'} it by the pre-registered rule).")
     return out + part1_answer(runs, view)
 
@@ -109,6 +111,17 @@ MEANING = {
 }
 """What each part-2 reading means for the p14 ablation, as paper/headroom.md fixed it."""
 
+BOTH = ("two pre-registered readings hold at once: still deceivers raise Tr above no deceivers, deceivers that move "
+        "without the reward raise it above still ones, and the deception reward raises it above neither")
+"""The one pair of readings that can hold together (bodies; moving bodies, another policy), said in the four
+comparisons that make both hold; paper/headroom.md (amendment of 2026-12-21, item 3) states several readings as
+such, with the comparisons."""
+
+
+def _named(readings: list[str], mark: str) -> str:
+    """The readings, each marked apart (a reading's name can hold a comma), or "no reading"."""
+    return " and ".join(f"{mark}{r}{mark}" for r in readings) or f"{mark}no reading{mark}"
+
 
 def _values(runs: dict, name: str, key: str = "test_Tr") -> list[float] | None:
     """An arm's per-seed values, or None until all of its seeds are in data/."""
@@ -157,7 +170,7 @@ def _margin(m: float) -> str:
 
 
 def _flips(flips: list[tuple[str, int]]) -> str:
-    return ", ".join(f"{arm} seed {design.STUDY_SEEDS[i]}" for arm, i in flips) or "none"
+    return ", ".join(f"{arm.replace('_', ' ')} seed {design.STUDY_SEEDS[i]}" for arm, i in flips) or "none"
 
 
 def _control_names() -> dict[str, str]:
@@ -273,8 +286,10 @@ def part2_lines(runs: dict) -> list[str]:
         out.append(f"| {a.replace('_', ' ')} over {b.replace('_', ' ')} | {c['ratio']:.2f} {_ci(*c['ci'])} | {c['p']:.3g} | "
                    f"{_margin(c['margin'])} | {'yes' if c['above'] else 'no'} | "
                    f"{_flips([(names[x], i) for x, i in c['flips']])} |")
-    out += ["", f"Reading: **{', '.join(got['readings']) or 'no reading'}**; "
-            + (f"one seed changes it: {_flips(flips)}." if flips else "no single seed changes it."), ""]
+    both = " (both hold)" if len(got["readings"]) > 1 else ""
+    out += ["", f"Reading{'s' if both else ''}: {_named(got['readings'], '**')}{both}; "
+            + (f"one seed changes {'them' if both else 'it'}: {_flips(flips)}." if flips
+               else f"no single seed changes {'them' if both else 'it'}."), ""]
     return out
 
 
@@ -330,6 +345,7 @@ def behaviour_lines(view: DataView, runs: dict | None = None) -> list[str]:
             "byte for byte (*replayed*: the seeds that have those).", "",
             "| experiment | seeds (replayed) | " + " | ".join(m[1] for m in MEASURES) + " |",
             "|---" * (len(MEASURES) + 2) + "|"]
+    means: dict[str, dict[str, float]] = {}
     for name, *_ in design.experiments():
         got = [record["runs"][f] for f in (view.folder(name, s) for s in design.STUDY_SEEDS) if f in record["runs"]]
         if not got:
@@ -337,9 +353,12 @@ def behaviour_lines(view: DataView, runs: dict | None = None) -> list[str]:
         cells = []
         for key, _, fmt in MEASURES:
             vals = [g[key] for g in got if g.get(key) is not None]
-            cells.append(fmt.format(sum(vals) / len(vals)) if vals else "—")
+            if vals:
+                means.setdefault(name, {})[key] = sum(vals) / len(vals)
+            cells.append(fmt.format(means[name][key]) if vals else "—")
         replayed = sum(1 for g in got if REPLAYED[0] in g)
         out.append(f"| {name} | {len(got)} ({replayed}) | " + " | ".join(cells) + " |")
+    out += beside_reading(study_runs(view) if runs is None else runs, means)
     sources = {f: hashlib.sha256(view.unchecked_bytes(view.dir / f / MANIFEST)).hexdigest()
                for f in (view.folder(name, seed) for name, seeds in (study_runs(view) if runs is None else runs).items()
                          for seed in seeds)}
@@ -355,3 +374,26 @@ def behaviour_lines(view: DataView, runs: dict | None = None) -> list[str]:
             f"{len(fs)} runs made on `{made}`, whose replay on `{tried}` did not give their test episodes byte for byte "
             f"({', '.join(fs)})" for (made, tried), fs in groups.items()) + "."]
     return out + [""]
+
+
+def beside_reading(runs: dict, means: dict[str, dict[str, float]]) -> list[str]:
+    """Part 2's reading with part 4's measures of its arms beside it (paper/headroom.md, part 4: "the
+    answer names, at each point and arm, the reading ... with these measures beside it"); none until
+    part 2 is judged. ``means``: experiment -> measure -> mean over the seeds measured."""
+    arms = _control_arms(runs)
+    if any(v is None for v in arms.values()):
+        return []
+    labels = {"full": "full", "no_reward": "no reward", "still": "still", "none": "N_d = 0"}
+    names = _control_names()
+
+    def row(key: str, fmt: str, roles) -> str:
+        return ", ".join(f"{fmt.format(means[names[r]][key])} ({labels[r]})" for r in roles
+                         if key in means.get(names[r], {})) or "not measured yet"
+
+    readings = rules.control_readings(**arms)["readings"]
+    deceivers = ("full", "no_reward", "still")
+    return ["", f"Beside part 2's reading at {design.CONTROL_POINT} ({_named(readings, '*')}), what the defenders do "
+            "in its arms: the share of defender-steps near a target is " + row("near_target", "{:.2f}", labels)
+            + "; their contacts with deceivers per 1,000 episodes " + row("contacts_deceivers", "{:,.0f}", deceivers)
+            + "; their mean distance to the nearest deceiver " + row("dist_deceiver", "{:.2f}", deceivers)
+            + ". Part 4 decides no verdict."]
