@@ -36,7 +36,7 @@ table{border-collapse:collapse;font-size:.9em}td,th{border:1px solid #ccc;paddin
 img{max-width:100%}pre{background:#f6f6f6;padding:.5em;overflow-x:auto}code{background:#f6f6f6}
 figure{margin:1em 0}figcaption{font-size:.9em;color:#444}.file{color:#666;font-size:.85em}"""
 REF = re.compile(r'(?:href|src)="([^"]+)"')
-ORDER = ("main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "seeds", "sensitivity", "mechanism")
+ORDER = ("main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "seeds", "sensitivity", "mechanism", "headroom")
 """The notebooks in the paper's order: its main, control and long runs (Figs 3-15), the deceiver
 sweep (Tables 1-2), the rendered episodes (Figs 2 and 7), then the studies beyond the paper."""
 DEFAULT_ALT = "No description has been provided for this image"

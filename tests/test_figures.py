@@ -32,12 +32,13 @@ from replication.studies.claims import tables as analysis_tables
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
-FIGURES = ["fig02_main_episode", "fig03_main_rewards", "fig04_main_T", "fig05_main_Ta", "fig06_main_Tr",
+FIGURES = ["headroom_arms", "headroom_sweeps", "headroom_defenders",
+           "fig02_main_episode", "fig03_main_rewards", "fig04_main_T", "fig05_main_Ta", "fig06_main_Tr",
            "fig07_control_episode", "fig08_control_rewards", "fig09_control_T", "fig10_control_Ta", "fig11_control_Tr",
            "fig12_long_rewards", "fig13_long_T", "fig14_long_Ta", "fig15_long_Tr", "sweep_vs_nd", "sensitivity_screen", "sensitivity_stage2", "sensitivity_stage2_curves", "sensitivity_ablation",  # noqa: E501
            "seeds_paper_main", "seeds_paper_control", "seeds_paper_long", "seeds_paper_sweep"]
 TABLES = ["claims", "readings", "table1_train_last_block", "table2_test", "compute", "overlap"]
-NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "sensitivity", "seeds"]
+NOTEBOOKS = ["main_run", "control_run", "long_run", "deceiver_sweep", "episodes", "sensitivity", "seeds", "headroom"]
 
 
 def run(*args, timeout=600):
