@@ -232,7 +232,8 @@ def test_two_readings_at_once_are_named_apart_and_said_in_their_conditions(monke
     text = " ".join(R.first_screen_answer(None))
     assert "reads *bodies* and *moving bodies, another policy*" in text
     assert ("two pre-registered readings hold at once: still deceivers raise Tr above no deceivers, deceivers that "
-            "move without the reward raise it above still ones, and the deception reward raises it above neither") in text
+            "move without the reward raise it above still ones, and the deception reward raises it above neither: the p14 "
+            "verdict's \"not deception\" stands where the test could pass, and the bodies that matter are moving ones") in text
     part2 = "\n".join(R.part2_lines(runs))
     assert "Readings: **bodies** and **moving bodies, another policy** (both hold); no single seed changes them." in part2
 
@@ -279,3 +280,19 @@ def test_the_reading_has_the_defenders_measures_beside_it():
     assert "nearest deceiver 0.30 (full), 0.50 (no reward), 0.90 (still)" in text
     del runs[D.arm_name("still")][4]
     assert R.beside_reading(runs, means) == []
+
+
+def test_where_no_reading_holds_the_p14_verdict_is_neither_confirmed_nor_overturned(monkeypatch):
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    # full above still but not above no reward; no reward not above still; still above none: no reading
+    levels = {D.sweep_experiment("p03", 3): 16_000, D.arm_name("none"): 14_000, D.arm_name("still"): 11_000,
+              D.sweep_experiment("p03", 0): 2_000}
+    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for n, v in levels.items()}
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
+    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    text = " ".join(R.first_screen_answer(None))
+    assert "reads *no reading*" in text
+    assert "no pre-registered reading holds: this study neither confirms nor overturns the p14 verdict" in text

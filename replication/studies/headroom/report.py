@@ -41,7 +41,7 @@ def first_screen_answer(view: DataView) -> list[str]:
     need = rules.RATIO * max(float(np.mean(arms["no_reward"])), float(np.mean(arms["still"])))
     high, _ = highest_test_tr(view)
     readings = got["readings"]
-    meaning = MEANING[readings[0]] if len(readings) == 1 else (BOTH if readings else "no pre-registered reading holds")
+    meaning = MEANING[readings[0]] if len(readings) == 1 else (BOTH if readings else NONE)
     out = [f"at {design.CONTROL_POINT} (reward constants of that search at which Tr without deceivers is "
            f"{_fmt(float(np.mean(arms['none'])))}), where the same question {'can' if need <= high else 'cannot'} be answered "
            f"(deception there needs Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}), the headroom study "
@@ -112,10 +112,13 @@ MEANING = {
 """What each part-2 reading means for the p14 ablation, as paper/headroom.md fixed it."""
 
 BOTH = ("two pre-registered readings hold at once: still deceivers raise Tr above no deceivers, deceivers that move "
-        "without the reward raise it above still ones, and the deception reward raises it above neither")
+        "without the reward raise it above still ones, and the deception reward raises it above neither: the p14 verdict's "
+        "\"not deception\" stands where the test could pass, and the bodies that matter are moving ones")
 """The one pair of readings that can hold together (bodies; moving bodies, another policy), said in the four
-comparisons that make both hold; paper/headroom.md (amendment of 2026-12-21, item 3) states several readings as
-such, with the comparisons."""
+comparisons that make both hold, then what the p14 verdict becomes; paper/headroom.md (amendment of 2026-12-21,
+item 3, and of 2026-12-25 and 2026-12-25 (b))."""
+NONE = "no pre-registered reading holds: this study neither confirms nor overturns the p14 verdict"
+"""Where no reading holds (amendment of 2026-12-25 (b))."""
 
 
 def _named(readings: list[str], mark: str) -> str:
