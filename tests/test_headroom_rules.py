@@ -232,7 +232,7 @@ def test_two_readings_at_once_are_named_apart_and_said_in_their_conditions(monke
     text = " ".join(R.first_screen_answer(None))
     assert "reads *bodies* and *moving bodies, another policy*" in text
     assert ("two pre-registered readings hold at once: still deceivers raise Tr above no deceivers, deceivers that "
-            "move without the reward raise it above still ones, and the deception reward raises it above neither: the p14 "
+            "move without the reward raise it above still ones, and the deception reward raises it above neither; so the p14 "
             "verdict's \"not deception\" stands where the test could pass, and the bodies that matter are moving ones") in text
     part2 = "\n".join(R.part2_lines(runs))
     assert "Readings: **bodies** and **moving bodies, another policy** (both hold); no single seed changes them." in part2

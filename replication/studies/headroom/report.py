@@ -112,7 +112,7 @@ MEANING = {
 """What each part-2 reading means for the p14 ablation, as paper/headroom.md fixed it."""
 
 BOTH = ("two pre-registered readings hold at once: still deceivers raise Tr above no deceivers, deceivers that move "
-        "without the reward raise it above still ones, and the deception reward raises it above neither: the p14 verdict's "
+        "without the reward raise it above still ones, and the deception reward raises it above neither; so the p14 verdict's "
         "\"not deception\" stands where the test could pass, and the bodies that matter are moving ones")
 """The one pair of readings that can hold together (bodies; moving bodies, another policy), said in the four
 comparisons that make both hold, then what the p14 verdict becomes; paper/headroom.md (amendment of 2026-12-21,
