@@ -138,7 +138,7 @@ for ax, (pid, nds) in zip(axes, design.SWEEPS.items()):
         vals = values(design.sweep_experiment(pid, nd))
         if not vals:
             continue
-        ax.scatter(np.full(len(vals), nd) + np.linspace(-0.1, 0.1, len(vals)), vals, s=14, color="tab:red", alpha=0.6)
+        ax.scatter(np.full(len(vals), nd) + np.linspace(-0.15, 0.15, len(vals)), vals, s=14, color="tab:red", alpha=0.6)
         m = float(np.mean(vals))
         lo, hi = interval(vals) if len(vals) > 1 else (m, m)
         ax.errorbar(nd + 0.2, m, yerr=[[m - lo], [hi - m]], fmt="o", color="tab:red", capsize=3)
