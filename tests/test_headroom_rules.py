@@ -296,3 +296,22 @@ def test_where_no_reading_holds_the_p14_verdict_is_neither_confirmed_nor_overtur
     text = " ".join(R.first_screen_answer(None))
     assert "reads *no reading*" in text
     assert "no pre-registered reading holds: this study neither confirms nor overturns the p14 verdict" in text
+
+
+def test_the_answer_says_which_single_seeds_change_the_reading(monkeypatch):
+    from replication.studies.headroom import design as D
+    from replication.studies.headroom import report as R
+
+    levels = {D.sweep_experiment("p03", 3): 16_000, D.arm_name("none"): 18_000, D.arm_name("still"): 12_000,
+              D.sweep_experiment("p03", 0): 2_000}
+    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for n, v in levels.items()}
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
+    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    assert "No single seed left out changes them." in " ".join(R.first_screen_answer(None))
+    # no reward just 1.43 times still: leaving out no reward's highest seed, or still's lowest, ends "moving bodies"
+    for name, trs in ((D.arm_name("none"), (17_679, 17_262, 17_393, 18_340, 21_932)),
+                      (D.arm_name("still"), (12_873, 9_367, 16_690, 12_641, 13_258))):
+        runs[name] = {s: {**v, "test_Tr": float(t)} for (s, v), t in zip(runs[name].items(), trs)}
+    text = " ".join(R.first_screen_answer(None))
+    assert "Left out alone, each of these seeds changes them: no reward seed 4, still seed 1." in text

@@ -47,7 +47,7 @@ def first_screen_answer(view: DataView) -> list[str]:
            f"(deception there needs Tr of {_fmt(need)}; the highest of any run here is {_fmt(high)}), the headroom study "
            f"reads {_named(readings, '*')} (Tr with the deception reward is {c['full>no_reward']['ratio']:.2f} "
            f"times Tr without it, {c['full>still']['ratio']:.2f} times Tr with still deceivers; still deceivers give "
-           f"{c['still>none']['ratio']:.2f} times Tr without deceivers): {meaning}."]
+           f"{c['still>none']['ratio']:.2f} times Tr without deceivers): {meaning}. " + _flip_sentence(arms, readings)]
     hidden = _values(runs, design.hidden_name(3))
     if hidden is not None:
         share = rules.share_below_no_preference(_values(runs, design.hidden_name(3), "test_Ta_over_T"), 3)
@@ -60,6 +60,15 @@ def first_screen_answer(view: DataView) -> list[str]:
                    f"{_ci(*diff['ci'], '{:+.2f}')}, descriptive) and Tr is {vs['ratio']:.2f} times Tr with roles visible "
                    f"({'above' if vs['above'] else 'not above'} it by the pre-registered rule).")
     return out + part1_answer(runs, view)
+
+
+def _flip_sentence(arms: dict[str, list[float]], readings: list[str]) -> str:
+    """Which single seeds, left out, change part 2's reading (paper/headroom.md, amendment of
+    2026-12-25 (c)), as REPORT's reading line counts them."""
+    flips = rules.seeds_that_flip(arms, lambda **a: rules.control_readings(**a)["readings"])
+    it = "them" if len(readings) > 1 else "it"
+    return (f"Left out alone, each of these seeds changes {it}: {_flips(flips)}." if flips
+            else f"No single seed left out changes {it}.")
 
 
 def part1_answer(runs: dict, view: DataView) -> list[str]:
