@@ -159,6 +159,10 @@ def test_the_first_screen_carries_the_headroom_answer_once_there_is_one(monkeypa
     from replication.studies.claims.read import families
 
     view = DataView(ROOT / "data")
+    answer = headline.headroom_report.first_screen_answer(view)
+    assert all(line in "\n".join(headline.first_screen(view, families(view))) for line in answer)
+    monkeypatch.setattr(headline.headroom_report, "first_screen_answer", lambda v: [])  # no answer yet,
+    monkeypatch.setattr(headline.headroom_report, "headline_column", lambda v: None)  # nor its column
     before = "\n".join(headline.first_screen(view, families(view)))
     assert "runs in)" in before
     monkeypatch.setattr(headline.headroom_report, "first_screen_answer", lambda v: ["at p03 the full arm is above both controls."])
