@@ -66,7 +66,7 @@ def test_the_report_judges_each_part_once_its_runs_are_in(monkeypatch):
             for name, v in levels.items()}
     monkeypatch.setattr(R, "study_runs", lambda view: runs)
     text = "\n".join(R.section(None))
-    assert "Reading: **learned luring**; no single seed changes it." in text
+    assert "Reading: **learned luring**. No single seed left out changes it." in text
     assert "p03: not judged yet" in text and "Part 3" in text and "Not judged yet: it needs all five seeds of hidden" in text
     monkeypatch.setattr(R, "study_runs", lambda view: {k: v for k, v in runs.items() if k != D.arm_name("still")})
     assert ("Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms; missing: "
@@ -235,7 +235,7 @@ def test_two_readings_at_once_are_named_apart_and_said_in_their_conditions(monke
             "move without the reward raise it above still ones, and the deception reward raises it above neither; so the p14 "
             "verdict's \"not deception\" stands where the test could pass, and the bodies that matter are moving ones") in text
     part2 = "\n".join(R.part2_lines(runs))
-    assert "Readings: **bodies** and **moving bodies, another policy** (both hold); no single seed changes them." in part2
+    assert "Readings: **bodies** and **moving bodies, another policy** (both hold). No single seed left out changes them." in part2
 
 
 def test_the_hidden_roles_sentence_sets_ta_over_t_beside_the_visible_arm(monkeypatch):

@@ -63,8 +63,8 @@ def first_screen_answer(view: DataView) -> list[str]:
 
 
 def _flip_sentence(arms: dict[str, list[float]], readings: list[str]) -> str:
-    """Which single seeds, left out, change part 2's reading (paper/headroom.md, amendment of
-    2026-12-25 (c)), as REPORT's reading line counts them."""
+    """Which single seeds, left out, change part 2's reading: REPORT's reading line and, since the
+    amendment of 2026-12-25 (c) of paper/headroom.md, the first screen."""
     flips = rules.seeds_that_flip(arms, lambda **a: rules.control_readings(**a)["readings"])
     it = "them" if len(readings) > 1 else "it"
     return (f"Left out alone, each of these seeds changes {it}: {_flips(flips)}." if flips
@@ -286,7 +286,6 @@ def part2_lines(runs: dict) -> list[str]:
         return out + ["Not judged yet: it needs all five seeds of the full, no-reward, still and N_d = 0 arms; "
                       f"missing: {_missing(runs, _control_names().values())}.", ""]
     got = rules.control_readings(**arms)
-    flips = rules.seeds_that_flip(arms, lambda **a: rules.control_readings(**a)["readings"])
     out += [f"Threshold of every comparison: ratio of means >= {rules.RATIO} and one-sided Welch p < {rules.TEST_LEVEL}. "
             f"Stated in advance, each can detect {design.DETECTABLE['comparison']}.", "",
             "| comparison | ratio of means [95% interval] | one-sided Welch p | margin | above | seeds to flip |",
@@ -299,9 +298,8 @@ def part2_lines(runs: dict) -> list[str]:
                    f"{_margin(c['margin'])} | {'yes' if c['above'] else 'no'} | "
                    f"{_flips([(names[x], i) for x, i in c['flips']])} |")
     both = " (both hold)" if len(got["readings"]) > 1 else ""
-    out += ["", f"Reading{'s' if both else ''}: {_named(got['readings'], '**')}{both}; "
-            + (f"one seed changes {'them' if both else 'it'}: {_flips(flips)}." if flips
-               else f"no single seed changes {'them' if both else 'it'}."), ""]
+    out += ["", f"Reading{'s' if both else ''}: {_named(got['readings'], '**')}{both}. "
+            + _flip_sentence(arms, got["readings"]), ""]
     return out
 
 
@@ -408,4 +406,4 @@ def beside_reading(runs: dict, means: dict[str, dict[str, float]]) -> list[str]:
             "in its arms: the share of defender-steps near a target is " + row("near_target", "{:.2f}", labels)
             + "; their contacts with deceivers per 1,000 episodes " + row("contacts_deceivers", "{:,.0f}", deceivers)
             + "; their mean distance to the nearest deceiver " + row("dist_deceiver", "{:.2f}", deceivers)
-            + ". Part 4 decides no verdict."]
+            + " (means over the seeds measured; the table above gives how many). Part 4 decides no verdict."]
