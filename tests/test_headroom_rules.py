@@ -11,6 +11,22 @@ def arm(level):
     return [level * f for f in SPREAD]
 
 
+def synthetic_runs(levels: dict[str, float], ta_over_t: float = 0.2) -> dict:
+    """experiment -> seed -> the study's per-run values, five seeds spread about each level."""
+    from replication.studies.headroom import design as D
+
+    return {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": ta_over_t} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
+            for n, v in levels.items()}
+
+
+def serve(monkeypatch, runs: dict) -> None:
+    """The report reads ``runs`` as data/'s, with the archive's highest test Tr."""
+    from replication.studies.headroom import report as R
+
+    monkeypatch.setattr(R, "study_runs", lambda view: runs)
+    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+
+
 def test_above_needs_both_the_ratio_and_the_test():
     assert H.above(arm(20_000), arm(10_000))["above"]  # ratio 2, tight seeds
     assert not H.above(arm(13_000), arm(10_000))["above"]  # significant, but a ratio of 1.3 < 1.4
@@ -200,10 +216,8 @@ def test_the_answer_states_part_1_once_it_is_judged(monkeypatch):
 
     levels = {D.sweep_experiment("p03", nd): v for nd, v in enumerate((2_000, 9_000, 12_000, 16_000, 15_000))}
     levels |= {D.arm_name("none"): 15_000, D.arm_name("still"): 10_000}
-    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
-            for n, v in levels.items()}
-    monkeypatch.setattr(R, "study_runs", lambda view: runs)
-    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    runs = synthetic_runs(levels)
+    serve(monkeypatch, runs)
     text = " ".join(R.first_screen_answer(None))
     assert ("On five seeds at p03, the graded rise that the paper reports (the shape criterion) **holds** in test: "
             "the first deceiver gives 50% [") in text
@@ -225,10 +239,8 @@ def test_two_readings_at_once_are_named_apart_and_said_in_their_conditions(monke
 
     levels = {D.sweep_experiment("p03", 3): 16_000, D.arm_name("none"): 18_000, D.arm_name("still"): 12_000,
               D.sweep_experiment("p03", 0): 2_000}
-    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
-            for n, v in levels.items()}
-    monkeypatch.setattr(R, "study_runs", lambda view: runs)
-    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    runs = synthetic_runs(levels)
+    serve(monkeypatch, runs)
     text = " ".join(R.first_screen_answer(None))
     assert "reads *bodies* and *moving bodies, another policy*" in text
     assert ("two pre-registered readings hold at once: still deceivers raise Tr above no deceivers, deceivers that "
@@ -289,10 +301,8 @@ def test_where_no_reading_holds_the_p14_verdict_is_neither_confirmed_nor_overtur
     # full above still but not above no reward; no reward not above still; still above none: no reading
     levels = {D.sweep_experiment("p03", 3): 16_000, D.arm_name("none"): 14_000, D.arm_name("still"): 11_000,
               D.sweep_experiment("p03", 0): 2_000}
-    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
-            for n, v in levels.items()}
-    monkeypatch.setattr(R, "study_runs", lambda view: runs)
-    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    runs = synthetic_runs(levels)
+    serve(monkeypatch, runs)
     text = " ".join(R.first_screen_answer(None))
     assert "reads *no reading*" in text
     assert "no pre-registered reading holds: this study neither confirms nor overturns the p14 verdict" in text
@@ -304,10 +314,8 @@ def test_the_answer_says_which_single_seeds_change_the_reading(monkeypatch):
 
     levels = {D.sweep_experiment("p03", 3): 16_000, D.arm_name("none"): 18_000, D.arm_name("still"): 12_000,
               D.sweep_experiment("p03", 0): 2_000}
-    runs = {n: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
-            for n, v in levels.items()}
-    monkeypatch.setattr(R, "study_runs", lambda view: runs)
-    monkeypatch.setattr(R, "highest_test_tr", lambda view: (27_265.0, "recon/recon-sweep-nd4-s0"))
+    runs = synthetic_runs(levels)
+    serve(monkeypatch, runs)
     assert "No single seed left out changes them." in " ".join(R.first_screen_answer(None))
     # no reward just 1.43 times still: leaving out no reward's highest seed, or still's lowest, ends "moving bodies"
     for name, trs in ((D.arm_name("none"), (17_679, 17_262, 17_393, 18_340, 21_932)),
