@@ -50,10 +50,11 @@ def first_screen_answer(view: DataView) -> list[str]:
            f"{c['still>none']['ratio']:.2f} times Tr without deceivers): {meaning}. " + _flip_sentence(arms, readings)]
     hidden = _values(runs, design.hidden_name(3))
     if hidden is not None:
-        share = rules.share_below_no_preference(_values(runs, design.hidden_name(3), "test_Ta_over_T"), 3)
+        ta_hidden = _values(runs, design.hidden_name(3), "test_Ta_over_T")
+        share = rules.share_below_no_preference(ta_hidden, 3)
         vs = rules.comparison(hidden, arms["full"])
         ta_full = _values(runs, design.sweep_experiment(design.CONTROL_POINT, 3), "test_Ta_over_T")
-        diff = rules.welch_difference(_values(runs, design.hidden_name(3), "test_Ta_over_T"), ta_full)
+        diff = rules.welch_difference(ta_hidden, ta_full)
         out.append(f"When defenders cannot tell deceivers from attackers (an extension), Ta/T is {share['mean']:.2f} "
                    f"({'below' if share['below'] else 'not below'} the {share['no_preference']:.1f} that no preference "
                    f"gives; {float(np.mean(ta_full)):.2f} with roles visible, a difference of {diff['difference']:+.2f} "
@@ -368,10 +369,10 @@ def behaviour_lines(view: DataView, runs: dict | None = None) -> list[str]:
             cells.append(fmt.format(means[name][key]) if vals else "—")
         replayed = sum(1 for g in got if REPLAYED[0] in g)
         out.append(f"| {name} | {len(got)} ({replayed}) | " + " | ".join(cells) + " |")
-    out += beside_reading(study_runs(view) if runs is None else runs, means)
+    runs = study_runs(view) if runs is None else runs
+    out += beside_reading(runs, means)
     sources = {f: hashlib.sha256(view.unchecked_bytes(view.dir / f / MANIFEST)).hexdigest()
-               for f in (view.folder(name, seed) for name, seeds in (study_runs(view) if runs is None else runs).items()
-                         for seed in seeds)}
+               for f in (view.folder(name, seed) for name, seeds in runs.items() for seed in seeds)}
     missing = unmeasured(record, sources)
     if missing:
         out += ["", f"Not measured yet: {len(missing)} of the study's runs in data/ (`{BEHAVIOUR_COMMAND}` adds them): "
