@@ -127,7 +127,7 @@ def test_the_report_has_a_table_per_test_once_its_runs_are_in(monkeypatch):
     from replication.studies.headroom import design as D
     from replication.studies.headroom import report as R
 
-    levels = {D.sweep_experiment("p03", nd): v for nd, v in enumerate((2_000, 9_000, 12_000, 16_000, 15_000))}
+    levels = {D.sweep_experiment("p03", nd): v for nd, v in enumerate((2_000, 8_500, 12_000, 16_000, 15_000))}
     levels |= {D.arm_name("none"): 15_000, D.arm_name("still"): 10_000, D.hidden_name(3): 24_000}
     runs = {name: {s: {"test_Tr": v * f, "train_Tr": v * f, "test_Ta_over_T": 0.2 * f} for s, f in zip(D.STUDY_SEEDS, SPREAD)}
             for name, v in levels.items()}
@@ -139,8 +139,10 @@ def test_the_report_has_a_table_per_test_once_its_runs_are_in(monkeypatch):
                 "| Ta/T, hidden minus visible roles (descriptive) |"):
         assert row in text, row
     assert "p17: not judged yet" in text
-    assert "- p03: the shape criterion, on the means over seeds 0, 1, 2, 3, 4: in training **holds**, in test **holds**." in text
-    assert "| p03 | test | (a) smallest step | > 0 | not stated | 3,000 [" in text and "| yes | 5/5 | none |" in text
+    assert ("- p03: the shape criterion, on the means over seeds 0, 1, 2, 3, 4: in training **holds** (all three parts hold; "
+            "runs that change it, left out alone: none), in test **holds** (all three parts hold; runs that change it, "
+            "left out alone: none).") in text
+    assert "| p03 | test | (a) smallest step | > 0 | not stated | 3,500 [" in text and "| yes | 5/5 | none |" in text
     assert "| Tr, hidden over visible roles, N_d = 3 |" in text and text.count("| seeds to flip |") == 3
     # Ta/T with hidden roles just below 0.4 (p = 0.032): leaving out seed 1, 2 or 4 alone makes it not below.
     runs[D.hidden_name(3)] = {s: {**v, "test_Ta_over_T": ta} for (s, v), ta in
@@ -164,6 +166,17 @@ def test_seeds_holding_and_seeds_to_flip_of_the_shape_criterion():
     assert shape_seeds_holding({nd: v for nd, v in per_seed.items() if nd < 4}) == [4, 1]
     # With two seeds at an N_d, none of them is left out.
     assert H.shape_seeds_to_flip({nd: v[:2] for nd, v in per_seed.items()}) == [[], [], []]
+
+
+def test_the_runs_that_change_the_shape_verdict():
+    """The verdict holds only where (a), (b) and (c) all hold (amendment of 2026-12-25 (d)): a run that
+    flips one part flips the verdict only where the other parts hold."""
+    per_seed = {0: [2000, 1900, 2100, 2050, 1950], 1: [9000, 8000, 15000, 9500, 9200],
+                2: [12000, 11000, 13000, 12500, 11500], 3: [16000, 15000, 17000, 16500, 15500],
+                4: [15000, 14000, 16000, 17000, 14500]}
+    assert H.shape_verdict_seeds_to_flip(per_seed) == [(1, 2)]  # (b) alone fails; N_d = 1's seed 2 moves it
+    # With Tr rising from N_d = 3 to 4, (c) fails whatever run is left out, so no single run changes the verdict.
+    assert H.shape_verdict_seeds_to_flip({**per_seed, 4: [v + 3_000 for v in per_seed[4]]}) == []
 
 
 def test_the_shape_verdict_waits_for_n_d_4_only_where_a_and_b_hold():
@@ -214,18 +227,26 @@ def test_the_answer_states_part_1_once_it_is_judged(monkeypatch):
     from replication.studies.headroom import design as D
     from replication.studies.headroom import report as R
 
-    levels = {D.sweep_experiment("p03", nd): v for nd, v in enumerate((2_000, 9_000, 12_000, 16_000, 15_000))}
+    levels = {D.sweep_experiment("p03", nd): v for nd, v in enumerate((2_000, 8_500, 12_000, 16_000, 15_000))}
     levels |= {D.arm_name("none"): 15_000, D.arm_name("still"): 10_000}
     runs = synthetic_runs(levels)
     serve(monkeypatch, runs)
     text = " ".join(R.first_screen_answer(None))
-    assert ("On five seeds at p03, the graded rise that the paper reports (the shape criterion) **holds** in test: "
-            "the first deceiver gives 50% [") in text
+    assert ("On five seeds at p03, the graded rise that the paper reports (the shape criterion) **holds** in test "
+            "(all three parts hold): the first deceiver gives 46% [") in text
     assert ("(it must be below 50%; the paper: 19%). That test could have gone either way there: (b)'s threshold is a "
-            "share, which any rising sweep can meet, and Tr at N_d = 3, 16,000, is 59% of the highest of any run.") in text
+            "share, which any rising sweep can meet, and Tr at N_d = 3, 16,000, is 59% of the highest of any run. No "
+            "single run left out changes that verdict.") in text
     assert "at p17" not in text  # p17 is not judged
     runs[D.sweep_experiment("p03", 1)] = {s: {**v, "test_Tr": 14_000.0} for s, v in runs[D.sweep_experiment("p03", 1)].items()}
-    assert "**fails** in test: the first deceiver gives 86% [" in " ".join(R.first_screen_answer(None))
+    text = " ".join(R.first_screen_answer(None))
+    assert ("**fails** in test (parts (a), a rise at each step to N_d = 3, and (b), the first deceiver's share of the "
+            "rise, fail): the first deceiver gives 86% [") in text  # 14,000 at N_d = 1 is above 12,000 at N_d = 2
+    runs[D.sweep_experiment("p03", 1)] = {s: {**v, "test_Tr": 8_500.0} for s, v in runs[D.sweep_experiment("p03", 1)].items()}
+    runs[D.sweep_experiment("p03", 4)] = {s: {**v, "test_Tr": 16_200.0} for s, v in runs[D.sweep_experiment("p03", 4)].items()}
+    text = " ".join(R.first_screen_answer(None))
+    assert "**fails** in test (part (c), a fall from N_d = 3 to 4, fails)" in text
+    assert "Left out alone, each of these runs changes that verdict: N_d 3 seed " in text  # 16,000 against 16,200
     del runs[D.sweep_experiment("p03", 2)]
     assert "On five seeds" not in " ".join(R.first_screen_answer(None))
 

@@ -86,11 +86,11 @@ def part1_answer(runs: dict, view: DataView) -> list[str]:
         b = next(p for p in j["parts"] if p.name.startswith("(b)"))
         tr3 = float(np.mean(j["per_seed"][3]))
         out.append(f"On five seeds at {pid}, the graded rise that the paper reports (the shape criterion) "
-                   f"**{j['verdict']}** in test: the first deceiver gives {b.value:.0%} {_ci(b.lo, b.hi, '{:.0%}')} of "
+                   f"**{j['verdict']}** in test ({_why(j)}): the first deceiver gives {b.value:.0%} {_ci(b.lo, b.hi, '{:.0%}')} of "
                    f"the rise to N_d = 3 (it must be below {b.threshold:.0%}; the paper: "
                    f"{mechanism_rules.shape(PP.table_tr()['test'])['first_share']:.0%}). That test could have gone either way "
                    f"there: (b)'s threshold is a share, which any rising sweep can meet, and Tr at N_d = 3, "
-                   f"{_fmt(tr3)}, is {tr3 / high:.0%} of the highest of any run.")
+                   f"{_fmt(tr3)}, is {tr3 / high:.0%} of the highest of any run. " + _verdict_flip_sentence(j))
     return out
 
 
@@ -215,6 +215,28 @@ def shape_verdict(parts) -> str:
     return "holds" if len(parts) == 3 else "not judged ((a) and (b) hold; (c) waits for N_d = 4)"
 
 
+def _why(j: dict) -> str:
+    """Which parts of the shape criterion fail at one point and window, or that all three hold
+    (paper/headroom.md, amendment of 2026-12-25 (d))."""
+    failing = [PART_WORDS[p.name.split(" ")[0]] for p in j["parts"] if not p.holds]
+    if not failing:
+        return "all three parts hold" if len(j["parts"]) == 3 else "(a) and (b) hold"
+    if len(failing) == 1:
+        return f"part {failing[0]}, fails"
+    return "parts " + ", ".join(failing[:-1]) + f", and {failing[-1]}, fail"
+
+
+PART_WORDS = {"(a)": "(a), a rise at each step to N_d = 3", "(b)": "(b), the first deceiver's share of the rise",
+              "(c)": "(c), a fall from N_d = 3 to 4"}
+"""The shape criterion's parts (paper/mechanism.md, step 3), in words."""
+
+
+def _verdict_flip_sentence(j: dict) -> str:
+    flips = j["verdict_flips"]
+    return (f"Left out alone, each of these runs changes that verdict: {_flip_runs(flips)}." if flips
+            else "No single run left out changes that verdict.")
+
+
 def part1_judged(runs: dict, pid: str) -> dict | None:
     """Part 1 at one point: per window ("training", "test"), its per-seed Tr by N_d, the shape
     criterion's parts on seed means, seeds holding, seeds to flip and the verdict; None until N_d =
@@ -228,7 +250,8 @@ def part1_judged(runs: dict, pid: str) -> dict | None:
             return None
         parts = mechanism_rules.shape_parts(per_seed)
         out[label] = {"per_seed": per_seed, "parts": parts, "holding": mechanism_rules.shape_seeds_holding(per_seed),
-                      "flips": rules.shape_seeds_to_flip(per_seed), "verdict": shape_verdict(parts)}
+                      "flips": rules.shape_seeds_to_flip(per_seed), "verdict": shape_verdict(parts),
+                      "verdict_flips": rules.shape_verdict_seeds_to_flip(per_seed)}
     return out
 
 
@@ -262,8 +285,9 @@ def part1_lines(runs: dict) -> list[str]:
                            f"{'yes' if part.holds else 'no'} | {holding}/{n} | {_flip_runs(flips)} |")
             if 4 not in j["per_seed"]:
                 out.append(f"| {pid} | {label} | (c) Tr3 - Tr4 | > 0 | | not run (N_d = 4 is made last) | | | | |")
-        verdicts.append(f"- {pid}: the shape criterion, on the means over seeds {_seed_list()}: in training "
-                        f"**{judged['training']['verdict']}**, in test **{judged['test']['verdict']}**.")
+        verdicts.append(f"- {pid}: the shape criterion, on the means over seeds {_seed_list()}: "
+                        + ", ".join(f"in {label} **{j['verdict']}** ({_why(j)}; runs that change it, left out alone: "
+                                    f"{_flip_runs(j['verdict_flips'])})" for label, j in judged.items()) + ".")
     out = out[:2] if len(waiting) == len(design.SWEEPS) else out + [""]
     out += verdicts + [f"- {pid}: not judged yet (N_d = 0-3 need all five seeds)." for pid in waiting]
     return out + [""]

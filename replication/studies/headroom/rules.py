@@ -100,6 +100,15 @@ def shape_seeds_to_flip(per_seed: dict[int, list[float]]) -> list[list[tuple[int
     return out
 
 
+def shape_verdict_seeds_to_flip(per_seed: dict[int, list[float]]) -> list[tuple[int, int]]:
+    """Part 1: the runs (N_d, seed index) whose leaving out alone changes whether every part of the
+    shape criterion holds on seed means, that is, its verdict (paper/headroom.md, amendment of
+    2026-12-25 (d)); an N_d keeps at least two seeds."""
+    arms = {f"nd{nd}": list(v) for nd, v in per_seed.items()}
+    return [(int(name[2:]), i) for name, i in
+            seeds_that_flip(arms, lambda **a: all(_shape_holds({int(k[2:]): v for k, v in a.items()})))]
+
+
 def share_below_no_preference(ta_share, nd: int) -> dict:
     """Part 3: whether Ta/T over seeds lies below 2 / (N_d + 2) (one-sided t test at TEST_LEVEL), with
     the mean and its 95% t interval."""
