@@ -87,26 +87,26 @@ def _shape_holds(per_seed: dict[int, list[float]]) -> list[bool]:
     return [p.holds for p in mechanism_rules.shape_parts(per_seed, resamples=1)]
 
 
+def _shape_runs_that_flip(per_seed: dict[int, list[float]], decide) -> list[tuple[int, int]]:
+    """The runs (N_d, seed index) whose leaving out alone changes ``decide(holds)``, where ``holds`` is
+    ``_shape_holds`` of the remaining runs; an N_d keeps at least two seeds."""
+    arms = {f"nd{nd}": list(v) for nd, v in per_seed.items()}
+    return [(int(name[2:]), i) for name, i in
+            seeds_that_flip(arms, lambda **a: decide(_shape_holds({int(k[2:]): v for k, v in a.items()})))]
+
+
 def shape_seeds_to_flip(per_seed: dict[int, list[float]]) -> list[list[tuple[int, int]]]:
     """Part 1: per part of the shape criterion, the runs (N_d, seed index) whose leaving out alone
     changes whether the part holds on seed means; an N_d keeps at least two seeds (paper/headroom.md,
     amendment of 2026-12-22 (b), item 1)."""
-    arms = {f"nd{nd}": list(v) for nd, v in per_seed.items()}
-    out = []
-    for j in range(len(_shape_holds(per_seed))):
-        def part_holds(**a):
-            return _shape_holds({int(k[2:]): v for k, v in a.items()})[j]
-        out.append([(int(name[2:]), i) for name, i in seeds_that_flip(arms, part_holds)])
-    return out
+    return [_shape_runs_that_flip(per_seed, lambda holds, j=j: holds[j]) for j in range(len(_shape_holds(per_seed)))]
 
 
 def shape_verdict_seeds_to_flip(per_seed: dict[int, list[float]]) -> list[tuple[int, int]]:
     """Part 1: the runs (N_d, seed index) whose leaving out alone changes whether every part of the
     shape criterion holds on seed means, that is, its verdict (paper/headroom.md, amendment of
     2026-12-25 (d)); an N_d keeps at least two seeds."""
-    arms = {f"nd{nd}": list(v) for nd, v in per_seed.items()}
-    return [(int(name[2:]), i) for name, i in
-            seeds_that_flip(arms, lambda **a: all(_shape_holds({int(k[2:]): v for k, v in a.items()})))]
+    return _shape_runs_that_flip(per_seed, all)
 
 
 def share_below_no_preference(ta_share, nd: int) -> dict:
