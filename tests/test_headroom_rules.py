@@ -242,6 +242,14 @@ def test_the_answer_states_part_1_once_it_is_judged(monkeypatch):
     text = " ".join(R.first_screen_answer(None))
     assert ("**fails** in test (parts (a), a rise at each step to N_d = 3, and (b), the first deceiver's share of the "
             "rise, fail): the first deceiver gives 86% [") in text  # 14,000 at N_d = 1 is above 12,000 at N_d = 2
+    assert "a share above 100%" not in text
+    runs[D.sweep_experiment("p03", 1)] = {s: {**v, "test_Tr": 18_000.0} for s, v in runs[D.sweep_experiment("p03", 1)].items()}
+    text = " ".join(R.first_screen_answer(None))
+    assert ("the first deceiver gives 114% [") in text  # (18,000 - 2,000) / (16,000 - 2,000)
+    assert ("(it must be below 50%; the paper: 19%); a share above 100% means that mean Tr at N_d = 1, 18,000, is "
+            "above mean Tr at N_d = 3, 16,000. That test") in text
+    assert ("; runs that change it, left out alone: none; a share above 100% means that mean Tr at N_d = 1, 18,000, "
+            "is above mean Tr at N_d = 3, 16,000).") in "\n".join(R.part1_lines(runs))
     runs[D.sweep_experiment("p03", 1)] = {s: {**v, "test_Tr": 8_500.0} for s, v in runs[D.sweep_experiment("p03", 1)].items()}
     runs[D.sweep_experiment("p03", 4)] = {s: {**v, "test_Tr": 16_200.0} for s, v in runs[D.sweep_experiment("p03", 4)].items()}
     text = " ".join(R.first_screen_answer(None))

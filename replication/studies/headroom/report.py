@@ -88,7 +88,7 @@ def part1_answer(runs: dict, view: DataView) -> list[str]:
         out.append(f"On five seeds at {pid}, the graded rise that the paper reports (the shape criterion) "
                    f"**{j['verdict']}** in test ({_why(j)}): the first deceiver gives {b.value:.0%} {_ci(b.lo, b.hi, '{:.0%}')} of "
                    f"the rise to N_d = 3 (it must be below {b.threshold:.0%}; the paper: "
-                   f"{mechanism_rules.shape(PP.table_tr()['test'])['first_share']:.0%}). That test could have gone either way "
+                   f"{mechanism_rules.shape(PP.table_tr()['test'])['first_share']:.0%}){_share_above_one(j)}. That test could have gone either way "
                    f"there: (b)'s threshold is a share, which any rising sweep can meet, and Tr at N_d = 3, "
                    f"{_fmt(tr3)}, is {tr3 / high:.0%} of the highest of any run. " + _verdict_flip_sentence(j))
     return out
@@ -231,6 +231,17 @@ PART_WORDS = {"(a)": "(a), a rise at each step to N_d = 3", "(b)": "(b), the fir
 """The shape criterion's parts (paper/mechanism.md, step 3), in words."""
 
 
+def _share_above_one(j: dict) -> str:
+    """Where part (b)'s share exceeds 1, what that means in Tr (paper/headroom.md, amendment of
+    2026-12-25 (e)): the first deceiver's rise is larger than the whole rise to N_d = 3."""
+    b = next(p for p in j["parts"] if p.name.startswith("(b)"))
+    if not b.value > 1:
+        return ""
+    tr1, tr3 = (float(np.mean(j["per_seed"][nd])) for nd in (1, 3))
+    return (f"; a share above 100% means that mean Tr at N_d = 1, {_fmt(tr1)}, is above mean Tr at N_d = 3, "
+            f"{_fmt(tr3)}")
+
+
 def _verdict_flip_sentence(j: dict) -> str:
     flips = j["verdict_flips"]
     return (f"Left out alone, each of these runs changes that verdict: {_flip_runs(flips)}." if flips
@@ -287,7 +298,8 @@ def part1_lines(runs: dict) -> list[str]:
                 out.append(f"| {pid} | {label} | (c) Tr3 - Tr4 | > 0 | | not run (N_d = 4 is made last) | | | | |")
         verdicts.append(f"- {pid}: the shape criterion, on the means over seeds {_seed_list()}: "
                         + ", ".join(f"in {label} **{j['verdict']}** ({_why(j)}; runs that change it, left out alone: "
-                                    f"{_flip_runs(j['verdict_flips'])})" for label, j in judged.items()) + ".")
+                                    f"{_flip_runs(j['verdict_flips'])}{_share_above_one(j)})" for label, j in judged.items())
+                        + ".")
     out = out[:2] if len(waiting) == len(design.SWEEPS) else out + [""]
     out += verdicts + [f"- {pid}: not judged yet (N_d = 0-3 need all five seeds)." for pid in waiting]
     return out + [""]
