@@ -88,8 +88,8 @@ def part1_answer(runs: dict, view: DataView) -> list[str]:
         out.append(f"On five seeds at {pid}, the graded rise that the paper reports (the shape criterion) "
                    f"**{j['verdict']}** in test ({_why(j)}): the first deceiver gives {b.value:.0%} {_ci(b.lo, b.hi, '{:.0%}')} of "
                    f"the rise to N_d = 3 (it must be below {b.threshold:.0%}; the paper: "
-                   f"{mechanism_rules.shape(PP.table_tr()['test'])['first_share']:.0%}){_share_above_one(j)}. That test could have gone either way "
-                   f"there: (b)'s threshold is a share, which any rising sweep can meet, and Tr at N_d = 3, "
+                   f"{mechanism_rules.shape(PP.table_tr()['test'])['first_share']:.0%}){_share_above_one(j)}. That test "
+                   f"could have gone either way there: (b)'s threshold is a share, which any rising sweep can meet, and Tr at N_d = 3, "
                    f"{_fmt(tr3)}, is {tr3 / high:.0%} of the highest of any run. " + _verdict_flip_sentence(j))
     return out
 
