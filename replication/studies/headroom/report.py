@@ -83,7 +83,7 @@ def part1_answer(runs: dict, view: DataView) -> list[str]:
         if judged is None or judged["test"]["verdict"].startswith("not judged"):
             continue
         j = judged["test"]
-        b = next(p for p in j["parts"] if p.name.startswith("(b)"))
+        b = _share_part(j)
         tr3 = float(np.mean(j["per_seed"][3]))
         out.append(f"On five seeds at {pid}, the graded rise that the paper reports (the shape criterion) "
                    f"**{j['verdict']}** in test ({_why(j)}): the first deceiver gives {b.value:.0%} {_ci(b.lo, b.hi, '{:.0%}')} of "
@@ -106,7 +106,7 @@ def headline_column(view: DataView) -> dict | None:
     seeds = list(design.STUDY_SEEDS)
     judged = part1_judged(runs, design.CONTROL_POINT)
     first = (float("nan") if judged is None else
-             next(p.value for p in judged["test"]["parts"] if p.name.startswith("(b)")))
+             _share_part(judged["test"]).value)
     return {"tr0": float(np.mean(arms["none"])), "tr3": float(np.mean(arms["full"])), "first": first,
             "none": float(np.mean(arms["no_reward"])), "still": float(np.mean(arms["still"])),
             "seeds": seeds, "first_seeds": seeds, "none_seeds": seeds, "still_seeds": seeds}
@@ -231,11 +231,15 @@ PART_WORDS = {"(a)": "(a), a rise at each step to N_d = 3", "(b)": "(b), the fir
 """The shape criterion's parts (paper/mechanism.md, step 3), in words."""
 
 
+def _share_part(j: dict):
+    """Part (b) of the shape criterion, the first deceiver's share, in one window's judgement."""
+    return next(p for p in j["parts"] if p.name.startswith("(b)"))
+
+
 def _share_above_one(j: dict) -> str:
     """Where part (b)'s share exceeds 1, what that means in Tr (paper/headroom.md, amendment of
     2026-12-25 (e)): the first deceiver's rise is larger than the whole rise to N_d = 3."""
-    b = next(p for p in j["parts"] if p.name.startswith("(b)"))
-    if not b.value > 1:
+    if not _share_part(j).value > 1:
         return ""
     tr1, tr3 = (float(np.mean(j["per_seed"][nd])) for nd in (1, 3))
     return (f"; a share above 100% means that mean Tr at N_d = 1, {_fmt(tr1)}, is above mean Tr at N_d = 3, "
