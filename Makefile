@@ -9,6 +9,7 @@
 #                             (PLAN="recon ..." narrows it; JOBS=N; QUICK=1: reduced, into scratch/quick)
 #   make sensitivity          the pre-registered sensitivity study (paper/sensitivity.md; JOBS=N), resumable
 #   make seeds                seeds 1-2 at the archive's constants, and the recon family (seeds 0-4) once selected
+#   make headroom             the pre-registered headroom study (paper/headroom.md; JOBS=N), its behaviour measures, the figures
 #   make figures              rebuild the figures from the saved runs
 #   make verify               check data/ against its recorded checksums and manifests
 #   make bench                environment and training throughput
@@ -77,7 +78,7 @@ UV_COMPILE = $(UV) pip compile --quiet --generate-hashes --no-strip-extras --pyt
 ADD_INDEX = sed -i '2a --extra-index-url $(TORCH_INDEX)' 
 # Then each pin with extras gets a twin without them, which pip 23 needs (scripts/lock_base_pins.py).
 BASE_PINS = $(PYTHON) scripts/lock_base_pins.py
-.PHONY: help python-check venv deps lab lint test test-foreign test-slow test-all replicate sensitivity seeds figures verify bench lock lock-check install-check \
+.PHONY: help python-check venv deps lab lint test test-foreign test-slow test-all replicate sensitivity seeds headroom figures verify bench lock lock-check install-check \
 	lint-docker docker-test zenodo release clean distclean
 
 help:
@@ -149,6 +150,13 @@ sensitivity: venv
 
 seeds: venv
 	$(VPY) -m replication replicate --plan archive-seeds --plan recon $(if $(JOBS),--jobs $(JOBS))
+
+# the study's runs (resumable), then what the defenders do in each run's test episodes, replayed
+# (data/headroom-behaviour.json; measures only what it lacks), then the figures
+headroom: venv
+	$(VPY) -m replication replicate --plan headroom $(if $(JOBS),--jobs $(JOBS))
+	$(VPY) -m replication study headroom behaviour
+	$(MAKE) figures DATA=$(DATA) RESULTS=$(RESULTS)
 
 # LAB_FLAGS: e.g. "--ip=0.0.0.0 --no-browser" in a container (root is allowed: containers run as root)
 LAB_FLAGS ?=
