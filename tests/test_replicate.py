@@ -9,7 +9,7 @@ import pytest
 from conftest import replicate_quick
 
 from replication.experiments import PLANS, plan
-from replication.replicate import QUICK, plan_eta, status, verify
+from replication.replicate import DEFAULT_PLANS, QUICK, plan_eta, status, verify
 from replication.rundir import manifest_problems
 from replication.runfiles import CONFIG, LOG, MANIFEST, POLICY, PUBLISHED, TEST_STATS
 from replication.store import run_folders
@@ -88,8 +88,9 @@ def published_runs():
     return run_folders(DATA)[0] if DATA.exists() else []
 
 
-def test_every_run_of_the_paper_and_pilot_plans_is_published():
-    missing = [r.id for name in ("paper", "pilot") for r in plan(name) if not (DATA / r.id / MANIFEST).exists()]
+def test_every_run_of_the_default_plans_is_published():
+    """`make replicate` (the default plans) finds every run in data/, so it trains nothing."""
+    missing = [r.id for name in DEFAULT_PLANS for r in plan(name) if not (DATA / r.id / MANIFEST).exists()]
     assert not missing, f"data/ lacks {missing}: run `make replicate`"
 
 
