@@ -1,6 +1,6 @@
 """Replication of Zuo's MADDPG deception experiments in a multi-agent particle world."""
 
-__version__ = "2.0.0"
+__version__ = "2.1.0"
 
 
 def load_policy(run_dir):

@@ -45,10 +45,9 @@ QUICK = {
     "test_episodes": 100,
     "set": {"learning_starts": 2500, "batch_size": 256, "buffer_size": 100_000, "checkpoint_every": 100, "n_worlds": 50},
 }
-DEFAULT_PLANS = ("paper", "pilot", "sensitivity", "archive-seeds", "recon", "mechanism", "ensemble")
-"""The plans of the whole archive as published: the paper's experiments, the sensitivity and
-mechanism studies, and the reference ensembles of the quick reproduction check. The headroom study
-(``--plan headroom``) joins them once data/ holds every one of its runs."""
+DEFAULT_PLANS = ("paper", "pilot", "sensitivity", "archive-seeds", "recon", "mechanism", "ensemble", "headroom")
+"""The plans of the whole archive as published: the paper's experiments, the sensitivity, mechanism
+and headroom studies, and the reference ensembles of the quick reproduction check."""
 
 
 def run_config(run: Run, quick: bool):

@@ -24,8 +24,8 @@ PAPER_TITLE = "A Deep Reinforcement Learning Method based on Deterministic Polic
 TITLE = "Replication of Zuo: MADDPG deception tactics in a multi-agent particle world"
 UNKNOWN = {"year": ("year",), "volume": ("volume",), "issue": ("issue",), "pages": ("start", "end", "pages"), "DOI": ("doi",)}
 """The paper's details the archive does not know -> the CFF reference keys that would hold them."""
-FINISHED_STUDIES = ("data/sensitivity", "data/mechanism")
-"""Where the runs of the finished studies (sensitivity, mechanism) are published."""
+FINISHED_STUDIES = ("data/sensitivity", "data/mechanism", "data/headroom")
+"""Where the runs of the finished studies (sensitivity, mechanism, headroom) are published."""
 RELEASE = re.compile(r"^## \[(\d+\.\d+\.\d+)\] - (\d{4}-\d{2}-\d{2})\s*$", re.M)
 
 
@@ -195,7 +195,8 @@ def test_the_changelog_check_catches_a_version_or_date_that_is_not_the_newest_re
     changelog = (REPO / "CHANGELOG.md").read_text()
     assert changelog_problems(tampered(lambda c: c.update(version="1.0.0")), changelog)
     assert changelog_problems(tampered(lambda c: c.update({"date-released": "2026-12-14"})), changelog)
-    assert changelog_problems(load_cff(), changelog.replace("## [2.0.0]", "## 2.0.0", 1))  # newest entry unreadable
+    newest = RELEASE.findall(changelog)[0][0]
+    assert changelog_problems(load_cff(), changelog.replace(f"## [{newest}]", f"## {newest}", 1))  # newest entry unreadable
 
 
 def test_the_date_check_catches_a_release_before_the_last_runs():
